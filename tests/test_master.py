@@ -114,6 +114,29 @@ def test_jacobi_mass_spring_matches_hand_recurrence(mocks, tmp_path):
     assert cols["mass.x"][2] == pytest.approx(0.94, rel=1e-15)
 
 
+def test_zero_connection_start_reproduces_a_master_that_starts_every_connector_at_zero(mocks, tmp_path):
+    """connection_start="zero" (fmpy.ssp's start): in the first step the mass gets F = 0 and the spring
+    x = 0 (its start value 0 would not show a missing set, so the mass starts at x0 = 1)."""
+    _, _, cols = run(mass_spring(mocks, tmp_path), tmp_path, algorithm="jacobi", connection_start="zero")
+    # Jacobi as above, but step 0 runs on F = 0 and step 1 on the force the spring computed from its
+    # x = 0 in step 0; from step 2 on, F = -K x_(k-1) as with propagation
+    x, v, xs = X0, 0.0, [X0]
+    for k, h in enumerate(step_sizes(0.0, STOP, H)):
+        force = 0.0 if k < 2 else -K * xs[k - 1]
+        v = v + h * force / M
+        x = x + h * v
+        xs.append(x)
+    np.testing.assert_allclose(cols["mass.x"], xs, rtol=RTOL)
+    assert cols["mass.x"][1] == X0 and cols["mass.x"][2] == X0  # no force in the first two steps
+    _, _, propagated = run(mass_spring(mocks, tmp_path), tmp_path, algorithm="jacobi")
+    assert propagated["mass.x"][1] < X0
+
+
+def test_unknown_connection_start_is_refused(mocks, tmp_path):
+    with pytest.raises(ConfigurationError, match="unknown connection start 'ones'"):
+        Simulation(read_system(mass_spring(mocks, tmp_path)), RunSettings(connection_start="ones"))
+
+
 def test_linear_transformation_on_a_connection(mocks, tmp_path):
     ssd = make_system(tmp_path / "lt.ssd", {"mass": mocks["TsMockMass"], "spring": mocks["TsMockSpring"]},
                       [("mass.x", "spring.x", 2.0, 0.5)], {"spring.k": K, "mass.x0": X0}, stop_time=0.2)

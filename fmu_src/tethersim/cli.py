@@ -83,7 +83,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .master.system import ALGORITHMS, INTERPOLATIONS
+    from .master.system import ALGORITHMS, CONNECTION_STARTS, INTERPOLATIONS
 
     parser = _Parser(prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=0,
@@ -107,6 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-input", action="store_true", help="run without any input table")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default=None,
                    help="time-table interpolation (default linear)")
+    p.add_argument("--connection-start", choices=CONNECTION_STARTS, default="propagate",
+                   help="initial value of every connected input: its source's initial value (propagate, default) "
+                        "or 0.0 (zero, as fmpy.ssp starts; to reproduce such a master's run)")
     p.add_argument("--set", type=_assignment, action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
                    help="parameter or start value, over every parameter file (repeatable)")
     p.add_argument("--replace", type=_replacement, action="append", default=[], metavar="COMPONENT=FMU",
@@ -320,7 +323,7 @@ def cmd_run(args, parser) -> int:
         inputs=() if args.no_input else (None if args.input is None else tuple(args.input)),
         interpolation=args.interpolation, overrides=overrides, output=args.output,
         record=None if args.record is None else tuple(args.record),
-        progress={"auto": None, "on": True, "off": False}[args.progress])
+        progress={"auto": None, "on": True, "off": False}[args.progress], connection_start=args.connection_start)
     sim = Simulation(system, settings)
     previous = _terminate_as_interrupt()
     try:

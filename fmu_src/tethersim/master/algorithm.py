@@ -312,6 +312,15 @@ def propagate_initial_values(plan: Plan, slaves: dict[str, Slave], t0: float) ->
         dst.set_real(vr_array([dst.variables[cp.target[1]].valueReference]), 1, buf, t0)
 
 
+def zero_connected_inputs(plan: Plan, slaves: dict[str, Slave], t0: float) -> None:
+    """In initialisation mode: set every connected input to 0.0 instead of its source's value (the
+    start of masters that initialise every connector to zero, such as fmpy.ssp)."""
+    zero = real_array(1)
+    for cp in plan.couplings:
+        dst = slaves[cp.target[0]]
+        dst.set_real(vr_array([dst.variables[cp.target[1]].valueReference]), 1, zero, t0)
+
+
 class GaussSeidel:
     """Each slave in `plan.step_order` gets its inputs from the latest outputs, then steps.
 

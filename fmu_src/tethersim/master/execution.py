@@ -20,14 +20,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .algorithm import ALGORITHM_CLASSES, SETTABLE_CAUSALITIES, Plan, propagate_initial_values, resolve
+from .algorithm import (ALGORITHM_CLASSES, SETTABLE_CAUSALITIES, Plan, propagate_initial_values, resolve,
+                        zero_connected_inputs)
 from .errors import ConfigurationError, FMUStatusError, MasterError, UnitMismatchError
 from .inputs import TimeTable
 from .progress import Progress
 from .results import CsvRecorder, write_metadata
 from .slave import (REAL_TYPES, Slave, claim_fmu_logger, make_slave, read_fmu_description, real_array,
                     variable_unit, vr_array)
-from .system import ALGORITHMS, INTERPOLATIONS, SystemDescription
+from .system import ALGORITHMS, CONNECTION_STARTS, INTERPOLATIONS, SystemDescription
 
 LOG = logging.getLogger("tethersim.master")
 
@@ -58,7 +59,9 @@ class RunSettings:
 
     inputs: time tables (CSV) replacing the system's default table; overrides: hierarchical name
     -> value, applied over every parameter binding; record: variables to record (default: all
-    outputs); progress: None = only when stderr is a terminal.
+    outputs); progress: None = only when stderr is a terminal; connection_start: "propagate" (connected
+    inputs get their sources' initial values, in dependency order) or "zero" (every connected input
+    starts at 0.0, as fmpy.ssp does; to reproduce such a master's run).
     """
 
     start_time: float | None = None
@@ -71,6 +74,7 @@ class RunSettings:
     output: Path | None = None
     record: tuple[str, ...] | None = None
     progress: bool | None = None
+    connection_start: str = "propagate"
 
 
 @dataclass(frozen=True)
@@ -120,6 +124,9 @@ class Simulation:
         self.algorithm = settings.algorithm or exp.algorithm or "gauss-seidel"
         if self.algorithm not in ALGORITHMS:
             raise ConfigurationError(f"unknown algorithm {self.algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
+        if settings.connection_start not in CONNECTION_STARTS:
+            raise ConfigurationError(f"unknown connection start {settings.connection_start!r}; choose one of "
+                                     f"{', '.join(CONNECTION_STARTS)}")
         self.interpolation = settings.interpolation or exp.interpolation or "linear"
         if self.interpolation not in INTERPOLATIONS:
             raise ConfigurationError(f"unknown interpolation {self.interpolation!r}; choose one of "
@@ -264,6 +271,7 @@ class Simulation:
             "parameters": self.parameters,
             "overrides": dict(self.settings.overrides),
             "algorithm": self.algorithm,
+            "connection_start": self.settings.connection_start,
             "step_order": self.plan.step_order if self.algorithm == "gauss-seidel" else None,
             "start_time": self.start_time,
             "stop_time": self.stop_time,
@@ -384,7 +392,10 @@ class Simulation:
         evaluate_tables(self.start_time)
         for fn in drive_fns.values():
             fn(self.start_time)
-        propagate_initial_values(self.plan, slaves, self.start_time)
+        if self.settings.connection_start == "zero":
+            zero_connected_inputs(self.plan, slaves, self.start_time)
+        else:
+            propagate_initial_values(self.plan, slaves, self.start_time)
         for slave in slaves.values():
             slave.exit_initialization_mode(self.start_time)
         algorithm = ALGORITHM_CLASSES[self.algorithm](self.plan, slaves, drive_fns.get)

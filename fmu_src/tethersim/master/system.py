@@ -12,6 +12,8 @@ from pathlib import Path
 from typing import Any
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
+#: How connected inputs start (RunSettings.connection_start).
+CONNECTION_STARTS = ("propagate", "zero")
 INTERPOLATIONS = ("linear", "hold")
 
 
