@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tethersim.interop import export, osp, tether
+from tethersim.interop import export, osp, peers, tether
 
 pytestmark = pytest.mark.integration
 
@@ -97,46 +97,28 @@ def test_exported_system_connects_exactly_what_the_ssd_connects(exported):
         assert values["current_x"] == system.parameters["current_x"]
 
 
-def _run_master(system, out: Path, algorithm: str = "jacobi", manoeuvre: Path | None = None) -> dict[str, np.ndarray]:
+def _run_master(system, out: Path, algorithm: str = "jacobi", manoeuvre: Path | None = None,
+                connection_start: str = "propagate") -> dict[str, np.ndarray]:
     """Our master's run of `system` (no input table, or the `manoeuvre` table interpolated linearly)."""
     from tethersim.master import RunSettings, simulate
 
     record = tuple(STATES + CABLE_INPUTS + FORCES)
     simulate(system, RunSettings(stop_time=STOP, step_size=STEP, algorithm=algorithm,
                                  inputs=() if manoeuvre is None else (manoeuvre,), interpolation="linear",
-                                 output=out, record=record, progress=False))
+                                 output=out, record=record, progress=False, connection_start=connection_start))
     with open(out, newline="") as f:
         rows = list(csv.reader(f))
     columns = np.array(rows[1:], dtype=float).T
     return dict(zip(rows[0], columns))
 
 
-def _run_libcosim(path: Path) -> tuple[list[int], dict[str, np.ndarray]]:
+def _run_libcosim(path: Path, scenario: Path | None = None) -> tuple[list[int], dict[str, np.ndarray]]:
+    """libcosim's rows t_1 .. t_N (integer ns times) of the states, cable inputs and forces."""
     try:
-        from libcosimpy.CosimEnums import CosimVariableType
-        from libcosimpy.CosimExecution import CosimExecution
-        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-        from libcosimpy.CosimObserver import CosimObserver
-    except ImportError:
-        pytest.skip("libcosimpy is not installed (pip install libcosimpy; it is not in the test extra yet)")
-    log_output_level(CosimLogLevel.WARNING)
-    execution = CosimExecution.from_osp_config_file(str(path))
-    observer = CosimObserver.create_time_series(buffer_size=2 * N_STEPS)
-    execution.add_observer(observer)
-    index = {info.name.decode(): info.index for info in execution.slave_infos()}
-    refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for name, i in index.items()}
-    names = STATES + CABLE_INPUTS + FORCES
-    for name in names:
-        component, variable = name.split(".")
-        observer.start_time_series(index[component], refs[component][variable], CosimVariableType.REAL)
-    assert execution.step(N_STEPS)
-    series, times = {}, None
-    for name in names:
-        component, variable = name.split(".")
-        # from step 1: asked from step 0 for N+1 samples, libcosimpy 0.0.6 returns N (0..N-1)
-        times, _, values = observer.time_series_real_samples(index[component], refs[component][variable], 1, N_STEPS)
-        series[name] = np.array(values)
-    return times, series
+        run = peers.run_libcosim(path, STATES + CABLE_INPUTS + FORCES, STEP, N_STEPS, scenario)
+    except peers.PeerUnavailable as exc:
+        pytest.skip(str(exc))
+    return [round(t * 1e9) for t in run.times], run.series
 
 
 @pytest.mark.xfail(strict=True, reason=(
@@ -264,6 +246,36 @@ def test_fmpy_simulate_ssp_cannot_start_the_tether_system(exported, tmp_path):
     (tmp_path / "all.ssv").write_bytes(ssd.parameter_set_xml(written))
     with pytest.raises(FMICallException, match="fmi2DoStep failed with status 2 \\(discard\\)"):
         simulate_ssp(str(flat_ssp), stop_time=1.0, step_size=STEP, parameter_set=read_ssv(str(tmp_path / "all.ssv")))
+
+
+def test_fmpy_simulate_ssp_matches_the_master_with_zero_connection_start_in_the_tether_frame(exported, tmp_path):
+    """fmpy.ssp runs the system once the earth frame is centred on the tether point's start (then
+    "every connector starts at 0" is the true initial end position, peers.centred_on_tether_point).
+    The only difference left is by design: in the first step the vehicle gets no cable force. Our
+    master's Jacobi with connection_start="zero" does the same, and the two agree row by row (fmpy's
+    row k, labelled t_k, holds t_k+1: peers.run_fmpy_ssp relabels it). With our default start
+    (propagated initial values) the same comparison differs by far more than the tolerance."""
+    from tethersim.interop.bundle import export_system
+
+    _, system = exported
+    centred, offset = peers.centred_on_tether_point(system)
+    assert offset[2] > 29.0  # the vehicle starts 30 m deep: the standard frame puts its tether end far from 0
+    files = export_system(dataclasses.replace(centred, experiment=dataclasses.replace(system.experiment, input=None)),
+                          tmp_path / "export", STEP)
+    fmpy_run = peers.run_fmpy_ssp(files.ssp, files.parameter_set, STATES, STOP, STEP)
+    n = min(len(fmpy_run.times), N_STEPS)  # fmpy accumulates time: it may add a step at the end
+    np.testing.assert_allclose(fmpy_run.times[:n], STEP * np.arange(1, n + 1), rtol=0, atol=1e-9)
+    zero = _run_master(centred, tmp_path / "zero.csv", connection_start="zero")
+    propagated = _run_master(centred, tmp_path / "propagated.csv")
+    standard = _run_master(system, tmp_path / "standard.csv")
+    for name in STATES:
+        scale = np.max(np.abs(zero[name]))
+        gap = np.max(np.abs(zero[name][1:n + 1] - fmpy_run.series[name][:n]))
+        assert gap <= STATE_TOLERANCE * max(scale, 1e-300), f"{name}: {gap:.3e} against range {scale:.3e}"
+    gap_x = np.max(np.abs(propagated["vehicle.x"][1:n + 1] - fmpy_run.series["vehicle.x"][:n]))
+    assert gap_x > 1e-4 * np.max(np.abs(propagated["vehicle.x"]))
+    # and the centred frame is the standard motion translated
+    np.testing.assert_allclose(propagated["vehicle.z"], standard["vehicle.z"] - offset[2], rtol=0, atol=1e-9)
 
 
 def test_export_system_writes_one_folder_that_the_peers_load(exported, tmp_path):

@@ -13,7 +13,8 @@ Both read less of SSP than tethersim's master (measured on models/TetheredVehicl
   table drives), and ignores ParameterBindings (it takes one parameter set as an argument, names
   ``<component>.<variable>``).
 
-So the flat description declares exactly the connected connectors (kind and unit from the FMUs),
+So the flat description declares the connected connectors and every output (kind and unit from the
+FMUs; fmpy.ssp records only declared connectors, and unconnected outputs harm neither peer),
 connects element to element only, and binds each component's start values inline
 (``ssd:ParameterValues``); `parameter_set_xml` writes the same values as one prefixed set for fmpy.
 """
@@ -87,7 +88,8 @@ def flat_ssd_xml(system: OspSystem, models: Mapping[str, Model], name: str) -> b
                                   type="application/x-fmu-sharedlibrary")
         variables = models[simulator.name].fmu.variables
         connectors = ET.SubElement(component, f"{{{SSD}}}Connectors")
-        for variable in sorted(used[simulator.name]):
+        outputs = {n for n, v in variables.items() if v.causality == "output"}
+        for variable in sorted(used[simulator.name] | outputs):
             fmu_variable = variables[variable]
             connector = ET.SubElement(connectors, f"{{{SSD}}}Connector", name=variable, kind=fmu_variable.causality)
             attributes = {"unit": fmu_variable.unit} if fmu_variable.unit else {}
