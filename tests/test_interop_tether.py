@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tethersim.interop import export, osp, peers, tether
+from tethersim.interop import container, export, osp, peers, tether
 
 pytestmark = pytest.mark.integration
 
@@ -156,7 +156,6 @@ def test_fmucontainer_of_the_exported_system_matches_the_tethersim_master(export
     states agree to 4.4e-16 m (parallel) and 1.6e-16 of their range (sequential, 60 s)."""
     from fmpy import simulate_fmu
 
-    from tethersim.interop import container
 
     path, system = exported
     exe = Path(sys.executable).parent / "fmucontainer"
@@ -308,6 +307,34 @@ def test_export_system_writes_one_folder_that_the_peers_load(exported, tmp_path)
     log_output_level(CosimLogLevel.WARNING)
     assert CosimExecution.from_osp_config_file(str(files.osp_system)).step(2)
     assert CosimExecution.from_ssp_file(str(files.ssp), step_size=round(STEP * 1e9)).step(2)
+
+
+def test_exported_container_takes_the_manoeuvre_as_fmpy_input(exported, tmp_path):
+    """export_system exposes the inputs of the default experiment's table as container inputs; fmpy
+    drives them from the table (peers.container_input) and the parallel container then follows
+    tethersim's jacobi with the table. Measured: 2.2e-16 of range over 5 s at 0.1 s (bench_interop)."""
+    from tethersim.interop.bundle import export_system
+
+    _, system = exported
+    manoeuvre = MODELS / "manoeuvres" / "surge.csv"
+    with_table = dataclasses.replace(system, experiment=dataclasses.replace(system.experiment, input=manoeuvre))
+    files = export_system(with_table, tmp_path / "export", STEP)
+    description = json.loads(files.container.read_text())
+    assert [row[0] for row in description["input"]] == [f"vehicle_tau_{n}" for n in "XYZKMN"]
+    try:
+        fmu = peers.build_container(description, files.folder, tmp_path / "container")
+    except peers.PeerUnavailable as exc:
+        pytest.skip(str(exc))
+    outputs = {name: container.output_name(osp.Endpoint(*name.split("."))) for name in STATES}
+    run = peers.run_container(fmu, outputs, STOP, STEP, peers.container_input(manoeuvre, STOP))
+    master = _run_master(system, tmp_path / "master.csv", manoeuvre=manoeuvre)
+    np.testing.assert_allclose(run.times, master["time"], rtol=0, atol=1e-12)
+    for name in STATES:
+        scale = np.max(np.abs(master[name]))
+        gap = np.max(np.abs(master[name] - run.series[name]))
+        assert gap <= 1e-12 * max(scale, 1e-300), f"{name}: {gap:.3e} against range {scale:.3e}"
+    unforced = _run_master(system, tmp_path / "unforced.csv")
+    assert abs(master["vehicle.x"][-1] - unforced["vehicle.x"][-1]) > 0.1
 
 
 def test_cross_check_layout_of_both_fmus_resimulates_within_the_band(exported, tmp_path):

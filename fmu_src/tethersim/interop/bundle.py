@@ -11,9 +11,10 @@ The folder then holds the FMUs and, for each peer:
   cable, the tether connections become VariableGroupConnections;
 - SSP masters that read less of SSP (libcosim's SSP loader, fmpy.ssp): ``<name>.ssd``, ``<name>.ssp``
   (flat, see `tethersim.interop.ssd`) and ``<name>_parameters.ssv`` for fmpy.ssp;
-- fmu-manipulation-toolbox: ``<name>_container.json`` for ``fmucontainer -container``;
+- fmu-manipulation-toolbox: ``<name>_container.json`` for ``fmucontainer -container`` (the inputs the
+  default experiment's time table drives are exposed as container inputs, ``<component>_<variable>``);
 - the default experiment's time table (manoeuvre), if any, as a libcosim scenario
-  ``<name>_scenario.json`` (`tethersim.interop.scenario`); the SSP and container files carry none.
+  ``<name>_scenario.json`` (`tethersim.interop.scenario`); the SSP and container files carry no table.
 """
 from __future__ import annotations
 
@@ -90,11 +91,17 @@ def export_system(system: Any, out_dir: Path, step_size: float | None = None,
     if container_outputs is None:
         container_outputs = [f"{s}.{v.name}" for s, m in models.items() for v in m.fmu.variables.values()
                              if v.causality == "output"]
-    description = container.container_description(grouped, container_outputs, f"{name}Container.fmu", models)
+    experiment = system.experiment
+    table_columns = ()
+    if experiment.input is not None:
+        from tethersim.master.inputs import TimeTable
+
+        table_columns = tuple(TimeTable.from_csv(experiment.input, experiment.interpolation or "linear").columns)
+    description = container.container_description(grouped, container_outputs, f"{name}Container.fmu", models,
+                                                   inputs=table_columns)
     container_path = out_dir / f"{name}_container.json"
     container_path.write_text(json.dumps(description, indent=2) + "\n")
     scenario_path = None
-    experiment = system.experiment
     if experiment.input is not None and experiment.stop_time is not None:
         from .scenario import write_scenario
 

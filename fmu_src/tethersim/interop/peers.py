@@ -18,6 +18,8 @@ Every runner raises PeerUnavailable (with the reason) when the peer is not insta
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -128,6 +130,25 @@ def build_container(description: Mapping, fmu_dir: Path, work_dir: Path) -> Path
     return Path(fmu_dir) / description["name"]
 
 
+def container_input(table_path: Path, stop_time: float) -> np.ndarray:
+    """A tethersim time table (linear) as fmpy's structured input array for a container FMU whose
+    inputs expose the table's columns (names as tethersim.interop.container.output_name gives them):
+    the table's rows plus one at stop_time, so fmpy interpolates exactly as the table does."""
+    from tethersim.interop.container import output_name
+    from tethersim.interop.osp import Endpoint
+    from tethersim.master.inputs import TimeTable
+
+    table = TimeTable.from_csv(table_path, "linear")
+    times = np.unique(np.concatenate([table.times, [stop_time]]))
+    values = np.zeros(len(table.columns))
+    rows = []
+    for t in times:
+        table.evaluate(float(t), values)
+        rows.append((float(t), *values.tolist()))
+    names = [output_name(Endpoint(*_split(c))) for c in table.columns]
+    return np.array(rows, dtype=[("time", np.float64)] + [(n, np.float64) for n in names])
+
+
 def run_container(fmu: Path, outputs: Mapping[str, str], stop_time: float, step_size: float,
                   inputs: np.ndarray | None = None) -> PeerRun:
     """fmpy.simulate_fmu of a container FMU, output every step. outputs: `component.variable` ->
@@ -136,8 +157,9 @@ def run_container(fmu: Path, outputs: Mapping[str, str], stop_time: float, step_
     from fmpy import simulate_fmu
 
     wall0 = time.perf_counter()
-    result = simulate_fmu(str(fmu), stop_time=stop_time, step_size=step_size, output_interval=step_size,
-                          output=list(outputs.values()), input=inputs)
+    with contextlib.redirect_stdout(io.StringIO()):  # fmpy prints a line per container input not in `inputs`
+        result = simulate_fmu(str(fmu), stop_time=stop_time, step_size=step_size, output_interval=step_size,
+                              output=list(outputs.values()), input=inputs)
     wall = time.perf_counter() - wall0
     series = {name: np.array(result[column]) for name, column in outputs.items()}
     return PeerRun("fmucontainer + fmpy", _version("fmu-manipulation-toolbox"), np.array(result["time"]), series, wall)
