@@ -156,7 +156,6 @@ def test_fmucontainer_of_the_exported_system_matches_the_tethersim_master(export
     states agree to 4.4e-16 m (parallel) and 1.6e-16 of their range (sequential, 60 s)."""
     from fmpy import simulate_fmu
 
-
     path, system = exported
     exe = Path(sys.executable).parent / "fmucontainer"
     if not exe.is_file():
