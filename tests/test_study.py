@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -145,3 +147,168 @@ def test_unknown_manoeuvre_is_refused_by_the_parser(capsys):
     assert exc.value.code == cli.EXIT_USAGE
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "invalid choice: 'loop'" in err[0]
+
+
+# -- the opt-in third case: quasi-static vs dynamic cable (StudySettings.dynamic, --dynamic-cable) ---------
+needs_moordyn = pytest.mark.skipif(importlib.util.find_spec("moordyn") is None,
+                                   reason="the dynamic cable (LumpedMassCable.fmu) needs the package moordyn")
+DYNAMIC_STOP = 6.0   # [s] thrust ramp (2 s) and 4 s of heave: the last third is 4..6 s
+TAB_RED = (214, 39, 40)   # matplotlib's tab:red, the dynamic case's colour in the figures
+
+
+def _pixels_of(path, rgb) -> int:
+    import matplotlib.image as mpimg
+
+    image = np.round(mpimg.imread(path)[..., :3] * 255).astype(int)
+    return int(np.sum(np.all(image == np.array(rgb), axis=-1)))
+
+
+@pytest.fixture(scope="module")
+def dynamic_result(models, tmp_path_factory):
+    # LumpedMassCable.fmu is not in `models` yet: the study builds it there, as it does for the default
+    return study.run_study(tmp_path_factory.mktemp("dynamic"), study.StudySettings(
+        models=models, manoeuvres=("heave",), stop_time=DYNAMIC_STOP, shape_instants=2, dynamic=True))
+
+
+@needs_moordyn
+def test_dynamic_case_writes_its_runs_and_records_its_fmu(dynamic_result, models):
+    out = dynamic_result.out_dir
+    assert dynamic_result.cases == ("without_cable", "with_cable", study.DYNAMIC_CASE)
+    assert dynamic_result.dynamic_cable == (models / study.DYNAMIC_FMU).resolve()
+    for case in dynamic_result.cases:
+        meta = json.loads((out / "runs" / f"heave_{case}.json").read_text())
+        assert meta["status"] == "completed" and meta["stop_time"] == DYNAMIC_STOP
+    meta = json.loads((out / "runs" / f"heave_{study.DYNAMIC_CASE}.json").read_text())
+    assert meta["components"]["cable"]["source"].endswith(study.DYNAMIC_FMU)
+    assert meta["components"]["vehicle"]["source"].endswith("UnderwaterVehicle.fmu")
+    summary = json.loads(dynamic_result.summary.read_text())
+    assert set(summary["runs"]) == {f"heave_{c}" for c in dynamic_result.cases}
+    assert study.DYNAMIC_CASE in summary["cases"]
+    assert summary["dynamic_cable"]["fmu"] == str(dynamic_result.dynamic_cable)
+    assert summary["dynamic_cable"]["guid"] == meta["components"]["cable"]["guid"]
+    assert summary["shape_force_mismatch"] < 1e-5     # the shapes are still those of the quasi-static runs
+    assert sorted(p.name for p in dynamic_result.figures) == sorted(FIGURES)
+    md = dynamic_result.table_md.read_text()
+    assert "| with dynamic cable | dynamic - quasi-static |" in md
+    assert md.count("\n| ") == 1 + len(dynamic_result.rows)
+    assert all(line.count("|") == 9 for line in md.splitlines() if line.startswith("| "))   # 8 columns
+
+
+@needs_moordyn
+def test_dynamic_case_is_its_own_line_in_the_figures(dynamic_result, result):
+    for path in dynamic_result.figures:
+        if path.name != "cable_shapes.png":    # the shapes are the quasi-static ones
+            assert _pixels_of(path, TAB_RED) > 0, path.name   # measured 33 (plan view) to thousands
+    for path in result.figures:               # the default study draws nothing in that colour
+        assert _pixels_of(path, TAB_RED) == 0, path.name
+
+
+@needs_moordyn
+def test_dynamic_table_numbers_come_from_the_result_csvs(dynamic_result):
+    with open(dynamic_result.table_csv, newline="") as f:
+        listed = list(csv.DictReader(f))
+    assert tuple(listed[0]) == study.TABLE_COLUMNS + study.DYNAMIC_COLUMNS
+    rows = {(r["manoeuvre"], r["quantity"]): r for r in listed}
+    runs = {c: study.load_run(dynamic_result.out_dir / "runs" / f"heave_{c}.csv") for c in dynamic_result.cases}
+    qs, dyn = runs["with_cable"], runs[study.DYNAMIC_CASE]
+
+    def value(quantity, column):
+        return float(rows["heave", quantity][column])
+
+    # recomputed here from the CSV columns, independently of study.run_metrics
+    for name, quantity in (("end", "at the vehicle"), ("top", "at the top")):
+        peak_qs, peak_dyn = qs[f"cable.{name}_tension"].max(), dyn[f"cable.{name}_tension"].max()
+        assert value(f"max cable tension {quantity}", "with_dynamic_cable") == pytest.approx(peak_dyn, rel=1e-12)
+        assert value(f"max cable tension {quantity}", "dynamic_minus_quasi_static") == \
+            pytest.approx(peak_dyn - peak_qs, rel=1e-9, abs=1e-12)
+        assert value(f"peak tension overshoot {quantity}, dynamic over quasi-static", "dynamic_minus_quasi_static") \
+            == pytest.approx(100 * (peak_dyn / peak_qs - 1), rel=1e-9, abs=1e-12)
+        late = dyn["time"] >= 2 * DYNAMIC_STOP / 3
+        assert value(f"mean cable tension {quantity}, last third", "with_dynamic_cable") == \
+            pytest.approx(np.mean(dyn[f"cable.{name}_tension"][late]), rel=1e-12)
+    for axis, quantity in zip("xyz", ("final north x", "final east y", "final depth z")):
+        assert value(quantity, "with_dynamic_cable") == dyn[f"vehicle.{axis}"][-1]
+        assert value(quantity, "dynamic_minus_quasi_static") == \
+            pytest.approx(dyn[f"vehicle.{axis}"][-1] - qs[f"vehicle.{axis}"][-1], rel=1e-9, abs=1e-12)
+    final = [np.array([r[f"vehicle.{a}"][-1] for a in "xyz"]) for r in (qs, dyn)]
+    assert value("final position, dynamic vs quasi-static cable", "dynamic_minus_quasi_static") == \
+        pytest.approx(np.linalg.norm(final[1] - final[0]), rel=1e-12)
+    late = dyn["time"] >= 2 * DYNAMIC_STOP / 3
+    speed = np.mean(np.hypot(np.hypot(dyn["vehicle.u"], dyn["vehicle.v"]), dyn["vehicle.w"])[late])
+    assert value("speed over ground, last third", "with_dynamic_cable") == pytest.approx(speed, rel=1e-12)
+    for (m, q), r in rows.items():
+        if r["with_cable"] and r["with_dynamic_cable"]:
+            assert float(r["dynamic_minus_quasi_static"]) == pytest.approx(
+                float(r["with_dynamic_cable"]) - float(r["with_cable"]), rel=1e-9, abs=1e-12), (m, q)
+    # the without/with part of the table is the default study's
+    assert rows["heave", "max cable tension at the vehicle"]["without_cable"] == ""
+    assert value("distance travelled", "difference") == pytest.approx(
+        value("distance travelled", "with_cable") - value("distance travelled", "without_cable"), rel=1e-9)
+
+
+@needs_moordyn
+def test_both_cables_start_alike_and_the_dynamic_one_pulls_less_once_the_vehicle_moves(dynamic_result):
+    """Heave in the 0.3 m/s current: the lumped-mass cable starts from the quasi-static shape (its FMU
+    settles it there), so at t0 both give the same tension at the vehicle; measured 2.7474 N quasi-static
+    and 2.7500 N lumped (0.1 %), hence 1 %. Once the vehicle drifts and dives, the lumped cable's lower
+    part moves with it through the water while the quasi-static cable keeps the drag of a cable at rest:
+    over the last third the mean tension at the vehicle measured 0.57 N lumped against 2.74 N
+    quasi-static (6 s, step 0.1 s; at 10 s 0.59 against 2.74 N, the same to 1 % with steps 0.1, 0.05 and
+    0.02 s), hence the factor 0.5."""
+    qs = study.load_run(dynamic_result.out_dir / "runs" / "heave_with_cable.csv")
+    dyn = study.load_run(dynamic_result.out_dir / "runs" / f"heave_{study.DYNAMIC_CASE}.csv")
+    start = qs["cable.end_tension"][0], dyn["cable.end_tension"][0]
+    assert start[1] == pytest.approx(start[0], rel=0.01)
+    late = study.late_rows(qs["time"])
+    means = qs["cable.end_tension"][late].mean(), dyn["cable.end_tension"][late].mean()
+    assert means[1] < 0.5 * means[0], means
+
+
+@needs_moordyn
+def test_command_line_dynamic_cable_runs_a_short_study(models, dynamic_result, tmp_path, capsys):
+    out = tmp_path / "s"
+    assert cli.main(["study", "--models", str(models), "--output-dir", str(out), "--stop-time", "0.5",
+                     "--manoeuvres", "heave", "--shapes", "1", "--dynamic-cable"]) == cli.EXIT_OK
+    stdout = capsys.readouterr().out
+    assert "| with dynamic cable | dynamic - quasi-static |" in stdout and "study: 3 runs in" in stdout
+    summary = json.loads((out / "study.json").read_text())
+    assert summary["dynamic_cable"]["fmu"] == str((models / study.DYNAMIC_FMU).resolve())
+
+
+def test_dynamic_cable_option_takes_an_optional_fmu():
+    assert _parser().parse_args(["study"]).dynamic_cable is False
+    assert _parser().parse_args(["study", "--dynamic-cable"]).dynamic_cable is True
+    args = _parser().parse_args(["study", "--dynamic-cable", "other.fmu", "--manoeuvres", "heave"])
+    assert args.dynamic_cable == Path("other.fmu") and args.manoeuvres == ["heave"]
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_dynamic_cable_fmu_that_is_not_there_gives_one_line(models, tmp_path, capsys):
+    code = cli.main(["study", "--models", str(models), "--output-dir", str(tmp_path / "s"),
+                     "--dynamic-cable", str(tmp_path / "nothing.fmu")])
+    assert code == cli.EXIT_ERROR
+    assert "dynamic cable FMU not found" in _one_error_line(capsys)
+    assert not (tmp_path / "s").exists()   # refused before anything ran
+
+
+def test_dynamic_cable_fmu_with_another_interface_gives_one_line(models, tmp_path, capsys):
+    code = cli.main(["study", "--models", str(models), "--output-dir", str(tmp_path / "s"),
+                     "--dynamic-cable", str(models / "UnderwaterVehicle.fmu")])
+    assert code == cli.EXIT_ERROR
+    line = _one_error_line(capsys)
+    assert "--replace cable=" in line and "cannot stand in for UmbilicalCable.fmu" in line
+
+
+def test_dynamic_cable_without_moordyn_gives_one_line(models, tmp_path, capsys, monkeypatch):
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a, **k: None if name == "moordyn" else real_find_spec(name, *a, **k))
+    code = cli.main(["study", "--models", str(models), "--output-dir", str(tmp_path / "s"), "--dynamic-cable"])
+    assert code == cli.EXIT_ERROR
+    line = _one_error_line(capsys)
+    assert "needs the Python package 'moordyn'" in line and "pip install moordyn" in line

@@ -11,6 +11,15 @@ Written into the output folder:
     differences.csv, differences.md                    the table of the differences (long form)
     study.json                                         settings, files, wall times
 
+Opt-in third case (StudySettings.dynamic, `tethersim study --dynamic-cable [FMU]`): quasi-static vs
+dynamic cable. TetheredVehicle.ssd runs once more with the `cable` component taken from another FMU with
+the UmbilicalCable interface (default models/LumpedMassCable.fmu, MoorDyn's lumped-mass cable, built
+when missing or out of date), through the same replacement as `tethersim run --replace` (interface
+checked first). It adds runs/<manoeuvre>_with_dynamic_cable.csv/.json, its own line in every figure,
+and the table columns with_dynamic_cable and dynamic_minus_quasi_static (DYNAMIC_COLUMNS) with rows for
+the final position, the tension peaks and their overshoot (dynamic_rows). The cable shapes stay those of
+the quasi-static runs: the replacement FMU reports no node positions.
+
 Every number of the table is computed from the result CSVs (functions `run_metrics` and
 `differences`). The cable shapes are the cable core's CableSolution.shape at the recorded end and top
 positions, current and length, with the cable parameters the FMU reported (run JSON); the force of
@@ -33,7 +42,11 @@ from pathlib import Path
 MANOEUVRES = ("surge", "heave", "sway", "turning")
 #: case name -> system file (in the models folder)
 CASES = {"without_cable": "VehicleOnly.ssd", "with_cable": "TetheredVehicle.ssd"}
-CASE_LABELS = {"without_cable": "without cable", "with_cable": "with cable"}
+#: The opt-in third case: the system of "with_cable" with its `cable` component from DYNAMIC_FMU (or another FMU).
+DYNAMIC_CASE = "with_dynamic_cable"
+#: Default FMU of the dynamic case, in the models folder; built there by tethersim.fmubuild (OPTIONAL_SPECS).
+DYNAMIC_FMU = "LumpedMassCable.fmu"
+CASE_LABELS = {"without_cable": "without cable", "with_cable": "with cable", DYNAMIC_CASE: "with dynamic cable"}
 #: Inputs of the cable recorded besides all outputs, to recompute the cable shape afterwards.
 CABLE_INPUTS = ("end_x", "end_y", "end_z", "top_x", "top_y", "top_z", "current_x", "current_y", "current_z", "length")
 #: Points along the cable in cable_shapes.png.
@@ -41,8 +54,11 @@ SHAPE_POINTS = 60
 #: The "late" part of a run, over which speeds are averaged: t >= t0 + LATE_FRACTION (T - t0).
 LATE_FRACTION = 2.0 / 3.0
 TABLE_COLUMNS = ("manoeuvre", "quantity", "unit", "without_cable", "with_cable", "difference")
+#: Columns added to TABLE_COLUMNS by the dynamic case: its value, and with_dynamic_cable - with_cable.
+DYNAMIC_COLUMNS = ("with_dynamic_cable", "dynamic_minus_quasi_static")
 
-_STYLE = {"without_cable": dict(color="0.45", ls="--", lw=1.4), "with_cable": dict(color="tab:blue", ls="-", lw=1.6)}
+_STYLE = {"without_cable": dict(color="0.45", ls="--", lw=1.4), "with_cable": dict(color="tab:blue", ls="-", lw=1.6),
+          DYNAMIC_CASE: dict(color="tab:red", ls="-", lw=1.2)}
 
 
 @dataclass(frozen=True)
@@ -52,7 +68,9 @@ class StudySettings:
     models: folder holding TetheredVehicle.ssd, VehicleOnly.ssd, their .ssv and manoeuvres/<name>.csv
     (None: the project's models/); manoeuvres: names of tables in manoeuvres/; shape_instants: number of
     instants, evenly spaced over the run (ends included), at which cable shapes are drawn; build: build the
-    FMUs into `models` first when missing or out of date."""
+    FMUs into `models` first when missing or out of date; dynamic: also run the dynamic-cable case (module
+    docstring) with the cable FMU dynamic_cable (None: `models`/DYNAMIC_FMU, built when missing or out of
+    date if `build`)."""
 
     models: Path | None = None
     manoeuvres: tuple[str, ...] = MANOEUVRES
@@ -61,12 +79,16 @@ class StudySettings:
     algorithm: str | None = None
     shape_instants: int = 4
     build: bool = True
+    dynamic: bool = False
+    dynamic_cable: Path | None = None
 
 
 @dataclass(frozen=True)
 class StudyResult:
     """runs: {(manoeuvre, case): results CSV}; figures: PNG paths; table_csv, table_md: the differences;
-    rows: the table as dicts (TABLE_COLUMNS, None for an empty cell); wall_time [s] of the whole study."""
+    rows: the table as dicts (TABLE_COLUMNS, + DYNAMIC_COLUMNS with the dynamic case; None for an empty
+    cell); wall_time [s] of the whole study; cases: the case names run; dynamic_cable: the cable FMU of the
+    dynamic case (None without it)."""
 
     out_dir: Path
     runs: dict
@@ -76,6 +98,8 @@ class StudyResult:
     summary: Path
     rows: list
     wall_time: float
+    cases: tuple = tuple(CASES)
+    dynamic_cable: Path | None = None
 
 
 # -- runs ------------------------------------------------------------------------------------------------
@@ -87,6 +111,46 @@ def _ensure_fmus(models: Path, systems) -> None:
     if cli._stale(models, fmus):
         print(f"building the FMUs into {models} ...", file=sys.stderr)
         cli._fmubuild().build_all(models)
+
+
+def _dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
+    """The cable FMU of the dynamic case, ready to run: settings.dynamic_cable, else models/DYNAMIC_FMU,
+    which (when settings.build) is built there by tethersim.fmubuild when missing or built from other
+    sources. Raises ConfigurationError (one line) when the Python package the model needs in the host is
+    not installed (moordyn for LumpedMassCable) or the build fails, SystemFileError when the FMU is absent
+    or unreadable."""
+    import importlib.util
+
+    from . import cli
+    from .master import ConfigurationError, MasterError, SystemFileError
+    from .master.slave import read_fmu_description
+
+    default = models / DYNAMIC_FMU
+    fmu = Path(settings.dynamic_cable) if settings.dynamic_cable is not None else default
+    ours = fmu.resolve() == default.resolve()
+    try:
+        fmubuild = cli._fmubuild()
+    except MasterError:
+        fmubuild = None     # no builder here: run the FMU that is there
+    if ours or fmu.is_file():
+        cosim = None if ours else read_fmu_description(fmu).coSimulation   # None: model exchange only (refused later)
+        identifier = Path(DYNAMIC_FMU).stem if ours else getattr(cosim, "modelIdentifier", None)
+        spec = next((s for s in getattr(fmubuild, "OPTIONAL_SPECS", ()) if s.model_identifier == identifier), None)
+        if spec is not None and spec.requires and importlib.util.find_spec(spec.requires) is None:
+            raise ConfigurationError(f"the dynamic cable {fmu.name} needs the Python package {spec.requires!r}, "
+                                     f"which is not installed (pip install {spec.requires})")
+        if ours and settings.build and spec is not None and (
+                not fmu.is_file() or read_fmu_description(fmu).guid != fmubuild.expected_guid(spec)):
+            print(f"building {fmu} ...", file=sys.stderr)
+            try:
+                fmubuild.build_fmu(spec, models)
+            except fmubuild.FmuBuildError as e:
+                lines = str(e).strip().splitlines() or [type(e).__name__]
+                raise ConfigurationError(f"building {fmu.name} failed: {lines[0].strip()}") from None
+    if not fmu.is_file():
+        how = "run tethersim build, or leave out --no-build" if ours else "give the path of a built FMU"
+        raise SystemFileError(f"dynamic cable FMU not found: {fmu} ({how})")
+    return fmu
 
 
 def _run_one(system, table: Path, settings: StudySettings, csv_path: Path):
@@ -135,11 +199,15 @@ def run_metrics(run: dict) -> dict:
     last third of the run (t >= t0 + 2/3 (T - t0)), which averages out the oscillation of a turn or of a
     cable-induced pitch; late_water_speed [m/s] the same for the speed through the water (water_speed);
     depth_change [m] z(T) - z(0); heading_change [deg] unwrapped psi(T) - psi(0); max_roll, max_pitch
-    [deg] max |phi|, |theta|; max_end_tension, max_top_tension [N] (None without cable)."""
+    [deg] max |phi|, |theta|; max_end_tension, max_top_tension [N]; start_end_tension [N] the tension at
+    the vehicle in the first row; late_end_tension, late_top_tension [N] mean tensions over the last third
+    (the tensions None without cable)."""
     import numpy as np
 
     p = np.column_stack([run["vehicle.x"], run["vehicle.y"], run["vehicle.z"]])
     psi = np.unwrap(run["vehicle.psi"])
+    cable = "cable.end_tension" in run
+    late = late_rows(run["time"])
     return {
         "distance": float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))),
         "late_speed": float(np.mean(speed(run)[late_rows(run["time"])])),
@@ -149,8 +217,11 @@ def run_metrics(run: dict) -> dict:
         "heading_change": math.degrees(psi[-1] - psi[0]),
         "max_roll": math.degrees(float(np.max(np.abs(run["vehicle.phi"])))),
         "max_pitch": math.degrees(float(np.max(np.abs(run["vehicle.theta"])))),
-        "max_end_tension": float(np.max(run["cable.end_tension"])) if "cable.end_tension" in run else None,
-        "max_top_tension": float(np.max(run["cable.top_tension"])) if "cable.top_tension" in run else None,
+        "max_end_tension": float(np.max(run["cable.end_tension"])) if cable else None,
+        "max_top_tension": float(np.max(run["cable.top_tension"])) if cable else None,
+        "start_end_tension": float(run["cable.end_tension"][0]) if cable else None,
+        "late_end_tension": float(np.mean(run["cable.end_tension"][late])) if cable else None,
+        "late_top_tension": float(np.mean(run["cable.top_tension"][late])) if cable else None,
     }
 
 
@@ -159,57 +230,106 @@ def late_rows(t):
     return t >= t[0] + LATE_FRACTION * (t[-1] - t[0])
 
 
-def differences(manoeuvre: str, without: dict, with_: dict) -> list:
+def differences(manoeuvre: str, without: dict, with_: dict, dynamic: dict | None = None) -> list:
     """Rows of the table (dicts over TABLE_COLUMNS) for one manoeuvre from the two runs' run_metrics.
 
     difference = with - without; speed loss [%] = 100 (1 - late speed with / without), over ground and
     through the water; final position
-    difference [m] = |p_with(T) - p_without(T)|, split into its horizontal part (drift) and depth."""
-    def row(quantity, unit, a=None, b=None, diff=None):
+    difference [m] = |p_with(T) - p_without(T)|, split into its horizontal part (drift) and depth.
+    With the dynamic case's run_metrics `dynamic`, the rows have the DYNAMIC_COLUMNS too
+    (with_dynamic_cable for the quantities of one run, dynamic_minus_quasi_static = with_dynamic_cable -
+    with_cable) and dynamic_rows follow."""
+    def row(quantity, unit, key=None, diff=None):
+        a, b = (without[key], with_[key]) if key else (None, None)
         if diff is None and a is not None and b is not None:
             diff = b - a
-        return dict(zip(TABLE_COLUMNS, (manoeuvre, quantity, unit, a, b, diff)))
+        values = dict(zip(TABLE_COLUMNS, (manoeuvre, quantity, unit, a, b, diff)))
+        if dynamic is not None:
+            c = dynamic[key] if key else None
+            values.update(zip(DYNAMIC_COLUMNS, (c, c - b if c is not None and b is not None else None)))
+        return values
 
     pa, pb = without["final_position"], with_["final_position"]
     horizontal = math.hypot(pb[0] - pa[0], pb[1] - pa[1])
     def loss(key):
         return 100.0 * (1.0 - with_[key] / without[key]) if without[key] > 0 else None
 
-    return [
-        row("distance travelled", "m", without["distance"], with_["distance"]),
-        row("speed over ground, last third", "m/s", without["late_speed"], with_["late_speed"]),
-        row("speed through the water, last third", "m/s", without["late_water_speed"], with_["late_water_speed"]),
+    rows = [
+        row("distance travelled", "m", "distance"),
+        row("speed over ground, last third", "m/s", "late_speed"),
+        row("speed through the water, last third", "m/s", "late_water_speed"),
         row("speed loss over ground", "%", diff=loss("late_speed")),
         row("speed loss through the water", "%", diff=loss("late_water_speed")),
         row("final position difference", "m", diff=math.dist(pa, pb)),
         row("horizontal drift", "m", diff=horizontal),
-        row("depth change", "m", without["depth_change"], with_["depth_change"]),
-        row("heading change", "deg", without["heading_change"], with_["heading_change"]),
-        row("max roll", "deg", without["max_roll"], with_["max_roll"]),
-        row("max pitch", "deg", without["max_pitch"], with_["max_pitch"]),
-        row("max cable tension at the vehicle", "N", None, with_["max_end_tension"]),
-        row("max cable tension at the top", "N", None, with_["max_top_tension"]),
+        row("depth change", "m", "depth_change"),
+        row("heading change", "deg", "heading_change"),
+        row("max roll", "deg", "max_roll"),
+        row("max pitch", "deg", "max_pitch"),
+        row("max cable tension at the vehicle", "N", "max_end_tension"),
+        row("max cable tension at the top", "N", "max_top_tension"),
+    ]
+    return rows if dynamic is None else rows + dynamic_rows(manoeuvre, without, with_, dynamic)
+
+
+def dynamic_rows(manoeuvre: str, without: dict, with_: dict, dynamic: dict) -> list:
+    """The rows only the dynamic case has (dicts over TABLE_COLUMNS + DYNAMIC_COLUMNS), from run_metrics:
+    final north, east, depth [m] of each run; final position, dynamic vs quasi-static [m] = |p_dyn(T) -
+    p_with(T)|; the tension at the vehicle in the first row [N] (both cables start from the same
+    quasi-static shape); mean tensions over the last third [N]; peak tension overshoot [%] = 100 (max
+    tension dynamic / quasi-static - 1), at the vehicle and at the top (the max of each run is in the rows
+    of `differences`)."""
+    def row(quantity, unit, a=None, b=None, c=None, dyn_diff=None):
+        diff = b - a if a is not None and b is not None else None
+        if dyn_diff is None and b is not None and c is not None:
+            dyn_diff = c - b
+        return dict(zip(TABLE_COLUMNS + DYNAMIC_COLUMNS, (manoeuvre, quantity, unit, a, b, diff, c, dyn_diff)))
+
+    def overshoot(key):
+        return 100.0 * (dynamic[key] / with_[key] - 1.0) if with_[key] > 0 else None
+
+    p0, p1, p2 = without["final_position"], with_["final_position"], dynamic["final_position"]
+    return [
+        *(row(f"final {axis}", "m", p0[i], p1[i], p2[i]) for i, axis in enumerate(("north x", "east y", "depth z"))),
+        row("final position, dynamic vs quasi-static cable", "m", dyn_diff=math.dist(p1, p2)),
+        row("cable tension at the vehicle at the start", "N", None, with_["start_end_tension"],
+            dynamic["start_end_tension"]),
+        row("mean cable tension at the vehicle, last third", "N", None, with_["late_end_tension"],
+            dynamic["late_end_tension"]),
+        row("mean cable tension at the top, last third", "N", None, with_["late_top_tension"],
+            dynamic["late_top_tension"]),
+        row("peak tension overshoot at the vehicle, dynamic over quasi-static", "%",
+            dyn_diff=overshoot("max_end_tension")),
+        row("peak tension overshoot at the top, dynamic over quasi-static", "%",
+            dyn_diff=overshoot("max_top_tension")),
     ]
 
 
-def _write_table(rows: list, csv_path: Path, md_path: Path, settings_line: str) -> None:
+def _write_table(rows: list, csv_path: Path, md_path: Path, settings_line: str, dynamic_fmu: str | None = None) -> None:
+    """The table as CSV (full precision) and Markdown; dynamic_fmu: name of the dynamic case's cable FMU
+    (None: no dynamic case, the columns are TABLE_COLUMNS only)."""
+    columns = TABLE_COLUMNS if dynamic_fmu is None else TABLE_COLUMNS + DYNAMIC_COLUMNS
     with open(csv_path, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(TABLE_COLUMNS)
+        writer.writerow(columns)
         for r in rows:
             # full precision (shortest round-trip repr): the CSV is data, the Markdown is for reading
             writer.writerow(["" if r[c] is None else (repr(r[c]) if isinstance(r[c], float) else r[c])
-                             for c in TABLE_COLUMNS])
+                             for c in columns])
 
     def cell(v):
         return "–" if v is None else f"{v:.3g}" if abs(v) < 1e3 else f"{v:.0f}"
 
-    lines = [f"Differences caused by the cable ({settings_line}); difference = with - without.", "",
-             "| manoeuvre | quantity | unit | without cable | with cable | difference |",
-             "|---|---|---|---:|---:|---:|"]
+    title = f"Differences caused by the cable ({settings_line}); difference = with - without."
+    header = "| manoeuvre | quantity | unit | without cable | with cable | difference |"
+    if dynamic_fmu is not None:
+        title += (f" Dynamic cable: {dynamic_fmu}; dynamic - quasi-static = with dynamic cable - with cable "
+                  "(the quasi-static one).")
+        header += " with dynamic cable | dynamic - quasi-static |"
+    lines = [title, "", header, "|---|---|---|" + "---:|" * (len(columns) - 3)]
     for r in rows:
-        lines.append(f"| {r['manoeuvre']} | {r['quantity']} | {r['unit']} | {cell(r['without_cable'])} | "
-                     f"{cell(r['with_cable'])} | {cell(r['difference'])} |")
+        lines.append("| " + " | ".join([r["manoeuvre"], r["quantity"], r["unit"]]
+                                       + [cell(r[c]) for c in columns[3:]]) + " |")
     md_path.write_text("\n".join(lines) + "\n")
 
 
@@ -249,6 +369,19 @@ def _pyplot():
     return plt
 
 
+def _cases(runs: dict) -> list:
+    """The cases present in runs ({(manoeuvre, case): run}), in the order without, with, dynamic."""
+    present = {case for _, case in runs}
+    return [case for case in (*CASES, DYNAMIC_CASE) if case in present]
+
+
+def _label(case: str, runs: dict) -> str:
+    """Legend label; "with cable" says quasi-static when a dynamic cable is drawn beside it."""
+    if case == "with_cable" and DYNAMIC_CASE in _cases(runs):
+        return "with quasi-static cable"
+    return CASE_LABELS[case]
+
+
 def _legend(fig, axes):
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False, fontsize=10)
@@ -276,21 +409,22 @@ def plot_trajectories_3d(runs: dict, manoeuvres, path: Path) -> Path:
     fig = plt.figure(figsize=(6.2 * cols, 5.2 * rows))
     for k, m in enumerate(manoeuvres):
         ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
-        for case in CASES:
+        for case in _cases(runs):
             r = runs[m, case]
-            ax.plot(r["vehicle.y"], r["vehicle.x"], r["vehicle.z"], label=CASE_LABELS[case], **_STYLE[case])
+            ax.plot(r["vehicle.y"], r["vehicle.x"], r["vehicle.z"], label=_label(case, runs), **_STYLE[case])
             ax.scatter([r["vehicle.y"][-1]], [r["vehicle.x"][-1]], [r["vehicle.z"][-1]], s=18,
                        color=_STYLE[case]["color"])
         r0 = runs[m, "without_cable"]
         ax.scatter([r0["vehicle.y"][0]], [r0["vehicle.x"][0]], [r0["vehicle.z"][0]], s=25, color="k", marker="o",
                    label="start")
-        _equal_3d(ax, [runs[m, case] for case in CASES])
+        _equal_3d(ax, [runs[m, case] for case in _cases(runs)])
         ax.set_xlabel("east y [m]")
         ax.set_ylabel("north x [m]")
         ax.set_zlabel("depth z [m]")
         ax.set_title(m, fontsize=12)
     handles, labels = fig.axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=3, frameon=False, fontsize=10, bbox_to_anchor=(0.5, 0.965))
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False, fontsize=10,
+               bbox_to_anchor=(0.5, 0.965))
     fig.suptitle("Trajectories (NED, depth down; equal scales)", y=0.995, fontsize=12)
     return _save(fig, path, top=0.93)
 
@@ -311,9 +445,9 @@ def plot_plan_view(runs: dict, manoeuvres, path: Path) -> Path:
     plt = _pyplot()
     fig, axes = _grid_2x2(plt, len(manoeuvres), figsize=(11, 9.5 if len(manoeuvres) > 2 else 5))
     for ax, m in zip(axes.flat, manoeuvres):
-        for case in CASES:
+        for case in _cases(runs):
             r = runs[m, case]
-            ax.plot(r["vehicle.y"], r["vehicle.x"], label=CASE_LABELS[case], **_STYLE[case])
+            ax.plot(r["vehicle.y"], r["vehicle.x"], label=_label(case, runs), **_STYLE[case])
             ax.plot(r["vehicle.y"][-1], r["vehicle.x"][-1], "o", ms=4, color=_STYLE[case]["color"])
         r0 = runs[m, "without_cable"]
         ax.plot(r0["vehicle.y"][0], r0["vehicle.x"][0], "ko", ms=5, label="start")
@@ -335,10 +469,10 @@ def _time_grid(runs, manoeuvres, path, names, labels, scale, unit, title) -> Pat
     for i, m in enumerate(manoeuvres):
         for j, (name, label) in enumerate(zip(names, labels)):
             ax = axes[i, j]
-            for case in CASES:
+            for case in _cases(runs):
                 r = runs[m, case]
                 values = name(r) if callable(name) else r[name]
-                ax.plot(r["time"], scale * values, label=CASE_LABELS[case], **_STYLE[case])
+                ax.plot(r["time"], scale * values, label=_label(case, runs), **_STYLE[case])
             ax.grid(True, alpha=0.3)
             if i == 0:
                 ax.set_title(f"{label} [{unit}]")
@@ -368,10 +502,18 @@ def plot_euler_angles(runs, manoeuvres, path) -> Path:
 def plot_tension(runs, manoeuvres, path) -> Path:
     plt = _pyplot()
     fig, axes = _grid_2x2(plt, len(manoeuvres), figsize=(11, 7 if len(manoeuvres) > 2 else 3.8), sharex=True)
+    dynamic = DYNAMIC_CASE in _cases(runs)
     for ax, m in zip(axes.flat, manoeuvres):
         r = runs[m, "with_cable"]
-        ax.plot(r["time"], r["cable.end_tension"], color="tab:blue", lw=1.6, label="at the vehicle")
-        ax.plot(r["time"], r["cable.top_tension"], color="tab:orange", lw=1.4, ls="-.", label="at the top end")
+        which = " (quasi-static)" if dynamic else ""
+        ax.plot(r["time"], r["cable.end_tension"], color="tab:blue", lw=1.6, label=f"at the vehicle{which}")
+        ax.plot(r["time"], r["cable.top_tension"], color="tab:orange", lw=1.4, ls="-.",
+                label=f"at the top end{which}")
+        if dynamic:
+            d = runs[m, DYNAMIC_CASE]
+            ax.plot(d["time"], d["cable.end_tension"], color="tab:red", lw=1.1, label="at the vehicle (dynamic)")
+            ax.plot(d["time"], d["cable.top_tension"], color="tab:purple", lw=1.0, ls="-.",
+                    label="at the top end (dynamic)")
         ax.set_title(m)
         ax.set_ylabel("tension [N]")
         ax.set_ylim(bottom=0.0)
@@ -448,6 +590,16 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     systems = {case: read_system(models / name) for case, name in CASES.items()}
     if settings.build:
         _ensure_fmus(models, systems.values())
+    dynamic_fmu = None
+    if settings.dynamic:
+        quasi_static = systems["with_cable"]
+        if "cable" not in quasi_static.components:
+            raise ConfigurationError(f"{CASES['with_cable']} has no component 'cable' to run from a dynamic "
+                                     f"cable FMU (components: {', '.join(quasi_static.components)})")
+        dynamic_fmu = _dynamic_cable_fmu(models, settings).resolve()
+        # the mechanism of `tethersim run --replace` (interface checked first); the parser it takes is only
+        # used for a missing component, excluded above
+        systems[DYNAMIC_CASE] = cli._replace_components(quasi_static, [("cable", dynamic_fmu)], None)
 
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     csvs, runs, metas, run_times = {}, {}, {}, {}
@@ -463,12 +615,13 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
 
     rows = []
     for m in settings.manoeuvres:
-        rows += differences(m, run_metrics(runs[m, "without_cable"]), run_metrics(runs[m, "with_cable"]))
+        dynamic = run_metrics(runs[m, DYNAMIC_CASE]) if dynamic_fmu is not None else None
+        rows += differences(m, run_metrics(runs[m, "without_cable"]), run_metrics(runs[m, "with_cable"]), dynamic)
     meta0 = metas[settings.manoeuvres[0], "with_cable"]
     settings_line = (f"{meta0['start_time']:g}..{meta0['stop_time']:g} s, step {meta0['step_size']:g} s, "
                      f"{meta0['algorithm']}")
     table_csv, table_md = out_dir / "differences.csv", out_dir / "differences.md"
-    _write_table(rows, table_csv, table_md, settings_line)
+    _write_table(rows, table_csv, table_md, settings_line, None if dynamic_fmu is None else dynamic_fmu.name)
 
     shapes = {}
     for m in settings.manoeuvres:
@@ -486,10 +639,17 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
         plot_tension(runs, ms, out_dir / "cable_tension.png"),
         plot_cable_shapes(shapes, runs, ms, out_dir / "cable_shapes.png"),
     ]
+    cases = dict(CASES)
+    extra = {}
+    if dynamic_fmu is not None:
+        cases[DYNAMIC_CASE] = f"{CASES['with_cable']} with cable={dynamic_fmu}"
+        component = metas[ms[0], DYNAMIC_CASE]["components"]["cable"]
+        extra["dynamic_cable"] = {"fmu": str(dynamic_fmu), "guid": component.get("guid"),
+                                  "generationTool": component.get("generationTool")}
     wall = time.perf_counter() - wall0
     summary = out_dir / "study.json"
     summary.write_text(json.dumps({
-        "manoeuvres": list(ms), "cases": CASES, "models": str(models),
+        "manoeuvres": list(ms), "cases": cases, **extra, "models": str(models),
         "start_time": meta0["start_time"], "stop_time": meta0["stop_time"], "step_size": meta0["step_size"],
         "algorithm": meta0["algorithm"],
         "runs": {f"{m}_{c}": str(p.relative_to(out_dir)) for (m, c), p in csvs.items()},
@@ -498,7 +658,7 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
         "shape_force_mismatch": mismatch,
         "run_wall_times": run_times, "wall_time": wall,
     }, indent=2) + "\n")
-    return StudyResult(out_dir, csvs, figures, table_csv, table_md, summary, rows, wall)
+    return StudyResult(out_dir, csvs, figures, table_csv, table_md, summary, rows, wall, tuple(systems), dynamic_fmu)
 
 
 # -- command line ----------------------------------------------------------------------------------------
@@ -509,7 +669,8 @@ def add_study_parser(subparsers):
     p = subparsers.add_parser(
         "study", help="the manoeuvre study: surge, heave, sway, turning with and without the cable",
         description="Run the four manoeuvres with the cable (TetheredVehicle.ssd) and without it "
-                    "(VehicleOnly.ssd); write the comparison figures and the table of the differences.")
+                    "(VehicleOnly.ssd); write the comparison figures and the table of the differences. "
+                    "With --dynamic-cable also with a dynamic cable in place of the quasi-static one.")
     p.set_defaults(subparser=p)
     p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "study",
                    help="folder for the runs, figures and table (default: results/study)")
@@ -522,6 +683,10 @@ def add_study_parser(subparsers):
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default=None, help="coupling algorithm")
     p.add_argument("--shapes", type=int, default=4, metavar="N",
                    help="cable shapes at N instants evenly spaced over the run (default 4)")
+    p.add_argument("--dynamic-cable", nargs="?", type=Path, const=True, default=False, metavar="FMU",
+                   help="also run every manoeuvre with the cable from a dynamic cable FMU with the UmbilicalCable "
+                        f"interface (default: {DYNAMIC_FMU} in the models folder, MoorDyn's lumped-mass cable, "
+                        "built when missing or out of date; needs the package moordyn) and compare")
     p.add_argument("--no-build", action="store_true",
                    help="run the FMUs found in the models folder as they are (default: build them there first "
                         "when missing or out of date)")
@@ -542,7 +707,9 @@ def cmd_study(args) -> int:
         parser.error(f"--shapes must be >= 1, got {args.shapes}")
     settings = StudySettings(models=args.models, manoeuvres=tuple(dict.fromkeys(args.manoeuvres)),
                              stop_time=args.stop_time, step_size=args.step, algorithm=args.algorithm,
-                             shape_instants=args.shapes, build=not args.no_build)
+                             shape_instants=args.shapes, build=not args.no_build,
+                             dynamic=args.dynamic_cable is not False,
+                             dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None)
     try:
         result = run_study(args.output_dir, settings)
     except FMUStatusError as e:
