@@ -87,8 +87,8 @@ PARAMETERS = {
     "cd_tangential": ("1", "tangential drag coefficient on the perimeter pi d, >= 0", (0.0, None)),
     "rho_water": ("kg/m3", "water density, > 0", (0.0, None)),
     "position_tolerance": ("m", "solver: largest accepted miss of the vehicle end, > 0", (0.0, None)),
-    "force_tolerance": ("1", "solver: relative size of the last Newton correction of T(0) at convergence, > 0",
-                        (0.0, None)),
+    "force_tolerance": ("1", "solver: converged when the next Newton correction of T(0) is below this fraction "
+                        "of |T(0)| (that correction is then applied), > 0", (0.0, None)),
     "max_iterations": (None, "solver: Newton iterations per solve before failing, >= 1", (1, None)),
     "max_step_length": ("m", "solver: largest shooting integration step, > 0", (0.0, None)),
     "turn_per_step": ("rad", "solver: target turning of the tangent per integration step, in (0, 1]",

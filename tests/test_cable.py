@@ -274,17 +274,78 @@ def test_warm_stiffness_matches_finite_differences():
     assert np.abs(sol.stiffness - K_fd).max() <= 1e-4 * np.abs(K_fd).max()
 
 
+#: Two solves of the same inputs after different warm-start histories agree to this (relative,
+#: end force). Measured: at most 6.1e-14 over the cases of test_result_is_independent_of_the_
+#: warm_start_history and 5.7e-14 in test_warm_start_after_1cm_move (kernel and pure Python give
+#: the same bits). With the former convergence rule (stop before the last Newton correction,
+#: force_tolerance 1e-9) the same comparisons gave 4e-10 to 7e-9.
+HISTORY_TOLERANCE = 3e-13
+#: Agreement of two different discretisations (the two orientations of the shooting method):
+#: their error against the scipy reference, as in test_current_matches_independent_reference.
+DISCRETISATION_TOLERANCE = 1e-5
+
+
 @pytest.mark.parametrize("end,current", CURRENT_CASES[:3] + CURRENT_CASES[6:])
 def test_warm_start_after_1cm_move(end, current):
-    """A 1 cm move of the vehicle end converges in at most 2 Newton iterations, to the same
-    answer as a cold solve (<= 1e-8 relative: both satisfy the same discrete equations)."""
+    """A 1 cm move of the vehicle end converges in at most 3 Newton iterations (the last one
+    the applied final correction), to the same answer as a cold solve (both converge to the
+    round-off floor of the same discrete equations)."""
     solver = CableSolver()
     solver.solve(TOP, end, current)
     moved = np.asarray(end) + (0.01, -0.005, 0.007)
     warm = solver.solve(TOP, moved, current)
     cold = CableSolver().solve(TOP, moved, current)
-    assert warm.iterations <= 2
-    assert rel(warm.end_force, cold.end_force) <= 1e-8
+    assert warm.iterations <= 3
+    assert rel(warm.end_force, cold.end_force) <= HISTORY_TOLERANCE
+    assert rel(warm.top_force, cold.top_force) <= HISTORY_TOLERANCE
+
+
+def _circle_path(end, n, step=0.01, radius=0.5):
+    """n end positions [m] along a circle of the given radius with a vertical wobble, `step` [m]
+    apart, starting next to `end` (the path of benchmarks/bench_cable.py)."""
+    for k in range(1, n + 1):
+        ang = step * k / radius
+        yield np.asarray(end) + radius * np.array([math.cos(ang) - 1.0, math.sin(ang), 0.3 * math.sin(2 * ang)])
+
+
+@pytest.mark.parametrize("end,current", CURRENT_CASES[:3] + CURRENT_CASES[6:] + [
+    ((35.0, 9.0, 25.0), (0.4, 0.1, 0.05)),   # shooting from the top is ill-conditioned here
+    ((47.0, 0.0, 36.0), (0.5, 0.5, 0.0)),    # nearly taut: |T(0)| ~ 150 N
+])
+def test_result_is_independent_of_the_warm_start_history(end, current):
+    """The same end positions solved after two different histories (cold start at the path's
+    start, or elsewhere followed by a warm solve at a third point) and by a cold solve give
+    the same forces to the round-off floor (HISTORY_TOLERANCE; a co-simulation run by two
+    masters whose call histories differ must see the same cable)."""
+    a, b = CableSolver(), CableSolver()
+    a.solve(TOP, end, current)
+    b.solve(TOP, np.asarray(end) + (0.3, -0.2, 0.1), current)
+    b.solve(TOP, np.asarray(end) + (0.1, -0.05, 0.02), current)
+    for p in _circle_path(end, 10):
+        sa, sb = a.solve(TOP, p, current), b.solve(TOP, p, current)
+        assert rel(sa.end_force, sb.end_force) <= HISTORY_TOLERANCE
+        assert rel(sa.top_force, sb.top_force) <= HISTORY_TOLERANCE
+    # A cold solve chooses its orientation (integrate from the top or from the vehicle end) by
+    # the conditioning at its own initial guess, a warm solve keeps the one its history chose.
+    # The two orientations are two discretisations of the same cable (for end (10, 0, 30) m in
+    # 2 m/s they differ by 1.4e-7 relative), so only the same orientation agrees to round-off.
+    cold = CableSolver().solve(TOP, p, current)
+    tolerance = HISTORY_TOLERANCE if cold._flipped == sa._flipped else DISCRETISATION_TOLERANCE
+    assert rel(sa.end_force, cold.end_force) <= tolerance
+    assert rel(sa.top_force, cold.top_force) <= tolerance
+
+
+@pytest.mark.parametrize("end,current", [CURRENT_CASES[0], CURRENT_CASES[1], CURRENT_CASES[2], CURRENT_CASES[6]])
+def test_warm_solve_needs_few_iterations(end, current):
+    """Warm solves along the benchmark's path of 1 cm moves (its four cases): at most 4 Newton
+    iterations, the applied final correction included (measured over 120 moves per case: 3 in
+    72 % of the solves, else 4, once 2; the former rule stopped after 1 or 2 iterations at a
+    1e-9 error). The first-order prediction misses by about 1e-5 m and each Broyden iteration
+    contracts the miss by ~1e-3 down to the round-off floor of ~1e-14 m."""
+    solver = CableSolver()
+    solver.solve(TOP, end, current)
+    iterations = [solver.solve(TOP, p, current).iterations for p in _circle_path(end, 40)]
+    assert max(iterations) <= 4
 
 
 @pytest.mark.parametrize("length,current", [(60.02, (0.3, 0.0, 0.0)), (61.0, (0.3, 0.0, 0.0)),

@@ -65,9 +65,17 @@ sensitivities), refreshing the Jacobian only if progress stalls; the solved move
 a secant update. Its stiffness is computed on first access (6 integrations).
 
 Convergence: ``|miss| <= position_tolerance`` and the next Newton correction of ``T(0)`` below
-``force_tolerance * |T(0)|`` (or, at the noise floor of the discrete map where no step reduces
-the miss, below ``STALL_FORCE_FRACTION * |T(0)|``); the returned forces are those of the last
-integration (never an unverified extrapolation). No solution: ``InfeasibleCableError``; no convergence:
+``force_tolerance * |T(0)|`` (default 1e-12) plus its round-off floor
+``ROUNDOFF_MISS_FRACTION * L * |J^-1|`` (or, at the noise floor of the discrete map where no step
+reduces the miss, below ``STALL_FORCE_FRACTION * |T(0)|``). That last correction is then applied
+and verified by one more integration (kept if the miss does not grow), unless it is below the
+round-off floor. Why: a solve that stops *before* its last correction returns a T(0) up to that
+correction away from the discrete solution, on the side its start came from, so the same end
+position solved after two different warm-start histories gave forces 1e-9 apart (the old
+default); applied, the remaining error is the iteration's contraction (~1e-2) times the
+correction, i.e. the round-off floor (the same positions after different histories now agree to
+about 1e-13, see tests/test_cable.py). The returned forces are those of the last integration
+(never an unverified extrapolation). No solution: ``InfeasibleCableError``; no convergence:
 ``CableConvergenceError`` with a reproducer; both are raised within a bounded amount of work
 (iteration, line-search and step limits).
 
@@ -141,6 +149,12 @@ SHOOTING_LINE_SEARCH_HALVINGS = 8
 #: Shooting accepts a point whose miss is within position_tolerance when a fresh Newton step
 #: cannot reduce it and that step is below this fraction of |T(0)| (noise floor of the map).
 STALL_FORCE_FRACTION = 1.0e-6
+#: Round-off floor of the shooting map's miss, relative to L: the integration's rounding errors
+#: leave |r(L) - D| at 2e-16 to 1.7e-15 L (measured at converged solutions of the test cases, incl.
+#: taut cables of EA up to 1e8 N), so a Newton correction below ROUNDOFF_MISS_FRACTION L |J^-1| is
+#: noise: it is neither applied nor required to fall below force_tolerance |T(0)| (stiff, nearly
+#: taut cables, where |J^-1| ~ EA/L, have a relative force floor above 1e-12).
+ROUNDOFF_MISS_FRACTION = 1.0e-15
 #: A warm (Broyden) iteration that does not reduce the residual at least by this factor
 #: triggers a fresh finite-difference Jacobian.
 BROYDEN_MIN_REDUCTION = 0.5
@@ -261,8 +275,11 @@ class SolverSettings:
 
     position_tolerance [m]   largest accepted miss of the vehicle end, > 0.
     force_tolerance    [-]   convergence when the next Newton correction of T(0) is below this
-                             fraction of |T(0)|, i.e. the force is accurate to about this
-                             relative amount w.r.t. the discrete equations, > 0.
+                             fraction of |T(0)| (or at the round-off floor); that correction is
+                             then applied and verified, so the force is accurate to far less
+                             than this w.r.t. the discrete equations, > 0. 1e-12: converges
+                             to the round-off floor, independent of the warm-start history
+                             (tests/test_cable.py measures the figure).
     max_iterations     [-]   Newton iterations per solve before CableConvergenceError, >= 1.
     max_step_length    [m]   largest integration step of the shooting method, > 0.
     turn_per_step      [rad] target turning of the tangent per step, in (0, 1].
@@ -282,7 +299,7 @@ class SolverSettings:
     """
 
     position_tolerance: float = 1.0e-6
-    force_tolerance: float = 1.0e-9
+    force_tolerance: float = 1.0e-12
     max_iterations: int = 50
     max_step_length: float = 10.0
     turn_per_step: float = 0.2
@@ -1037,8 +1054,18 @@ class CableSolver:
                 Jr, _ = self._fd_jacobian(prob, T0, TL, R, reproducer)
                 Jinv = self._invert(Jr, T0, reproducer)
             step = -(Jinv @ R)
-            if rnorm <= st.position_tolerance and \
-                    float(np.linalg.norm(step)) <= st.force_tolerance * float(np.linalg.norm(T0)):
+            step_norm = float(np.linalg.norm(step))
+            floor = ROUNDOFF_MISS_FRACTION * prob.L * float(np.linalg.norm(Jinv))
+            if rnorm <= st.position_tolerance and step_norm <= st.force_tolerance * float(np.linalg.norm(T0)) + floor:
+                # Converged. Apply the last correction (verified by one more integration) unless it
+                # is at the round-off floor: stopping short of it would leave T(0) that correction
+                # away from the discrete solution, in a direction set by the warm-start history.
+                if step_norm > floor:
+                    T0c = T0 + step
+                    TLc, Rc = self._evaluate(prob, T0c, reproducer)
+                    rc = float(np.linalg.norm(Rc))
+                    if rc <= rnorm:
+                        return T0c, TLc, Rc, it, Jinv
                 return T0, TL, R, it - 1, Jinv
             trial = self._line_search(prob, T0, step, rnorm, reproducer, full=fresh)
             if trial is None:  # a stale (Broyden) Jacobian gave no decrease: refresh it
