@@ -282,6 +282,8 @@ def test_export_writes_the_system_for_other_tools_and_validate_checks_its_osp_ru
     line = one_line_error(capsys, 1, "validate", str(osp_file))
     assert "breaks 1 OSP rule(s)" in line
     assert "--step must be > 0" in one_line_error(capsys, 2, "export", str(out), str(system), "--step", "0")
+    line = one_line_error(capsys, 1, "export", str(out), str(system), "--tether-frame")
+    assert "the tether-point frame needs the components 'vehicle' and 'cable'" in line and "no 'vehicle'" in line
 
 
 def test_a_failed_build_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):

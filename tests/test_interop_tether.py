@@ -59,6 +59,7 @@ def exported(tmp_path_factory) -> tuple[Path, object]:
     build_all(folder)
     for path in [MODELS / "TetheredVehicle.ssd", *MODELS.glob("*.ssv")]:
         shutil.copy(path, folder / path.name)
+    shutil.copytree(MODELS / "manoeuvres", folder / "manoeuvres")
     system = read_system(folder / "TetheredVehicle.ssd")
     plain = export.system_from_ssp(system, folder, STEP)
     models = {}
@@ -274,6 +275,21 @@ def test_fmpy_simulate_ssp_matches_the_master_with_zero_connection_start_in_the_
     assert gap_x > 1e-4 * np.max(np.abs(propagated["vehicle.x"]))
     # and the centred frame is the standard motion translated
     np.testing.assert_allclose(propagated["vehicle.z"], standard["vehicle.z"] - offset[2], rtol=0, atol=1e-9)
+
+
+def test_export_in_the_tether_frame_from_the_command_line_runs_in_fmpy_ssp(exported, tmp_path, capsys):
+    from tethersim import cli
+
+    path, _ = exported
+    out = tmp_path / "export"
+    code = cli.main(["export", str(out), str(path.parent / "TetheredVehicle.ssd"), "--tether-frame", "--step",
+                     str(STEP)])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    assert "minus the tether point's start [-0.2, 0.0, 29.9]" in printed.err
+    run = peers.run_fmpy_ssp(out / "TetheredVehicle.ssp", out / "TetheredVehicle_parameters.ssv", ["vehicle.z"],
+                             1.0, STEP)
+    assert len(run.times) >= round(1.0 / STEP) and abs(run.series["vehicle.z"][0] - 0.1) < 1e-3
 
 
 def test_export_system_writes_one_folder_that_the_peers_load(exported, tmp_path):

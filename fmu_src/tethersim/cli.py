@@ -129,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("system", nargs="?", type=Path, default=None,
                    help=f"system file (default: models/{DEFAULT_SYSTEM})")
     p.add_argument("--step", type=_finite, default=None, help="communication step [s] (default: the system's)")
+    p.add_argument("--tether-frame", action="store_true",
+                   help="translate the earth frame so that the tether point starts at the origin: fmpy.ssp starts "
+                        "every connector at 0, and only in this frame is that the cable's true end position")
     p.add_argument("--cross-check", type=Path, default=None, metavar="DIR",
                    help="also write UnderwaterVehicle and UmbilicalCable in the FMI cross-check layout under DIR")
 
@@ -267,6 +270,11 @@ def cmd_export(args) -> int:
     if args.step is not None and args.step <= 0:
         args.subparser.error(f"--step must be > 0, got {args.step:g}")
     _, system = _read_system_building_ours(args.system)
+    if args.tether_frame:
+        from .interop.peers import centred_on_tether_point
+
+        system, offset = centred_on_tether_point(system)
+        print(f"positions are NED minus the tether point's start {offset.tolist()} m", file=sys.stderr)
     files = export_system(system, args.out, args.step)
     for path in (files.osp_system, *files.osp_model_descriptions, files.ssd, files.ssp, files.parameter_set,
                  files.container, files.scenario):

@@ -221,6 +221,12 @@ def centred_on_tether_point(system, vehicle: str = "vehicle", cable: str = "cabl
     Returns (system, offset) with new positions = old positions - offset."""
     import dataclasses
 
+    from tethersim.master import ConfigurationError
+
+    missing = [name for name in (vehicle, cable) if name not in system.components]
+    if missing:
+        raise ConfigurationError(f"{system.path}: the tether-point frame needs the components {vehicle!r} and "
+                                 f"{cable!r} of the standard system; there is no {missing[0]!r}")
     offset = initial_tether_point(system, vehicle)
     parameters = dict(system.parameters)
     for axis, value in zip("xyz", offset):
