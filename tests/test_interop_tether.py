@@ -35,18 +35,12 @@ N_STEPS = round(STOP / STEP)
 STATES = [f"vehicle.{n}" for n in ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")]
 CABLE_INPUTS = [f"cable.end_{a}" for a in ("x", "y", "z", "vx", "vy", "vz")]
 FORCES = [f"vehicle.cable_force_{a}" for a in ("x", "y", "z")]
-# Measured on this system (10 s, h 0.05): states agree to 1e-11 of their range, the cable's inputs
-# to 5e-12; the forces the vehicle receives to 2.3e-9 N (2.7e-9 of the range of the z force).
-# The force gap is not the scheme (both are the same Jacobi) but the cable's warm start: its Newton
-# iteration stops within tolerance (residual ~2e-10 m) from wherever the last solve left it, so two
-# call histories give forces ~1e-9 N apart for the same end positions, for good (measured on the core:
-# the same 200 end positions solved after two different first solves differ by 1.1e-9 N, while a
-# 1-ulp change of the end moves the force by 6e-15 N). The histories part at initialisation: the
-# force the vehicle gets at t0 already differs by 1.3e-11 N while the end positions are equal;
-# which of libcosim's initialisation calls (possibly a solve at the FMU's start values of end_x..z
-# before the vehicle's position arrives) starts the other history is not verified.
+# Measured on this system (10 s, h 0.05): states agree to 6.8e-15 of their range (vehicle.q), the
+# cable's inputs to 3.1e-15, the forces the vehicle receives to 1.4e-14 of the range of the z force.
+# Before the cable solver converged to the round-off floor, its result depended on the warm-start
+# history within its old force_tolerance (1e-9 of |T(0)|), and the two masters' call histories part
+# at initialisation: the forces were 2.3e-9 N apart and vehicle.q 2e-9 of its range, above 1e-9.
 STATE_TOLERANCE = 1e-9
-FORCE_TOLERANCE = 1e-8
 
 
 @pytest.fixture(scope="module")
@@ -122,11 +116,6 @@ def _run_libcosim(path: Path, scenario: Path | None = None) -> tuple[list[int], 
     return [round(t * 1e9) for t in run.times], run.series
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap, issue 6 not met yet: vehicle.q differs by 1.6e-10 = 2e-9 of its range (target 1e-9). The "
-    "cable's Newton result depends on its warm-start history within force_tolerance = 1e-9, and the two "
-    "masters' call histories part at initialisation; the fix belongs in the cable solver (converge to the "
-    "round-off floor), not in this tolerance"))
 def test_libcosim_matches_the_tethersim_master_in_jacobi(exported, tmp_path):
     path, system = exported
     master = _run_master(system, tmp_path / "master.csv")
@@ -138,7 +127,7 @@ def test_libcosim_matches_the_tethersim_master_in_jacobi(exported, tmp_path):
         scale = np.max(np.abs(master[name]))
         gap = np.max(np.abs(master[name][1:] - cosim[name]))
         assert gap <= STATE_TOLERANCE * max(scale, 1e-300), f"{name}: {gap:.3e} against range {scale:.3e}"
-    for name, tolerance in [(n, STATE_TOLERANCE) for n in CABLE_INPUTS] + [(n, FORCE_TOLERANCE) for n in FORCES]:
+    for name, tolerance in [(n, STATE_TOLERANCE) for n in CABLE_INPUTS + FORCES]:
         # libcosim row k+1 (sampled after step k+1, before the exchange) is tethersim's row k
         scale = np.max(np.abs(master[name]))
         gap = np.max(np.abs(master[name][1:-1] - cosim[name][1:]))
