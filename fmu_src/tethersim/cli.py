@@ -10,6 +10,8 @@ examples:
   tethersim run --replace cable=models/LumpedMassCable.fmu     the same system, MoorDyn's dynamic cable
   tethersim check-interface models/UmbilicalCable.fmu other.fmu    can other.fmu stand in for the cable?
   tethersim export results/export --cross-check results/xc   the system for libcosim, fmpy.ssp, fmucontainer
+  tethersim export results/fmpy --tether-frame               the frame in which fmpy.ssp can start it
+  tethersim run --algorithm jacobi --connection-start zero    start connections at 0 as fmpy.ssp does
   tethersim validate results/export/OspSystemStructure.xml   the OSP interface-specification rules
   tethersim info models/UmbilicalCable.fmu        variables, units, dependencies
   tethersim validate models/TetheredVehicle.ssd   schema, FMUs, wiring, units, loops
