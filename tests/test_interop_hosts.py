@@ -34,7 +34,7 @@ pytestmark = pytest.mark.integration
 
 N_STEPS = 25
 SYSTEM = MassSpring()
-LIBCOSIMPY_MISSING = "libcosimpy is not installed (pip install libcosimpy; it is not in the test extra yet)"
+LIBCOSIMPY_MISSING = "libcosimpy is not installed (pip install libcosimpy)"
 # pythonfmu 0.7 aborts at the exit of a non-Python process: its library destructor
 # (finalizePythonInterpreter) resets a static std::shared_ptr that the C++ static destructors have
 # already freed; glibc reports "free(): corrupted unsorted chunks" and raises SIGABRT (measured with

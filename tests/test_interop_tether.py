@@ -194,7 +194,7 @@ def test_libcosim_runs_the_flat_ssd_and_ssp_like_the_osp_system(exported, tmp_pa
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
         from libcosimpy.CosimObserver import CosimObserver
     except ImportError:
-        pytest.skip("libcosimpy is not installed (pip install libcosimpy; it is not in the test extra yet)")
+        pytest.skip("libcosimpy is not installed (pip install libcosimpy)")
     from tethersim.interop import ssd
 
     path, system = exported
@@ -386,7 +386,7 @@ def test_libcosim_with_the_surge_manoeuvre_through_an_override_manipulator(expor
         from libcosimpy.CosimManipulator import CosimManipulator
         from libcosimpy.CosimObserver import CosimObserver
     except ImportError:
-        pytest.skip("libcosimpy is not installed (pip install libcosimpy; it is not in the test extra yet)")
+        pytest.skip("libcosimpy is not installed (pip install libcosimpy)")
     from tethersim.master.inputs import TimeTable
 
     path, system = exported
@@ -423,14 +423,6 @@ def test_libcosim_with_the_surge_manoeuvre_through_an_override_manipulator(expor
 def test_libcosim_runs_the_surge_manoeuvre_from_an_exported_scenario_file(exported, tmp_path):
     """The manoeuvre CSV written as a libcosim scenario (tethersim.interop.scenario) and loaded by
     libcosim's scenario manager: the same trajectory as tethersim's jacobi with the table."""
-    try:
-        from libcosimpy.CosimEnums import CosimVariableType
-        from libcosimpy.CosimExecution import CosimExecution
-        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-        from libcosimpy.CosimManipulator import CosimManipulator
-        from libcosimpy.CosimObserver import CosimObserver
-    except ImportError:
-        pytest.skip("libcosimpy is not installed (pip install libcosimpy; it is not in the test extra yet)")
     from tethersim.interop.scenario import write_scenario
 
     path, system = exported
@@ -442,23 +434,10 @@ def test_libcosim_runs_the_surge_manoeuvre_from_an_exported_scenario_file(export
     assert sum(e["variable"] != "tau_X" for e in events) == 5
 
     master = _run_master(system, tmp_path / "master.csv", manoeuvre=manoeuvre)
-
-    log_output_level(CosimLogLevel.WARNING)
-    execution = CosimExecution.from_osp_config_file(str(path))
-    observer = CosimObserver.create_time_series(buffer_size=2 * N_STEPS)
-    execution.add_observer(observer)
-    manager = CosimManipulator.create_scenario_manager()
-    execution.add_manipulator(manager)
-    assert execution.load_scenario(manager, str(scenario))
-    index = {info.name.decode(): info.index for info in execution.slave_infos()}
-    refs = {v.name.decode(): v.reference for v in execution.slave_variables(index["vehicle"])}
+    _, cosim = _run_libcosim(path, scenario)
     for name in STATES:
-        observer.start_time_series(index["vehicle"], refs[name.split(".")[1]], CosimVariableType.REAL)
-    assert execution.step(N_STEPS)
-    for name in STATES:
-        series = np.array(observer.time_series_real_samples(index["vehicle"], refs[name.split(".")[1]], 1, N_STEPS)[2])
         scale = np.max(np.abs(master[name]))
-        gap = np.max(np.abs(series - master[name][1:]))
+        gap = np.max(np.abs(cosim[name] - master[name][1:]))
         assert gap <= STATE_TOLERANCE * max(scale, 1e-300), f"{name}: {gap:.3e} against range {scale:.3e}"
 
 
@@ -507,7 +486,7 @@ def test_osp_check_against_what_libcosim_itself_refuses(exported, tmp_path):
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
         from libcosimpy._internal import get_last_error_message
     except ImportError:
-        pytest.skip("libcosimpy is not installed (pip install libcosimpy; it is not in the test extra yet)")
+        pytest.skip("libcosimpy is not installed (pip install libcosimpy)")
     path, _ = exported
     system = osp.read_system_structure(path)
 
