@@ -325,15 +325,29 @@ class SolverSettings:
 # ---------------------------------------------------------------------------------------------
 class _Problem:
     """One solve, normalised: span D = end - top [m, NED], length L [m], current V [m/s, NED],
-    and the load constants. Always integrated from the top (s = 0) to the end (s = L)."""
+    and the load constants. Always integrated from the top (s = 0) to the end (s = L).
+    Not changed once built: :meth:`replaced` makes a variant (the kernel's packed copy of the
+    constants is built once per problem)."""
 
-    __slots__ = ("D", "L", "V", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change", "max_steps")
+    __slots__ = ("D", "L", "V", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change", "max_steps", "_packed")
 
-    def __copy__(self):
+    def replaced(self, **changes):
+        """A copy with the given fields (D, L, V, h_max) changed."""
         other = _Problem.__new__(_Problem)
         for name in _Problem.__slots__:
             setattr(other, name, getattr(self, name))
+        for name, value in changes.items():
+            setattr(other, name, value)
+        other._packed = None
         return other
+
+    def kernel_problem(self):
+        """The constants as the kernel's problem array (P_* layout of cable_kernel.c), built once."""
+        if self._packed is None:
+            Vx, Vy, Vz = self.V
+            self._packed = _KernelProblem(self.L, self.w, self.cn, self.ct, self.iEA, Vx, Vy, Vz, self.h_max,
+                                          self.turn, self.load_change)
+        return self._packed
 
     def __init__(self, params, settings, span, length, current):
         self.D = span
@@ -347,6 +361,7 @@ class _Problem:
         self.turn = float(settings.turn_per_step)
         self.load_change = float(settings.load_change_per_step)
         self.max_steps = int(settings.max_steps)
+        self._packed = None
 
     def load(self, t):
         """Load per unit unstretched length [N/m, NED] for the unit tangent t (3 floats)."""
@@ -569,11 +584,8 @@ def _integrate(prob, T0x, T0y, T0z, record=None):
     loaded and nothing is recorded, else :func:`_integrate_python`; the results are the same bits.
     """
     if record is None and _kernel_integrate is not None and prob.max_steps <= KERNEL_MAX_STEPS:
-        Vx, Vy, Vz = prob.V
-        packed = _KernelProblem(prob.L, prob.w, prob.cn, prob.ct, prob.iEA, Vx, Vy, Vz, prob.h_max, prob.turn,
-                                prob.load_change)
         out = _KernelOutput()
-        steps = _kernel_integrate(packed, prob.max_steps, T0x, T0y, T0z, out)
+        steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out)
         if steps < 0:
             raise _StepLimit(prob.max_steps, out[6])
         return out[0], out[1], out[2], out[3], out[4], out[5], steps
@@ -700,8 +712,71 @@ KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_integrat
 
 
 # ---------------------------------------------------------------------------------------------
+# Small vectors (hot path of the warm solve)
+# ---------------------------------------------------------------------------------------------
+# The Newton/Broyden iteration works on 3-vectors as tuples of 3 floats and on 3x3 matrices as
+# tuples of 3 row tuples: a numpy operation on such small arrays costs about 1 us of call
+# overhead, plain float arithmetic a tenth of that, and a warm solve does a few hundred of them.
+# numpy is kept where it is not on that path (matrix inversion, stiffness, closed form, shape).
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _scale(k, a):
+    return (k * a[0], k * a[1], k * a[2])
+
+
+def _add_scaled(a, k, b):
+    """a + k b."""
+    return (a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2])
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _norm(a):
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def _matvec(M, v):
+    """M v for the 3x3 matrix M (rows)."""
+    return (_dot(M[0], v), _dot(M[1], v), _dot(M[2], v))
+
+
+def _vecmat(v, M):
+    """v^T M (a row vector) for the 3x3 matrix M (rows)."""
+    return _add_scaled(_add_scaled(_scale(v[0], M[0]), v[1], M[1]), v[2], M[2])
+
+
+def _frobenius(M):
+    return math.sqrt(_dot(M[0], M[0]) + _dot(M[1], M[1]) + _dot(M[2], M[2]))
+
+
+def _from_columns(c0, c1, c2):
+    """The 3x3 matrix (rows) with the given columns."""
+    return tuple(zip(c0, c1, c2))
+
+
+def _all_finite(M):
+    """True if no entry of the 3x3 matrix M is inf or NaN (a sum of finite entries that
+    overflows, above 1e308, also counts as non-finite: harmless for the Jacobians here)."""
+    return math.isfinite(sum(M[0]) + sum(M[1]) + sum(M[2]))
+
+
+# ---------------------------------------------------------------------------------------------
 # Result
 # ---------------------------------------------------------------------------------------------
+def _read_only_array(v):
+    a = np.array(v, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
 class CableSolution:
     """Immutable result of one solve (all vectors NED).
 
@@ -718,40 +793,44 @@ class CableSolution:
                              Jacobian of the shooting map at the converged T(0)) and cached
     shape(n_points)          (n, 3) [m] positions from top to end, equally spaced in s
     tension_profile(n_points) (n, 3) [N] T(s) at the same points
+    The force vectors are read-only numpy arrays; no attribute can be rebound.
     """
 
     __slots__ = ("_end_force", "_top_force", "end_tension", "top_tension", "residual", "iterations",
-                 "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn",
-                 "_frozen")
+                 "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn")
+
+    #: the lazily computed attributes, the only ones that may be filled in after construction
+    _LAZY = frozenset(("_stiffness", "_nodes"))
 
     def __init__(self, start, T0, TL, total_drag, residual, iterations, method, prob, nodes, stiffness_fn,
                  flipped=False):
-        # start [m]: where the integration began (the top, or the vehicle end if flipped); T0, TL:
-        # tension at the start and at the far end of the integration (see _Orientation in solve);
-        # nodes: the step nodes (s, T, r) of that integration, or a function computing them
-        self._start = np.array(start, float)
-        self._flipped = bool(flipped)
+        # start (3 floats) [m]: where the integration began (the top, or the vehicle end if
+        # flipped); T0, TL (3 floats each): tension at the start and at the far end of the
+        # integration; nodes: the step nodes (s, T, r) of that integration, or a function
+        # computing them. Attributes are set through object.__setattr__: __setattr__ refuses them.
+        init = object.__setattr__
         if flipped:   # integrated from the vehicle end: T_phys(s) = -T(L - s)
-            self._top_force, self._end_force = -np.array(TL, float), np.array(T0, float)
+            top, end = _scale(-1.0, TL), T0
         else:
-            self._top_force, self._end_force = np.array(T0, float), -np.array(TL, float)
-        self._total_drag = np.array(total_drag, float)
-        self.top_tension = float(np.linalg.norm(self._top_force))
-        self.end_tension = float(np.linalg.norm(self._end_force))
-        self.residual = float(residual)
-        self.iterations = int(iterations)
-        self.method = method
-        self._prob = prob
-        self._nodes = nodes
-        self._stiffness = None
-        self._stiffness_fn = stiffness_fn
-        for a in (self._start, self._top_force, self._end_force, self._total_drag):
-            a.setflags(write=False)
-        self._frozen = True
+            top, end = T0, _scale(-1.0, TL)
+        init(self, "_start", start)
+        init(self, "_flipped", bool(flipped))
+        init(self, "_top_force", _read_only_array(top))
+        init(self, "_end_force", _read_only_array(end))
+        init(self, "_total_drag", _read_only_array(total_drag))
+        init(self, "top_tension", _norm(top))
+        init(self, "end_tension", _norm(end))
+        init(self, "residual", float(residual))
+        init(self, "iterations", int(iterations))
+        init(self, "method", method)
+        init(self, "_prob", prob)
+        init(self, "_nodes", nodes)
+        init(self, "_stiffness", None)
+        init(self, "_stiffness_fn", stiffness_fn)
 
     def __setattr__(self, name, value):
         # immutable once built; only the lazily computed stiffness and nodes may be filled in
-        if getattr(self, "_frozen", False) and name not in ("_stiffness", "_nodes"):
+        if name not in self._LAZY:
             raise AttributeError(f"CableSolution is immutable (tried to set {name!r})")
         object.__setattr__(self, name, value)
 
@@ -762,9 +841,7 @@ class CableSolution:
     @property
     def stiffness(self):
         if self._stiffness is None:
-            K = np.array(self._stiffness_fn(), float)
-            K.setflags(write=False)
-            self._stiffness = K
+            self._stiffness = _read_only_array(self._stiffness_fn())
         return self._stiffness
 
     def _profile(self, n_points):
@@ -775,6 +852,7 @@ class CableSolution:
         if callable(self._nodes):
             self._nodes = self._nodes()
         s_nodes = [nd[0] for nd in self._nodes]
+        sx, sy, sz = self._start
         out_r = np.empty((n_points, 3))
         out_T = np.empty((n_points, 3))
         j = 0
@@ -782,15 +860,13 @@ class CableSolution:
             while j + 1 < len(s_nodes) - 1 and s_nodes[j + 1] <= s:
                 j += 1
             s0, Tx, Ty, Tz, rx, ry, rz = self._nodes[j]
-            ds = s - s0
+            ds = float(s - s0)
             if i == n_points - 1:
                 Tx, Ty, Tz, rx, ry, rz = self._nodes[-1][1:]
             elif ds > 0.0:
-                sub = copy.copy(self._prob)
-                sub.L, sub.h_max = ds, ds
-                Tx, Ty, Tz, dx, dy, dz, _ = _integrate(sub, Tx, Ty, Tz)
+                Tx, Ty, Tz, dx, dy, dz, _ = _integrate(self._prob.replaced(L=ds, h_max=ds), Tx, Ty, Tz)
                 rx, ry, rz = rx + dx, ry + dy, rz + dz
-            out_r[i] = self._start + (rx, ry, rz)
+            out_r[i] = (sx + rx, sy + ry, sz + rz)
             out_T[i] = (Tx, Ty, Tz)
         if self._flipped:  # back to top -> end order and the tension direction of that order
             return out_r[::-1].copy(), -out_T[::-1]
@@ -809,15 +885,44 @@ class CableSolution:
 # Solver
 # ---------------------------------------------------------------------------------------------
 def _vec3(name, value):
-    try:
-        a = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise CableParameterError(f"{name} must be a 3-vector of real numbers, got {value!r}") from None
-    if a.shape != (3,):
-        raise CableParameterError(f"{name} must have 3 components, got {value!r}")
-    if not np.all(np.isfinite(a)):
-        raise CableParameterError(f"{name} must be finite, got {a.tolist()!r}")
-    return a
+    """The input ``value`` as 3 finite floats, else CableParameterError naming ``name``.
+    A flat tuple, list or (3,) array takes the short path; anything else numpy's conversion."""
+    if isinstance(value, np.ndarray) and value.shape == (3,):
+        value = value.tolist()
+    if type(value) in (tuple, list) and len(value) == 3:
+        try:
+            v = (float(value[0]), float(value[1]), float(value[2]))
+        except (TypeError, ValueError):
+            v = None  # e.g. nested sequences: let numpy decide below
+    else:
+        v = None
+    if v is None:
+        try:
+            a = np.array(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise CableParameterError(f"{name} must be a 3-vector of real numbers, got {value!r}") from None
+        if a.shape != (3,):
+            raise CableParameterError(f"{name} must have 3 components, got {value!r}")
+        v = tuple(a.tolist())
+    if not (math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])):
+        raise CableParameterError(f"{name} must be finite, got {list(v)!r}")
+    return v
+
+
+class _Reproducer:
+    """The call that reproduces a solve, as text (for error messages); formatted only when an
+    error is raised, since the repr of the parameter dataclasses costs more than a warm solve's
+    arithmetic."""
+
+    __slots__ = ("params", "settings", "top", "end", "current", "length")
+
+    def __init__(self, params, settings, top, end, current, length):
+        self.params, self.settings = params, settings
+        self.top, self.end, self.current, self.length = top, end, current, length
+
+    def __str__(self):
+        return (f"CableSolver({self.params!r}, {self.settings!r}).solve(top={list(self.top)!r}, "
+                f"end={list(self.end)!r}, current={list(self.current)!r}, length={self.length!r})")
 
 
 class CableSolver:
@@ -863,17 +968,17 @@ class CableSolver:
         cur_v = _vec3("current", current)
         L = self.params.length if length is None else _check_finite_range("length", length, 0.0, low_open=True)
         L = float(L)
-        D = end_v - top_v
-        reproducer = (f"CableSolver({self.params!r}, {self.settings!r}).solve(top={top_v.tolist()!r}, "
-                      f"end={end_v.tolist()!r}, current={cur_v.tolist()!r}, length={L!r})")
-        span = float(np.linalg.norm(D))
-        if self.params.EA == 0.0 and L <= span * (1.0 + INEXTENSIBLE_TAUT_MARGIN):
-            raise InfeasibleCableError(
-                f"no static solution: inextensible cable (EA = 0) of length {L!r} m is not longer than "
-                f"its span {span!r} m by the margin INEXTENSIBLE_TAUT_MARGIN = {INEXTENSIBLE_TAUT_MARGIN}; "
-                f"reproduce with: {reproducer}")
-        prob = _Problem(self.params, self.settings, tuple(D.tolist()), L, tuple(cur_v.tolist()))
-        if not np.any(cur_v) and not self.settings.force_shooting:
+        D = _sub(end_v, top_v)
+        reproducer = _Reproducer(self.params, self.settings, top_v, end_v, cur_v, L)
+        if self.params.EA == 0.0:
+            span = _norm(D)
+            if L <= span * (1.0 + INEXTENSIBLE_TAUT_MARGIN):
+                raise InfeasibleCableError(
+                    f"no static solution: inextensible cable (EA = 0) of length {L!r} m is not longer than "
+                    f"its span {span!r} m by the margin INEXTENSIBLE_TAUT_MARGIN = {INEXTENSIBLE_TAUT_MARGIN}; "
+                    f"reproduce with: {reproducer}")
+        prob = _Problem(self.params, self.settings, D, L, cur_v)
+        if not any(cur_v) and not self.settings.force_shooting:
             return self._solve_catenary(prob, top_v, reproducer)
         self._budget = int(self.settings.max_integrations)
         try:
@@ -894,12 +999,14 @@ class CableSolver:
             return -np.linalg.inv(_constant_load_jacobian(T0, F, prob.L, prob.iEA))
 
         self._warm = None  # the closed form needs no warm start; a later shooting solve starts cold
-        return CableSolution(top_v, T0, TL, np.zeros(3), residual, 0, "catenary", prob, nodes, stiffness)
+        return CableSolution(top_v, tuple(T0.tolist()), tuple(TL.tolist()), (0.0, 0.0, 0.0), residual, 0,
+                             "catenary", prob, nodes, stiffness)
 
     # -- shooting ---------------------------------------------------------------------------
     def _evaluate(self, prob, T0, reproducer):
-        """Shooting map: T(0) -> (T(L), miss of the vehicle end). Nothing is recorded (the kernel
-        can run); the solution re-integrates its T(0) with recording when a shape is asked for."""
+        """Shooting map: T(0) -> (T(L), miss of the vehicle end), 3 floats each. Nothing is
+        recorded (the kernel can run); the solution re-integrates its T(0) with recording when a
+        shape is asked for."""
         if self._budget is not None:
             self._budget -= 1
             if self._budget < 0:
@@ -907,39 +1014,38 @@ class CableSolver:
                     f"shooting used its budget of max_integrations = {self.settings.max_integrations} "
                     f"integrations without converging; reproduce with: {reproducer}")
         try:
-            Tx, Ty, Tz, rx, ry, rz, _ = _integrate(prob, float(T0[0]), float(T0[1]), float(T0[2]))
+            Tx, Ty, Tz, rx, ry, rz, _ = _integrate(prob, T0[0], T0[1], T0[2])
         except _StepLimit as exc:
             raise CableConvergenceError(
                 f"shooting integration exceeded max_steps = {prob.max_steps} at s = {exc.s!r} m of "
-                f"{prob.L!r} m with T(0) = {np.asarray(T0).tolist()!r} N; reproduce with: {reproducer}") from None
+                f"{prob.L!r} m with T(0) = {list(T0)!r} N; reproduce with: {reproducer}") from None
         Dx, Dy, Dz = prob.D
-        return np.array((Tx, Ty, Tz)), np.array((rx - Dx, ry - Dy, rz - Dz))
+        return (Tx, Ty, Tz), (rx - Dx, ry - Dy, rz - Dz)
 
     def _fd_jacobian(self, prob, T0, TL, R, reproducer, central=False):
-        """Finite-difference Jacobians d r(L)/d T(0) and d T(L)/d T(0).
+        """Finite-difference Jacobians d r(L)/d T(0) and d T(L)/d T(0) (3x3, rows).
 
         Forward differences (3 integrations) drive the Newton iteration. The stiffness uses
         central differences (6 integrations): the discrete map is only piecewise smooth (the
         turning-based step lengths switch rules near s = L), and a one-sided difference can pick
         up a one-sided derivative that differs by ~1e-4 relative.
         """
-        delta = FD_RELATIVE_STEP * max(float(np.linalg.norm(T0)), abs(prob.w) * prob.L)
-        Jr = np.empty((3, 3))
-        JT = np.empty((3, 3))
+        delta = FD_RELATIVE_STEP * max(_norm(T0), abs(prob.w) * prob.L)
+        columns_r, columns_T = [], []
         for j in range(3):
-            Tp = T0.copy()
+            Tp = list(T0)
             Tp[j] += delta
-            TLp, Rp = self._evaluate(prob, Tp, reproducer)
+            TLp, Rp = self._evaluate(prob, tuple(Tp), reproducer)
             if central:
-                Tm = T0.copy()
+                Tm = list(T0)
                 Tm[j] -= delta
-                TL0, R0 = self._evaluate(prob, Tm, reproducer)
+                TL0, R0 = self._evaluate(prob, tuple(Tm), reproducer)
                 width = 2.0 * delta
             else:
                 TL0, R0, width = TL, R, delta
-            Jr[:, j] = (Rp - R0) / width
-            JT[:, j] = (TLp - TL0) / width
-        return Jr, JT
+            columns_r.append(tuple((a - b) / width for a, b in zip(Rp, R0)))
+            columns_T.append(tuple((a - b) / width for a, b in zip(TLp, TL0)))
+        return _from_columns(*columns_r), _from_columns(*columns_T)
 
     def _initial_guess(self, prob, reproducer):
         """T(0) of the catenary under the load the current would exert on the straight chord."""
@@ -950,9 +1056,10 @@ class CableSolver:
         if np.linalg.norm(F) < GUESS_MIN_LOAD_FRACTION * abs(prob.w):
             F = np.array([0.0, 0.0, prob.w])  # drag cancels weight on the chord: use the weight
         try:
-            return _catenary_T0(D, F, prob.L, prob.iEA, reproducer)
+            T0 = _catenary_T0(D, F, prob.L, prob.iEA, reproducer)
         except (CableConvergenceError, InfeasibleCableError):
-            return np.array(prob.L * F)
+            T0 = prob.L * F
+        return tuple(T0.tolist())
 
     def _key(self, prob):
         """Length, current, parameters and settings of a solve (the secant update needs all equal)."""
@@ -964,8 +1071,7 @@ class CableSolver:
         still starts from there; the Broyden iteration absorbs the change, and a failure falls
         back to a cold solve."""
         warm = self._warm
-        dD = np.array(prob.D) - warm["D"]
-        return warm["T0"] + warm["Jinv"] @ dD, warm["Jinv"].copy()
+        return _add(warm["T0"], _matvec(warm["Jinv"], _sub(prob.D, warm["D"]))), warm["Jinv"]
 
     def _solve_shooting(self, prob, top_v, end_v, reproducer):
         """Shooting in the better-conditioned orientation.
@@ -1004,31 +1110,26 @@ class CableSolver:
     @staticmethod
     def _oriented(prob, flip):
         """The problem integrated from the top (flip False) or from the vehicle end (True)."""
-        if not flip:
-            return prob
-        other = copy.copy(prob)
-        other.D = (-prob.D[0], -prob.D[1], -prob.D[2])
-        return other
+        return prob.replaced(D=_scale(-1.0, prob.D)) if flip else prob
 
     def _sensitivity(self, prob, reproducer):
         """Dimensionless size of the shooting Jacobian |d r(L)/d T(0)| |T(0)| / L at the guess."""
         T0 = self._initial_guess(prob, reproducer)
         TL, R = self._evaluate(prob, T0, reproducer)
         Jr, _ = self._fd_jacobian(prob, T0, TL, R, reproducer)
-        scale = max(float(np.linalg.norm(T0)), abs(prob.w) * prob.L)
-        value = float(np.linalg.norm(Jr)) * scale / prob.L
+        scale = max(_norm(T0), abs(prob.w) * prob.L)
+        value = _frobenius(Jr) * scale / prob.L
         return value if math.isfinite(value) else math.inf
 
     def _continuation(self, prob, reproducer):
         """Solve with the current scaled by lam = 0 -> 1, each stage from the previous solution."""
         V = prob.V
-        staged = copy.copy(prob)
-        staged.V = (0.0, 0.0, 0.0)
-        T0 = _catenary_T0(np.array(prob.D), np.array([0.0, 0.0, prob.w]), prob.L, prob.iEA, reproducer)
+        T0 = tuple(_catenary_T0(np.array(prob.D), np.array([0.0, 0.0, prob.w]), prob.L, prob.iEA,
+                                reproducer).tolist())
         lam, dlam, total_it = 0.0, CONTINUATION_FIRST_STEP, 0
         while lam < 1.0:
             trial = min(1.0, lam + dlam)
-            staged.V = (trial * V[0], trial * V[1], trial * V[2])
+            staged = prob.replaced(V=_scale(trial, V))
             try:
                 T0n, _, _, it, _ = self._newton(staged, T0, None, reproducer)
             except CableConvergenceError:
@@ -1043,81 +1144,99 @@ class CableSolver:
 
     def _newton(self, prob, T0, Jinv, reproducer, max_iterations=None):
         """Newton on T(0): finite-difference Jacobian when Jinv is None or progress is slow,
-        Broyden updates otherwise. Returns (T0, T(L), R, iterations, Jinv)."""
+        Broyden updates otherwise. Returns (T0, T(L), R, iterations, Jinv).
+
+        Converged when the miss is within position_tolerance and the next correction is below
+        force_tolerance |T(0)| plus its round-off floor; that correction is then applied (see
+        :meth:`_final_correction`).
+        """
         st = self.settings
         max_iterations = int(st.max_iterations) if max_iterations is None else max_iterations
         TL, R = self._evaluate(prob, T0, reproducer)
-        rnorm = float(np.linalg.norm(R))
+        rnorm = _norm(R)
         for it in range(1, max_iterations + 1):
             fresh = Jinv is None
             if fresh:
-                Jr, _ = self._fd_jacobian(prob, T0, TL, R, reproducer)
-                Jinv = self._invert(Jr, T0, reproducer)
-            step = -(Jinv @ R)
-            step_norm = float(np.linalg.norm(step))
-            floor = ROUNDOFF_MISS_FRACTION * prob.L * float(np.linalg.norm(Jinv))
-            if rnorm <= st.position_tolerance and step_norm <= st.force_tolerance * float(np.linalg.norm(T0)) + floor:
-                # Converged. Apply the last correction (verified by one more integration) unless it
-                # is at the round-off floor: stopping short of it would leave T(0) that correction
-                # away from the discrete solution, in a direction set by the warm-start history.
-                if step_norm > floor:
-                    T0c = T0 + step
-                    TLc, Rc = self._evaluate(prob, T0c, reproducer)
-                    rc = float(np.linalg.norm(Rc))
-                    if rc <= rnorm:
-                        return T0c, TLc, Rc, it, Jinv
-                return T0, TL, R, it - 1, Jinv
+                Jinv = self._invert(self._fd_jacobian(prob, T0, TL, R, reproducer)[0], T0, reproducer)
+            step = _scale(-1.0, _matvec(Jinv, R))
+            step_norm = _norm(step)
+            if rnorm <= st.position_tolerance:
+                floor = ROUNDOFF_MISS_FRACTION * prob.L * _frobenius(Jinv)
+                if step_norm <= st.force_tolerance * _norm(T0) + floor:
+                    return self._final_correction(prob, T0, TL, R, rnorm, step, step_norm > floor, it, Jinv,
+                                                  reproducer)
             trial = self._line_search(prob, T0, step, rnorm, reproducer, full=fresh)
             if trial is None:  # a stale (Broyden) Jacobian gave no decrease: refresh it
                 Jinv = None
                 continue
             T0n, TLn, Rn, rn, alpha = trial
             if fresh and rn > rnorm and rnorm <= st.position_tolerance and \
-                    float(np.linalg.norm(step)) <= STALL_FORCE_FRACTION * float(np.linalg.norm(T0)):
+                    step_norm <= STALL_FORCE_FRACTION * _norm(T0):
                 # A fresh Jacobian cannot reduce an already small miss: the noise floor of the
                 # discrete map (round-off, kinks of the drag law near a straight cable in line
                 # with the current). Accept; the force is within |step| of the discrete solution.
                 return T0, TL, R, it - 1, Jinv
-            Jinv = self._broyden(Jinv, alpha * step, Rn - R)
+            Jinv = self._broyden(Jinv, _scale(alpha, step), _sub(Rn, R))
             if rn > BROYDEN_MIN_REDUCTION * rnorm:
                 Jinv = None  # slow progress: fresh Jacobian next iteration (full Newton)
             T0, TL, R, rnorm = T0n, TLn, Rn, rn
         raise CableConvergenceError(
             f"shooting did not converge in {max_iterations} iterations: residual {rnorm!r} m "
-            f"(position_tolerance {st.position_tolerance!r} m) at T(0) = {T0.tolist()!r} N; "
+            f"(position_tolerance {st.position_tolerance!r} m) at T(0) = {list(T0)!r} N; "
             f"reproduce with: {reproducer}")
 
+    def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer):
+        """The converged result (T0, T(L), R, iterations, Jinv) at iteration ``it``.
+
+        Stopping before the last correction would leave T(0) up to that correction away from the
+        discrete solution, on the side the iteration came from, i.e. dependent on the warm-start
+        history. So it is applied (``apply``: it is above the round-off floor) and verified by one
+        more integration; the remaining error is the iteration's contraction (~1e-2) times the
+        correction. The corrected point is kept unless its miss is larger (a correction that makes
+        things worse is not trusted); either way the forces are those of an integration.
+        """
+        if apply:
+            T0c = _add(T0, step)
+            TLc, Rc = self._evaluate(prob, T0c, reproducer)
+            if _norm(Rc) <= rnorm:
+                return T0c, TLc, Rc, it, Jinv
+        return T0, TL, R, it - 1, Jinv
+
     @staticmethod
-    def _invert(Jr, T0, reproducer):
+    def _invert(J, T0, reproducer):
+        """Inverse of the 3x3 matrix J (rows), or CableConvergenceError when it has none."""
         try:
-            Jinv = np.linalg.inv(Jr)
+            Jinv = np.linalg.inv(np.array(J, dtype=float))
         except np.linalg.LinAlgError:
             raise CableConvergenceError(
-                f"singular shooting Jacobian at T(0) = {T0.tolist()!r} N; reproduce with: {reproducer}") from None
+                f"singular shooting Jacobian at T(0) = {list(T0)!r} N; reproduce with: {reproducer}") from None
         if not np.all(np.isfinite(Jinv)):
             raise CableConvergenceError(
-                f"non-finite shooting Jacobian at T(0) = {T0.tolist()!r} N; reproduce with: {reproducer}")
-        return Jinv
+                f"non-finite shooting Jacobian at T(0) = {list(T0)!r} N; reproduce with: {reproducer}")
+        return tuple(map(tuple, Jinv.tolist()))
 
     @staticmethod
     def _broyden(Jinv, dx, dR):
-        """'Good' Broyden update of the inverse Jacobian (Sherman-Morrison form)."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            u = Jinv @ dR
-            denom = float(dx @ u)
-            if denom == 0.0 or not math.isfinite(denom):
-                return None
-            updated = Jinv + np.outer(dx - u, dx @ Jinv) / denom
-        return updated if np.all(np.isfinite(updated)) else None
+        """'Good' Broyden update of the inverse Jacobian (Sherman-Morrison form),
+        Jinv + (dx - Jinv dR) (dx^T Jinv) / (dx^T Jinv dR), or None if it is not finite."""
+        u = _matvec(Jinv, dR)
+        denom = _dot(dx, u)
+        if denom == 0.0 or not math.isfinite(denom):
+            return None
+        row = _vecmat(dx, Jinv)
+        w = _sub(dx, u)
+        updated = (_add_scaled(Jinv[0], w[0] / denom, row), _add_scaled(Jinv[1], w[1] / denom, row),
+                   _add_scaled(Jinv[2], w[2] / denom, row))
+        return updated if _all_finite(updated) else None
 
     def _line_search(self, prob, T0, step, rnorm, reproducer, full):
         """Backtracking along the Newton step: (T0, T(L), R, |R|, alpha), or None when a
         stale Jacobian (full=False) gives no decrease in two tries."""
         alpha = 1.0
         for _ in range(SHOOTING_LINE_SEARCH_HALVINGS if full else 2):
-            T0n = T0 + alpha * step
+            T0n = _add_scaled(T0, alpha, step)
             TLn, Rn = self._evaluate(prob, T0n, reproducer)
-            rn = float(np.linalg.norm(Rn))
+            rn = _norm(Rn)
             if rn <= (1.0 - LINE_SEARCH_ARMIJO * alpha) * rnorm or rn == 0.0:
                 return T0n, TLn, Rn, rn, alpha
             alpha *= 0.5
@@ -1134,12 +1253,12 @@ class CableSolver:
         solve. After a warm solve the Broyden-updated inverse is kept and the stiffness is
         computed on demand.
         """
-        total_drag = (T0 - TL) - np.array([0.0, 0.0, prob.w * prob.L])
+        total_drag = (T0[0] - TL[0], T0[1] - TL[1], T0[2] - TL[2] - prob.w * prob.L)
 
         def nodes():
             # the step nodes of the last evaluation: the same integration again, now recorded
             record = []
-            _integrate(prob, float(T0[0]), float(T0[1]), float(T0[2]), record)
+            _integrate(prob, T0[0], T0[1], T0[2], record)
             return record
 
         def jacobians():
@@ -1149,8 +1268,8 @@ class CableSolver:
             # From the top: end_force = -T(L), T(0) follows the end through r(L) = D,
             #   K = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1.
             # From the vehicle end: end_force = T(0) and D = top - end, so K = -(dr(L)/dT(0))^-1.
-            Jr_inv = self._invert(Jr, T0, reproducer)
-            return -Jr_inv if flip else -JT @ Jr_inv
+            Jr_inv = np.array(self._invert(Jr, T0, reproducer))
+            return -Jr_inv if flip else -(np.array(JT) @ Jr_inv)
 
         if cold:
             Jr, JT = jacobians()
@@ -1163,9 +1282,9 @@ class CableSolver:
             # is then exact to second order for a smoothly moving vehicle.
             previous = self._warm
             if previous is not None and previous["key"] == self._key(prob) and previous["flip"] == flip:
-                updated = self._broyden(Jinv, T0 - previous["T0"], np.array(prob.D) - previous["D"])
+                updated = self._broyden(Jinv, _sub(T0, previous["T0"]), _sub(prob.D, previous["D"]))
                 Jinv = Jinv if updated is None else updated
-        self._warm = {"key": self._key(prob), "flip": flip, "D": np.array(prob.D), "T0": T0.copy(),
-                      "Jinv": Jinv.copy()}
-        return CableSolution(end_v if flip else top_v, T0, TL, total_drag, float(np.linalg.norm(R)), iterations,
+        # all immutable (tuples): the warm start is stored without copies
+        self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "Jinv": Jinv}
+        return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
                              "shooting", prob, nodes, stiffness, flipped=flip)
