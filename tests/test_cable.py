@@ -432,6 +432,21 @@ def test_integration_budget_bounds_a_hopeless_solve():
                      (0.4783154167337029, 0.6377538889782707, 0.11986605817293941))
 
 
+def test_cold_solve_is_not_cut_off_in_its_last_iterations():
+    # Very slack inextensible cable in a 0.74 m/s current (span/L = 0.07, found by a random
+    # search): the cold Newton from the catenary guess needs 21 iterations to reach the round-off
+    # floor, more than COLD_DIRECT_ITERATIONS = 20, but its miss is within position_tolerance
+    # before that. Capping all iterations at 20 abandoned it, and the fallbacks (other
+    # orientation, continuation) ran out of max_integrations: CableConvergenceError.
+    params = CableParams(length=137.82094721342824, wet_weight=0.5100369698999878, EA=0.0)
+    end = (-0.37664389440686424, 2.442900860753656, 9.783988790497997)
+    current = (0.5812862438003601, -0.4507144554491216, -0.09735917322503611)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.residual <= SolverSettings().position_tolerance
+    W = np.array([0.0, 0.0, params.wet_weight * params.length])
+    assert np.linalg.norm(-sol.end_force - sol.top_force + W + sol.total_drag) <= 1e-9 * sol.top_tension
+
+
 def test_step_limit_raises_instead_of_hanging():
     solver = CableSolver(settings=SolverSettings(max_steps=3))
     with pytest.raises(CableConvergenceError, match="max_steps"):

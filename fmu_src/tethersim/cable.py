@@ -158,8 +158,10 @@ ROUNDOFF_MISS_FRACTION = 1.0e-15
 #: A warm (Broyden) iteration that does not reduce the residual at least by this factor
 #: triggers a fresh finite-difference Jacobian.
 BROYDEN_MIN_REDUCTION = 0.5
-#: Cold shooting: Newton iterations from the catenary guess before switching to continuation in
-#: the current speed (first step and smallest step of the current scale factor).
+#: Cold shooting: Newton iterations from the catenary guess to bring the miss within
+#: position_tolerance before trying the other orientation and then continuation in the current
+#: speed (first step and smallest step of the current scale factor). Once the miss is within
+#: position_tolerance, the last iterations to the round-off floor are bounded by max_iterations.
 COLD_DIRECT_ITERATIONS = 20
 CONTINUATION_FIRST_STEP = 0.25
 CONTINUATION_MIN_STEP = 1.0 / 8.0
@@ -1098,7 +1100,7 @@ class CableSolver:
             oriented = self._oriented(prob, flip)
             try:
                 result = self._newton(oriented, self._initial_guess(oriented, reproducer), None, reproducer,
-                                      max_iterations=min(COLD_DIRECT_ITERATIONS, int(self.settings.max_iterations)))
+                                      approach_iterations=COLD_DIRECT_ITERATIONS)
                 return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
             except CableConvergenceError:
                 continue
@@ -1142,19 +1144,25 @@ class CableSolver:
         T0, TL, R, it, Jinv = self._newton(prob, T0, None, reproducer)
         return T0, TL, R, total_it + it, Jinv
 
-    def _newton(self, prob, T0, Jinv, reproducer, max_iterations=None):
+    def _newton(self, prob, T0, Jinv, reproducer, approach_iterations=None):
         """Newton on T(0): finite-difference Jacobian when Jinv is None or progress is slow,
         Broyden updates otherwise. Returns (T0, T(L), R, iterations, Jinv).
 
         Converged when the miss is within position_tolerance and the next correction is below
         force_tolerance |T(0)| plus its round-off floor; that correction is then applied (see
-        :meth:`_final_correction`).
+        :meth:`_final_correction`). CableConvergenceError after max_iterations iterations, or
+        after ``approach_iterations`` (if given) while the miss is still above position_tolerance.
         """
         st = self.settings
-        max_iterations = int(st.max_iterations) if max_iterations is None else max_iterations
+        max_iterations = int(st.max_iterations)
         TL, R = self._evaluate(prob, T0, reproducer)
         rnorm = _norm(R)
         for it in range(1, max_iterations + 1):
+            if approach_iterations is not None and it > approach_iterations and rnorm > st.position_tolerance:
+                raise CableConvergenceError(
+                    f"shooting did not bring the miss within position_tolerance {st.position_tolerance!r} m in "
+                    f"{approach_iterations} iterations: residual {rnorm!r} m at T(0) = {list(T0)!r} N; "
+                    f"reproduce with: {reproducer}")
             fresh = Jinv is None
             if fresh:
                 Jinv = self._invert(self._fd_jacobian(prob, T0, TL, R, reproducer)[0], T0, reproducer)
