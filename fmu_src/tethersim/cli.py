@@ -18,6 +18,7 @@ examples:
   tethersim plot results/TetheredVehicle.csv --variables vehicle.x vehicle.u
   tethersim study                                 surge, heave, sway, turning with and without the cable:
                                                   figures and a table of the differences in results/study/
+  tethersim study --dynamic-cable                 the same, plus MoorDyn's lumped-mass cable (needs moordyn)
 
 Options left out mean the system's default experiment (SSP DefaultExperiment and its tethersim
 annotation: stop time, step, algorithm, input table). Exit codes: 0 success, 1 a file or setting

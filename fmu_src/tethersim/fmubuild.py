@@ -48,6 +48,7 @@ import time
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -170,10 +171,11 @@ def expected_guid(spec: FmuSpec) -> str:
     return _guid(spec.model_identifier, source_digest(spec))
 
 
-def needs_build(out_dir: Path = DEFAULT_OUT_DIR) -> bool:
-    """Whether out_dir lacks one of the FMUs or holds one built from other sources (its guid differs
-    from expected_guid). Used by `tethersim run` to rebuild stale FMUs."""
-    for spec in SPECS:
+def needs_build(out_dir: Path = DEFAULT_OUT_DIR, specs: Sequence[FmuSpec] | None = None) -> bool:
+    """Whether out_dir lacks one of the FMUs of `specs` (default: the two standard ones) or holds one
+    built from other sources (its guid differs from expected_guid). Used by `tethersim run` and the
+    study to rebuild stale FMUs."""
+    for spec in SPECS if specs is None else specs:
         path = Path(out_dir) / f"{spec.model_identifier}.fmu"
         try:
             with zipfile.ZipFile(path) as zf:

@@ -139,8 +139,7 @@ def _dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
         if spec is not None and spec.requires and importlib.util.find_spec(spec.requires) is None:
             raise ConfigurationError(f"the dynamic cable {fmu.name} needs the Python package {spec.requires!r}, "
                                      f"which is not installed (pip install {spec.requires})")
-        if ours and settings.build and spec is not None and (
-                not fmu.is_file() or read_fmu_description(fmu).guid != fmubuild.expected_guid(spec)):
+        if ours and settings.build and spec is not None and fmubuild.needs_build(models, (spec,)):
             print(f"building {fmu} ...", file=sys.stderr)
             try:
                 fmubuild.build_fmu(spec, models)
