@@ -5,7 +5,14 @@
 Prints median times [us] of: MoorPy catenary() on the no-current cases (its default Tol 1e-6 m,
 no seabed), our no-current (closed-form) solve, our cold 3-D current solve, our warm 3-D current
 solve after a 1 cm move of the vehicle end (with and without reading the stiffness), and the
-ratios against the targets of issue 2 (both <= 1.0x MoorPy's no-current time).
+ratios against the targets of issue 2 (both <= 1.0x MoorPy's no-current time). Then the Newton
+iterations of the warm solves (the applied final correction included) and the shooting
+integrations per warm solve (the prediction's own integration included), counted in a separate,
+untimed pass.
+
+Our solves converge to the round-off floor (SolverSettings.force_tolerance 1e-12 and the last
+correction applied), so the same inputs give the same forces whatever the warm-start history;
+a warm solve takes 3 or 4 iterations for that. MoorPy's catenary() stops at its Tol instead.
 
 Our solves are timed twice in the same run: with the pure-Python integrator and with the optional
 compiled kernel (tethersim/cable_kernel.c, bit-identical results). The kernel is the in-tree
@@ -115,6 +122,34 @@ def ours_warm(core, params, read_stiffness):
     return statistics.median(per_case), iterations
 
 
+def integrations_per_warm_solve(core, params, n_moves=60):
+    """Mean shooting integrations per warm solve along the path of ours_warm (untimed: the
+    integrator is wrapped by a counter for this pass only)."""
+    count = [0]
+    integrate = core._integrate
+
+    def counting(*args):
+        count[0] += 1
+        return integrate(*args)
+
+    per_case = []
+    core._integrate = counting
+    try:
+        for end, cur in CURRENT_CASES:
+            solver = core.CableSolver(params)
+            solver.solve(TOP, end, cur)
+            count[0] = 0
+            for k in range(1, n_moves + 1):
+                ang = MOVE_LENGTH * k / PATH_RADIUS
+                p = np.asarray(end) + PATH_RADIUS * np.array([math.cos(ang) - 1.0, math.sin(ang),
+                                                              0.3 * math.sin(2 * ang)])
+                solver.solve(TOP, p, cur)
+            per_case.append(count[0] / n_moves)
+    finally:
+        core._integrate = integrate
+    return statistics.mean(per_case)
+
+
 def measure(core, params):
     """Median times [us] of one core: no current, cold, warm, warm with stiffness; warm iterations."""
     t_closed = ours_no_current(core, params)
@@ -157,6 +192,7 @@ def main():
     for label, _ in paths:
         it = iterations[label]
         print(f"  warm Newton iterations ({label}): median {statistics.median(it):.0f}, max {max(it)}")
+    print(f"  shooting integrations per warm solve: {integrations_per_warm_solve(kernel_core, kernel_core.CableParams()):.2f}")
     if len(paths) == 2:
         speedup = times["pure Python"]["warm"] / times["C kernel"]["warm"]
         print(f"  kernel speed-up of the warm solve: {speedup:.1f}x")

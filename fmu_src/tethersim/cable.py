@@ -56,8 +56,9 @@ end (35, 9, 25) m in a 0.4 m/s current, 25 m/N from the vehicle end), so a cold 
 orientation with the smaller shooting Jacobian at the initial guess first, then the other.
 
 Newton, warm start and stiffness: cold solves use full Newton with a forward-difference
-Jacobian (3 extra integrations per iteration) from the catenary guess, falling back to
-continuation in the current speed. At convergence of a cold solve the Jacobians are recomputed
+Jacobian (3 extra integrations per iteration) from the catenary guess, falling back to the
+other orientation and then to continuation in the current speed when the miss is not within
+position_tolerance after COLD_DIRECT_ITERATIONS iterations. At convergence of a cold solve the Jacobians are recomputed
 by central differences: they give the stiffness ``K = d(end_force)/d(end) = -(dT(L)/dT(0))
 (dr(L)/dT(0))^-1`` and the warm start. A warm solve (same cable, length and current) predicts
 ``T(0) + J^-1 dD`` from the last solution, then iterates with Broyden updates of ``J^-1`` (no
@@ -76,8 +77,14 @@ default); applied, the remaining error is the iteration's contraction (~1e-2) ti
 correction, i.e. the round-off floor (the same positions after different histories now agree to
 about 1e-13, see tests/test_cable.py). The returned forces are those of the last integration
 (never an unverified extrapolation). No solution: ``InfeasibleCableError``; no convergence:
-``CableConvergenceError`` with a reproducer; both are raised within a bounded amount of work
-(iteration, line-search and step limits).
+``CableConvergenceError`` with a reproducer (formatted only when raised); both are raised within
+a bounded amount of work (iteration, line-search, integration and step limits).
+
+Cost of a warm solve after a 1 cm move (benchmarks/bench_cable.py): the prediction misses by
+~1e-5 m, each Broyden iteration contracts the miss by ~1e-3, so it takes 3 or 4 iterations
+(about 4 integrations, the final correction included). With the C kernel an integration of ~60
+steps costs ~17 us; the iteration itself runs on plain float tuples (numpy's ~1 us per call on
+3-vectors would be most of the time), so the Python part is a few tens of microseconds.
 
 Known gap: cables that fold in the current, where shooting is badly conditioned or the static
 branch ends (a vehicle moving downstream until its end tension nears zero), can end in
