@@ -192,7 +192,8 @@ def main():
     for label, _ in paths:
         it = iterations[label]
         print(f"  warm Newton iterations ({label}): median {statistics.median(it):.0f}, max {max(it)}")
-    print(f"  shooting integrations per warm solve: {integrations_per_warm_solve(kernel_core, kernel_core.CableParams()):.2f}")
+    per_solve = integrations_per_warm_solve(kernel_core, kernel_core.CableParams())
+    print(f"  shooting integrations per warm solve: {per_solve:.2f}")
     if len(paths) == 2:
         speedup = times["pure Python"]["warm"] / times["C kernel"]["warm"]
         print(f"  kernel speed-up of the warm solve: {speedup:.1f}x")
