@@ -58,9 +58,9 @@ orientation with the smaller shooting Jacobian at the initial guess first, then 
 Newton, warm start and stiffness: cold solves use full Newton with a forward-difference
 Jacobian (3 extra integrations per iteration) from the catenary guess, falling back to the
 other orientation and then to continuation in the current speed when the miss is not within
-position_tolerance after COLD_DIRECT_ITERATIONS iterations. At convergence of a cold solve the Jacobians are recomputed
-by central differences: they give the stiffness ``K = d(end_force)/d(end) = -(dT(L)/dT(0))
-(dr(L)/dT(0))^-1`` and the warm start. A warm solve (same cable, length and current) predicts
+position_tolerance after COLD_DIRECT_ITERATIONS iterations. At convergence of a cold solve the
+Jacobians are recomputed by central differences: they give the stiffness
+``K = d(end_force)/d(end) = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1`` and the warm start. A warm solve (same cable, length and current) predicts
 ``T(0) + J^-1 dD`` from the last solution, then iterates with Broyden updates of ``J^-1`` (no
 sensitivities), refreshing the Jacobian only if progress stalls; the solved move itself gives
 a secant update. Its stiffness is computed on first access (6 integrations).
