@@ -8,12 +8,13 @@ under fast motion it must differ (the point of a dynamic cable).
 
 import math
 import pickle
+import sys
 
 import numpy as np
 import pytest
 
 from tethersim.cable import CableParams, CableSolver
-from tethersim.lumped import LumpedCable, LumpedParameterError, LumpedParams, hermite
+from tethersim.lumped import SEABED_DEPTH, LumpedCable, LumpedParameterError, LumpedParams, hermite
 
 pytest.importorskip("moordyn")
 
@@ -270,9 +271,12 @@ def test_a_failed_step_leaves_the_state_unchanged():
         with pytest.raises(LumpedParameterError, match="end"):
             cable.step(0.05, TOP, (math.nan, 0.0, 40.0), (0.0, 0.0, 0.0))
         with pytest.raises(LumpedParameterError, match="current"):
-            cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), current=(0.3, 0.0, 0.0))
+            cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), current=(math.inf, 0.0, 0.0))
+        with pytest.raises(LumpedParameterError, match="length"):   # checked after a valid new current
+            cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), length=-1.0, current=(0.3, 0.0, 0.0))
         after = cable.get_state()
         assert after["moordyn"] == before["moordyn"] and after["time"] == before["time"]
+        assert np.array_equal(after["current"], before["current"])
     finally:
         cable.close()
 
@@ -344,3 +348,194 @@ def test_initial_shape_with_zero_components_is_taken_exactly():
         assert np.all(cable.node_positions()[:, 1] == 0.0)
     finally:
         cable.close()
+
+
+# -- a current that changes during the run (MoorDyn's external water kinematics) -------------------------
+
+class SteadyProfileCable(LumpedCable):
+    """The route before the current could change: MoorDyn's steady current profile (Currents 1, a
+    current_profile.txt of two equal rows spanning the water column), no external kinematics. Kept
+    here as the reference for a constant current."""
+
+    def _write_input(self):
+        path = super()._write_input()
+        c = (float(self.current[0]), -float(self.current[1]), -float(self.current[2]))   # NED -> z up
+        (self._dir / "current_profile.txt").write_text(
+            "--- MoorDyn steady currents (uniform) ---\nwritten by tests/test_lumped.py\n"
+            "z (m), ux (m/s), uy (m/s), uz (m/s)\n"
+            f"{-SEABED_DEPTH - 1.0!r} {c[0]!r} {c[1]!r} {c[2]!r}\n1.0 {c[0]!r} {c[1]!r} {c[2]!r}\n")
+        text = path.read_text()
+        assert "1  WaveKin\n0  Currents\n" in text
+        path.write_text(text.replace("1  WaveKin\n0  Currents\n", "1  Currents\n" if any(c) else ""))
+        return path
+
+    def _init_water_kinematics(self):
+        return 0
+
+    def _set_water_kinematics(self, current):
+        assert np.array_equal(current, self.current), "the steady profile cannot change"
+
+
+def _run_moving(cls, end, current, shape):
+    """End forces at t0 and over 40 steps of 0.05 s with the vehicle end moving (0.2, 0, 0.1) m/s."""
+    ref = CableSolver().solve(TOP, end, current)
+    cable = cls(LumpedParams(n_segments=50), TOP, end, current, initial_shape=ref.shape(51) if shape else None)
+    try:
+        rows = [np.r_[cable.end_force, cable.top_force]]
+        for k in range(1, 41):
+            cable.step(0.05, TOP, np.array(end) + [0.01 * k, 0.0, 0.005 * k], (0.2, 0.0, 0.1), current=current)
+            rows.append(np.r_[cable.end_force, cable.top_force])
+    finally:
+        cable.close()
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("end,current,shape", [
+    ((20.0, 15.0, 42.0), (0.1, 0.15, 0.0), True),     # 3-D, from the quasi-static shape
+    ((20.0, 15.0, 42.0), (0.1, 0.15, 0.0), False),    # from MoorDyn's no-current equilibrium
+    ((30.0, 0.0, 40.0), (0.0, 0.1, 0.05), False),     # a vertical component too
+    ((30.0, 0.0, 40.0), (0.0, 0.0, 0.0), False),
+])
+def test_a_constant_current_gives_the_forces_of_the_steady_current_profile(end, current, shape):
+    """The external kinematics give MoorDyn exactly the current its steady profile gave (measured:
+    bitwise equal end and top forces, at t0 and over 2 s of motion; rtol 1e-12 leaves room for the
+    rounding of the profile's interpolation between its two rows)."""
+    new = _run_moving(LumpedCable, end, current, shape)
+    before = _run_moving(SteadyProfileCable, end, current, shape)
+    np.testing.assert_allclose(new, before, rtol=1e-12, atol=1e-14)
+    assert np.any(new[0] != new[-1])   # it did move
+
+
+def test_a_current_change_enters_in_the_step_it_is_given():
+    """Set at doStep k, the new current acts over that step (held, see tethersim/lumped.py): the forces
+    are those of the unchanged run up to step k - 1 and differ from step k on, in the direction of the
+    added drag (a current towards north pulls the vehicle end north)."""
+    cables = [LumpedCable(LumpedParams(n_segments=10), TOP, END) for _ in range(2)]
+    try:
+        forces = [[], []]
+        for k in range(1, 9):
+            for i, cable in enumerate(cables):
+                current = (0.3, 0.0, 0.0) if i == 1 and k >= 5 else None
+                cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), current=current)
+                forces[i].append(cable.end_force)
+        assert cables[1].current.tolist() == [0.3, 0.0, 0.0]
+    finally:
+        for cable in cables:
+            cable.close()
+    same, changed = np.array(forces[0]), np.array(forces[1])
+    np.testing.assert_array_equal(changed[:4], same[:4])
+    assert np.all(changed[4:, 0] > same[4:, 0])
+
+
+def _settle(cable, current, h=1.0, window=50, change=1e-4, longest=1500.0):
+    """Hold the ends at TOP, END with `current` until the end force changes less than `change`
+    (relative) over `window` s or `longest` s have passed."""
+    history = []
+    while cable.time < longest:
+        cable.step(h, TOP, END, (0.0, 0.0, 0.0), current=current)
+        history.append(cable.end_force)
+        if len(history) > window and _rel(history[-1], history[-1 - window]) < change:
+            break
+
+
+#: The current step of the tests below: 0.1 -> 0.3 m/s north, standard geometry (TOP, END). Measured
+#: settling: error of the 50-segment line against the quasi-static cable in 0.3 m/s 100 % at 10 s, 82 %
+#: at 100 s, 6.4 % at 200 s, 0.56 % at 300 s, 0.21 % from 400 s on (the pendulum mode of the slack line,
+#: overdamped by drag, relaxes with a time constant of some 25 s once it has swung over).
+C0, C1 = (0.1, 0.0, 0.0), (0.3, 0.0, 0.0)
+
+
+def test_after_a_current_step_the_line_settles_where_one_started_in_that_current():
+    """5 segments (cheap; the same dynamics of the slack line): stepped from C0 to C1, the line reaches the
+    steady state of the same line started in C1 (measured relative end-force difference 4.5e-6 after
+    600 s, 2.7e-1 after 200 s; 6.6e-1 between the two steady states before the step)."""
+    solver = CableSolver()
+    stepped = LumpedCable(LumpedParams(n_segments=5), TOP, END, C0, initial_shape=solver.solve(TOP, END, C0).shape(6))
+    started = LumpedCable(LumpedParams(n_segments=5), TOP, END, C1, initial_shape=solver.solve(TOP, END, C1).shape(6))
+    try:
+        before = _rel(stepped.end_force, started.end_force)
+        for _ in range(600):
+            stepped.step(1.0, TOP, END, (0.0, 0.0, 0.0), current=C1)
+            started.step(1.0, TOP, END, (0.0, 0.0, 0.0))
+        after = _rel(stepped.end_force, started.end_force), _rel(stepped.top_force, started.top_force)
+    finally:
+        stepped.close()
+        started.close()
+    print(f"\ncurrent step {C0} -> {C1}, 5 segments: end-force difference to the line started in C1 "
+          f"{before:.2e} before, {after[0]:.2e} (top {after[1]:.2e}) after 600 s")
+    assert before > 0.3
+    assert max(after) <= 1e-4
+
+
+@pytest.mark.slow
+def test_after_a_current_step_the_end_force_settles_at_the_quasi_static_one():
+    """50 segments, the current steps from C0 to C1 at t = 1 s: settled (end force changing < 1e-4 over
+    50 s), the end and top forces are within 1 % of the quasi-static cable in C1 (issue 7's figure).
+    Measured 2.1e-3 (end) and 8.8e-4 (top) after 600 s; the same error as a line started in C1
+    (segment trend of the settled end-force error: 28 %, 6.1 %, 1.4 %, 0.21 % at 5, 10, 20, 50
+    segments)."""
+    ref0, ref1 = CableSolver().solve(TOP, END, C0), CableSolver().solve(TOP, END, C1)
+    cable = LumpedCable(LumpedParams(n_segments=50), TOP, END, C0, initial_shape=ref0.shape(51))
+    try:
+        cable.step(1.0, TOP, END, (0.0, 0.0, 0.0))
+        before = _rel(cable.end_force, ref1.end_force)
+        _settle(cable, C1)
+        err = _rel(cable.end_force, ref1.end_force), _rel(cable.top_force, ref1.top_force)
+    finally:
+        cable.close()
+    print(f"\ncurrent step {C0} -> {C1}, 50 segments, settled after {cable.time:.0f} s: end {err[0]:.2e}, "
+          f"top {err[1]:.2e} (before the step {before:.2e})")
+    assert before > 0.5
+    assert max(err) <= TOLERANCE_50
+
+
+def test_state_restore_gives_identical_continuation_with_a_changing_current():
+    """MoorDyn's serialized state holds no water kinematics: set_state must give MoorDyn the saved
+    current again. The continuation keeps the current (None) for its first steps, so a restore that left
+    MoorDyn at the last current of the first run would show."""
+    cable = LumpedCable(LumpedParams(n_segments=10), TOP, END, (0.1, 0.0, 0.0))
+    other = None
+    try:
+        for k in range(5):
+            cable.step(0.05, TOP, (END[0], 0.0, END[2] + 0.02 * k), (0.0, 0.0, 0.4))
+        state = pickle.loads(pickle.dumps(cable.get_state()))
+
+        def run(c):
+            out = []
+            for k in range(20):
+                current = None if k < 5 else (0.1 + 0.02 * k, 0.05, 0.0)
+                c.step(0.05, TOP, (END[0] - 0.03 * k, 0.0, END[2] + 0.1), (-0.6, 0.0, 0.0), current=current)
+                out.append(np.r_[c.end_force, c.top_force, c.time, c.current])
+            return np.array(out)
+
+        first = run(cable)
+        cable.set_state(state)
+        second = run(cable)
+        other = LumpedCable.from_state(LumpedParams(n_segments=10), state)
+        third = run(other)
+    finally:
+        cable.close()
+        if other is not None:
+            other.close()
+    np.testing.assert_array_equal(first, second)
+    np.testing.assert_array_equal(first, third)
+    assert np.any(first[4, :6] != first[-1, :6])
+
+
+def test_moordyn_calls_give_back_the_references_to_none_they_lose():
+    """cmoordyn 2.7.2 returns None without a reference from SetLineUnstretchedLength(Vel) and
+    Deserialize; uncorrected, the reference count of None fell by two per step and a long run aborted
+    the process (measured: "Fatal Python error: none_dealloc" in the second 60 s run of 1200 steps, 50
+    segments, in one plain Python 3.11 process)."""
+    cable = LumpedCable(LumpedParams(n_segments=5), TOP, END)
+    try:
+        cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), length=59.99)   # every call used once (first use probes)
+        cable.set_state(cable.get_state())
+        before = sys.getrefcount(None)
+        for k in range(200):
+            cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), length=59.99 - 0.001 * k)
+            cable.set_state(cable.get_state())
+        after = sys.getrefcount(None)
+    finally:
+        cable.close()
+    assert after >= before

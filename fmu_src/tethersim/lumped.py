@@ -26,8 +26,22 @@ map is the 180 degree rotation about x, (x, y, z) -> (x, -y, -z), plus a shift o
 so that a cable hanging from the surface stays under MoorDyn's surface; the problem (uniform
 current, no waves, no seabed within SEABED_DEPTH) does not depend on where it sits.
 
-Current: a uniform current through MoorDyn's steady current profile (``Currents 1``), fixed when the
-instance is created; a different current later raises LumpedParameterError.
+Current: a uniform current that may change at any step, through MoorDyn's externally driven water
+kinematics (input option ``WaveKin 1`` = WAVES_EXTERNAL, ``Currents 0``; MoorDyn 2.7 source
+Waves/WaveOptions.hpp). After Init, ExternalWaveKinInit counts the points MoorDyn wants kinematics at
+(every line node, the two coupled points and the ground body) and ExternalWaveKinSet gives them all the
+same velocity and zero acceleration. MoorDyn holds what it is given until the next call: its
+ExternalWaveKinSet ignores the time argument (MoorDyn2.hpp: ``waves->setWaveKinematics(U, Ud)``, no
+interpolation) and, with no current file and no waves of its own, ``Waves::updateWaves`` leaves the
+values alone. Chosen timing: the current given to step() is set before the step and held over it (like
+every other input, the value at the end of the step), with zero acceleration. So a change at a
+communication point acts from that point on, as drag only, and the end force at t + h already feels it,
+which is what the quasi-static cable (drag of a constant current, no fluid inertia) does with the same
+input. A linear ramp over the step with its acceleration would add the Froude-Krylov and added-mass
+push of an accelerating water mass, which neither the quasi-static cable nor the vehicle model has.
+MoorDyn's serialized state does not contain the water kinematics (MoorDyn::Serialize stores the point
+count npW, the integrator and the bodies, rods, points and lines), so get_state() keeps the current and
+set_state() gives it to MoorDyn again.
 
 End forces (end_node_loads = 1, the default): MoorDyn's forces on the two coupled points, i.e. the
 tension of the end segment plus the weight, drag and inertia of the half segment lumped at the end
@@ -41,13 +55,21 @@ quasi-static peak at 20, 50, 100 segments: 4.69, 2.19, 1.26 (1) against 1.24, 0.
 Initial state: MoorDyn's dynamic-relaxation initial condition (ICgenDynamic 1, threshold IC_THRESHOLD,
 at most IC_MAX_TIME) for the ends held at their initial positions: the static equilibrium WITHOUT the
 current (MoorDyn 2.7.2 generates initial conditions without water kinematics, "No Waves or Currents"
-in its log; in a current, held ends then drift to the steady state over some 1000 s). Or, given
+in its log, and the external kinematics can only be given after Init; in a current, held ends then
+drift to the steady state over some 1000 s). Or, given
 initial_shape (node positions, e.g. of the quasi-static cable in the current), the nodes start there at
 rest, set through MoorDyn's serialized state (layout checked, see _set_shape), and settle for
 SHAPE_SETTLE_TIME with the ends held.
 
 State: get_state()/set_state() use MoorDyn's own serialization (MoorDyn_Serialize/Deserialize: node
-positions and velocities of every line and point) plus the little Python state held here.
+positions and velocities of every line and point) plus the little Python state held here (the current
+among it, see above).
+
+cmoordyn 2.7.2 returns None without a new reference from SetLineUnstretchedLength(Vel) and Deserialize
+(measured: sys.getrefcount(None) falls by one per call; cmoordyn.cpp line_set_ulen/line_set_ulenv/
+deserialize ``return Py_None;``). Two calls per step brought the reference count of None to zero after
+a few thousand steps in Python 3.11 and aborted the process ("none_dealloc"); _call_none gives the
+references back.
 
 MoorDyn writes to the process's stdout/stderr while it reads its input file (before any verbosity
 can be set); that output is captured at file-descriptor level and kept in ``messages`` (the FMU
@@ -91,8 +113,8 @@ SHAPE_END_TOLERANCE = 1.0e-6
 #: ~1e-5 m), 1.6 % after 1 s, 0.8 % after 2 s, 0.6 % after 5 s, 0.4 % after 20 s (settled from the
 #: no-current state instead: 0.36 % after 1000 s).
 SHAPE_SETTLE_TIME = 10.0
-#: Layout version of get_state()'s dict.
-STATE_FORMAT = 2
+#: Layout version of get_state()'s dict (3: MoorDyn driven with external water kinematics).
+STATE_FORMAT = 3
 
 _ERR = 3  # MoorDyn console verbosity levels (moordyn.LEVEL_*), repeated to log without importing it
 _NO_OUTPUT = 4096
@@ -235,6 +257,31 @@ def _offsets(data: bytes, pattern: bytes) -> list[int]:
     return found
 
 
+_LOST_NONE: dict = {}   # cmoordyn function name -> references to None it loses per call (see the docstring)
+
+
+def _call_none(function, *args) -> None:
+    """Call a moordyn function that returns None and give back the references to None it loses
+    (measured on the first use of each function: the larger count of two calls, as giving back too
+    many is harmless and too few is not; the three functions used here are idempotent for the same
+    arguments; 0 for a fixed cmoordyn or an immortal None)."""
+    name = function.__name__
+    lost = _LOST_NONE.get(name)
+    if lost is None:
+        counts = []
+        for _ in range(2):
+            before = sys.getrefcount(None)
+            function(*args)
+            counts.append(before - sys.getrefcount(None))
+        _LOST_NONE[name] = max(0, *counts)
+        give_back = 2 * _LOST_NONE[name]
+    else:
+        function(*args)
+        give_back = lost
+    for _ in range(give_back):
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(None))
+
+
 def _moordyn_substeps(dt: float, dtm: float) -> int:
     """Number of internal time steps MoorDyn takes for one Step call of dt [s]: full steps of dtM,
     then the remainder (the loop of moordyn::MoorDyn::Step, replayed in the same arithmetic)."""
@@ -256,12 +303,13 @@ class LumpedCable:
     """One MoorDyn lumped-mass line between the top end and the vehicle end.
 
     LumpedCable(params, top, end, current=(0, 0, 0), end_velocity=(0, 0, 0)): creates MoorDyn in a
-    private temporary folder (input file and current profile) and finds the static initial state
-    with both ends held at top [m, NED] and end [m, NED]. Call close() when done (also on garbage
-    collection).
+    private temporary folder (its input file) and finds the static initial state with both ends held
+    at top [m, NED] and end [m, NED]; current [m/s, NED] is the uniform current from then on.
+    Call close() when done (also on garbage collection).
 
-    step(h, top, end, end_velocity, length=None): advance h [s]; the inputs are the values at the
-    end of the step. Afterwards end_force, top_force [N, NED] are the forces of the cable ON the
+    step(h, top, end, end_velocity, length=None, current=None): advance h [s]; the inputs are the
+    values at the end of the step (current None: unchanged; a new current is held over the step, see
+    the module docstring). Afterwards end_force, top_force [N, NED] are the forces of the cable ON the
     vehicle end / ON the top end, internal_steps the number of MoorDyn time steps of that step.
     """
 
@@ -299,7 +347,9 @@ class LumpedCable:
                 raise LumpedStepError(f"MoorDyn initialisation failed (error {status}): "
                                       + " | ".join(self.messages[-5:]))
             self._line = moordyn.GetLine(system, 1)
+            self._kinematics_points = self._init_water_kinematics()
             if _state is None:
+                self._set_water_kinematics(self.current)
                 if shape is not None:
                     self._set_shape(shape)
                     # the chords of a curved continuum shape are a little short for the stiff segments:
@@ -317,13 +367,7 @@ class LumpedCable:
     # ------------------------------------------------------------------------------------------------
     def _write_input(self) -> Path:
         p = self.params
-        c = _vel_to_moordyn(self.current)
-        (self._dir / "current_profile.txt").write_text(
-            "--- MoorDyn steady currents (uniform) ---\nwritten by tethersim.lumped\n"
-            "z (m), ux (m/s), uy (m/s), uz (m/s)\n"
-            f"{-SEABED_DEPTH - 1.0!r} {c[0]!r} {c[1]!r} {c[2]!r}\n1.0 {c[0]!r} {c[1]!r} {c[2]!r}\n")
         top, end = _to_moordyn(self._top), _to_moordyn(self._end)
-        current_option = "1  Currents\n" if np.any(self.current != 0.0) else ""
         text = f"""--------------------- MoorDyn Input File ------------------------------------
 tethersim lumped-mass umbilical cable (written by tethersim.lumped)
 ---------------------- LINE TYPES -----------------------------------------------------
@@ -345,7 +389,9 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
 {p.gravity!r}  g
 {p.rho_water!r}  rho
 {SEABED_DEPTH!r}  WtrDpth
-{current_option}1  ICgenDynamic
+1  WaveKin
+0  Currents
+1  ICgenDynamic
 {IC_THRESHOLD!r}  threshIC
 {IC_MAX_TIME!r}  TmaxIC
 1  disableOutput
@@ -355,6 +401,33 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
         path = self._dir / "tether.txt"
         path.write_text(text)
         return path
+
+    def _init_water_kinematics(self) -> int:
+        """Ask MoorDyn for its external water-kinematics points (after Init); returns their number."""
+        md = self._md
+        try:
+            md.ExternalWaveKinInit(self._system)
+            # (moordyn 2.7.2's ExternalWaveKinGetN returns ExternalWaveKinInit's error code, not the count)
+            n = len(md.ExternalWaveKinGetCoordinates(self._system))
+        except RuntimeError as exc:
+            raise LumpedStepError(f"MoorDyn refused external water kinematics: {exc}") from None
+        if n < int(self.params.n_segments) + 1:
+            raise LumpedStepError(f"MoorDyn asks for water kinematics at {n} points, fewer than the "
+                                  f"{int(self.params.n_segments) + 1} line nodes (another MoorDyn version?)")
+        return n
+
+    def _set_water_kinematics(self, current: np.ndarray) -> None:
+        """The uniform current [m/s, NED] at every MoorDyn kinematics point, zero acceleration; MoorDyn
+        holds it until the next call (see the module docstring)."""
+        u = _vel_to_moordyn(current)
+        n = self._kinematics_points
+        try:
+            status = self._md.ExternalWaveKinSet(self._system, [u] * n, [[0.0, 0.0, 0.0]] * n, self.time)
+        except (RuntimeError, ValueError) as exc:
+            raise LumpedStepError(f"MoorDyn refused the current {current.tolist()!r}: {exc}") from None
+        if status != 0:
+            raise LumpedStepError(f"MoorDyn refused the current {current.tolist()!r} (error {status})")
+        self.current = np.array(current, float)
 
     @staticmethod
     def _coupled(top, end) -> list[float]:
@@ -408,21 +481,21 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
     def step(self, h: float, top, end, end_velocity, length: float | None = None,
              current=None) -> None:
         """Advance h [s] with the ends reaching top, end [m, NED] (end moving at end_velocity [m/s])
-        at the end of the step; length [m] the unstretched length then (None: unchanged).
+        at the end of the step; length [m] the unstretched length then (None: unchanged); current
+        [m/s, NED] the uniform current over the step (None: unchanged).
         On LumpedCableError the state is unchanged."""
         if not (math.isfinite(h) and h > 0.0):
             raise LumpedParameterError(f"step size h = {h!r}: must be finite and > 0")
         top1, end1 = _finite3("top", top), _finite3("end", end)
         v1 = _finite3("end_velocity", end_velocity)
-        if current is not None and np.any(_finite3("current", current) != self.current):
-            raise LumpedParameterError(
-                f"current = {np.asarray(current, float).tolist()!r}: the lumped-mass cable takes the current "
-                f"at initialisation only (MoorDyn steady profile), it is {self.current.tolist()!r}")
+        new_current = self.current if current is None else _finite3("current", current)
         new_length = self.length if length is None else float(length)
         if not (math.isfinite(new_length) and new_length > 0.0):
             raise LumpedParameterError(f"length = {length!r}: must be finite and > 0")
         saved = self.get_state()
         try:
+            if np.any(new_current != self.current):
+                self._set_water_kinematics(new_current)
             self._advance(h, top1, end1, v1, new_length)
         except BaseException:
             self.set_state(saved)
@@ -433,7 +506,7 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
         # A winch: MoorDyn changes the length at a rate over the step; a jump of the segment lengths
         # would read as a strain rate in its internal damping (measured: 1 mm of 60 m in one jump drops
         # the end force from 1.25 N to 0.2 N for seconds).
-        md.SetLineUnstretchedLengthVel(self._line, (new_length - self.length) / h)
+        _call_none(md.SetLineUnstretchedLengthVel, self._line, (new_length - self.length) / h)
         n = int(self.params.coupling_substeps)
         top0, end0, v0 = self._top, self._end, self._end_v
         dt = h / n
@@ -451,8 +524,8 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
             a = b
         self.time = t0 + h
         if new_length != self.length:
-            md.SetLineUnstretchedLength(self._line, new_length)   # exactly the input, no drift
-        md.SetLineUnstretchedLengthVel(self._line, 0.0)
+            _call_none(md.SetLineUnstretchedLength, self._line, new_length)   # exactly the input, no drift
+        _call_none(md.SetLineUnstretchedLengthVel, self._line, 0.0)
         self._read_end_loads()
         self._top, self._end, self._end_v = top1, end1, v1
         self.length = new_length
@@ -491,7 +564,7 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
             for offset in at_alone:   # written into a copy: later searches still see the original
                 blob[offset:offset + 24] = new_r
             blob[at_both[0] + 24:at_both[0] + 48] = struct.pack("<3d", 0.0, 0.0, 0.0)
-        md.Deserialize(self._system, bytes(blob))
+        _call_none(md.Deserialize, self._system, bytes(blob))
         got = np.array([md.GetLineNodePos(line, i) for i in range(1, n)], float)
         want = np.array([_to_moordyn(p) for p in shape[1:n]], float)
         if not np.array_equal(got, want):
@@ -499,7 +572,7 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
 
     @classmethod
     def from_state(cls, params: LumpedParams, state: dict) -> "LumpedCable":
-        """A new instance continuing exactly from get_state() of one with the same params and current.
+        """A new instance continuing exactly from get_state() of one with the same params.
         It pays MoorDyn's initial-condition solve first: initialised with Init_NoIC instead, the
         deserialized line continues only to rounding (measured 2e-15 N after a few steps)."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
@@ -516,16 +589,16 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
                 "internal_steps": self.internal_steps, "current": self.current.copy()}
 
     def set_state(self, state: dict) -> None:
-        """Restore a state of get_state() of an instance with the same parameters."""
+        """Restore a state of get_state() of an instance with the same parameters (any current:
+        MoorDyn's serialized state holds no water kinematics, the current is set again here)."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
             raise LumpedParameterError("not a state of tethersim.lumped.LumpedCable (format "
                                        f"{state.get('format') if isinstance(state, dict) else type(state)!r})")
-        if np.any(np.asarray(state["current"]) != self.current):
-            raise LumpedParameterError("the state was saved with another current")
         if state["length"] != self.length:
-            self._md.SetLineUnstretchedLength(self._line, state["length"])
-        self._md.Deserialize(self._system, state["moordyn"])
+            _call_none(self._md.SetLineUnstretchedLength, self._line, state["length"])
+        _call_none(self._md.Deserialize, self._system, state["moordyn"])
         self.time = float(state["time"])
+        self._set_water_kinematics(np.array(state["current"], float))
         self._top = np.array(state["top"], float)
         self._end = np.array(state["end"], float)
         self._end_v = np.array(state["end_velocity"], float)
