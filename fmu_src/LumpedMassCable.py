@@ -13,13 +13,16 @@ Semantics:
   - doStep(t, h) moves the ends to the input positions (the values at t + h, as a Gauss-Seidel
     master gives them) on continuous paths and integrates MoorDyn over h; the outputs are the forces
     at t + h. Between steps, setting an input does not change the outputs: the next doStep takes it.
-  - the current is taken at initialisation (MoorDyn steady profile); a different current during the
-    run makes doStep return Discard with the reason. In a current the line starts from the quasi-static
-    cable's shape (tethersim/cable.py, when the build bundles it), settled 10 s with the ends held;
+  - the current may change at any doStep: the value given for the step is held over it (zero fluid
+    acceleration, MoorDyn's external water kinematics; see tethersim/lumped.py), so the change shows in
+    the outputs at t + h, as the quasi-static cable's. In a current at initialisation the line starts
+    from the quasi-static cable's shape (tethersim/cable.py, when the build bundles it), settled 10 s
+    with the ends held;
 
   - solver_residual is 0 (the coupled points sit exactly at the inputs), solver_iterations the number
     of MoorDyn internal time steps of the last doStep;
-  - the FMU state (get/set/serialize) includes MoorDyn's own serialized state.
+  - the FMU state (get/set/serialize) includes MoorDyn's own serialized state and the current in
+    effect (MoorDyn's state does not hold its water kinematics; the core sets them again on restore).
 MoorDyn's console output is captured by the core and forwarded to the FMI logger (category logAll).
 
 Bundling: as for UmbilicalCable.py, the core and the shared FMI plumbing are loaded from files next to
@@ -32,7 +35,6 @@ import importlib.util
 import sys
 from pathlib import Path
 
-import numpy as np
 from pythonfmu import DefaultExperiment
 
 
@@ -81,9 +83,9 @@ INPUTS = (
     ("top_x", "m", "top end (ship/winch) position, NED north", 0.0),
     ("top_y", "m", "top end (ship/winch) position, NED east", 0.0),
     ("top_z", "m", "top end (ship/winch) position, NED down", 0.0),
-    ("current_x", "m/s", "uniform current velocity, NED north (fixed after initialisation)", 0.0),
-    ("current_y", "m/s", "uniform current velocity, NED east (fixed after initialisation)", 0.0),
-    ("current_z", "m/s", "uniform current velocity, NED down (fixed after initialisation)", 0.0),
+    ("current_x", "m/s", "uniform current velocity, NED north", 0.0),
+    ("current_y", "m/s", "uniform current velocity, NED east", 0.0),
+    ("current_z", "m/s", "uniform current velocity, NED down", 0.0),
     ("length", "m", "unstretched deployed length (a winch may drive it), > 0", _DEFAULTS.length),
 )
 OUTPUTS = (
@@ -244,7 +246,7 @@ class LumpedMassCable(support.TethersimSlave):
         saved = state["cable"]
         if saved is None:
             self._close()
-        elif self._cable is not None and np.array_equal(self._cable.current, saved["current"]):
+        elif self._cable is not None:
             self._cable.set_state(saved)   # same parameters (see _configure): restore in place
         else:
             self._close()

@@ -95,9 +95,12 @@ def test_fmu_state_gives_identical_continuation(models, tmp_path, monkeypatch):
         blob = fmu.serializeFMUstate(fmu.getFMUstate())
 
         def continue_run():
+            # the current changes from step 10 on: the restore must give MoorDyn the saved current again
             out = []
             for k in range(5, 25):
                 fmu.setReal([vr["end_x"], vr["end_vx"]], [30.0 - 0.03 * (k - 4), -0.6])
+                if k >= 10:
+                    fmu.setReal([vr["current_x"], vr["current_y"]], [0.02 * k, 0.1])
                 fmu.doStep(k * h, h)
                 out.append(fmu.getReal(forces))
             return np.array(out)
@@ -173,28 +176,45 @@ class Instance:
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))
 
 
-def test_a_current_change_during_the_run_is_refused_with_discard(models, tmp_path, monkeypatch):
-    from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import fmi2Discard
+def test_a_current_change_during_the_run_is_taken(models, tmp_path, monkeypatch):
+    """current_x set to 0.3 m/s before doStep(0.05, 0.05): accepted, and the outputs at 0.1 s are those of
+    the core (tethersim.lumped, the same inputs; the FMU runs its bundled copy with the same MoorDyn) with
+    the current changed for that step, bitwise; without the change they would be the first run's."""
+    from tethersim.lumped import LumpedCable, LumpedParams
 
     monkeypatch.chdir(tmp_path)
     inst = Instance(models / "LumpedMassCable.fmu", tmp_path / "unz")
     fmu, vr = inst.fmu, inst.vr
+    names = ("end_force_x", "end_force_y", "end_force_z", "top_force_x", "top_force_y", "top_force_z")
     try:
         inst.init(integers={"n_segments": 5})
         fmu.doStep(0.0, 0.05)
         fmu.setReal([vr["current_x"]], [0.3])
-        with pytest.raises(FMICallException) as refused:
-            fmu.doStep(0.05, 0.05)
-        assert refused.value.status == fmi2Discard
-        fmu.setReal([vr["current_x"]], [0.0])    # back to the initial current: the retry is accepted
-        fmu.doStep(0.05, 0.05)
-        assert np.isfinite(inst.get("end_force_z")[0])
+        fmu.doStep(0.05, 0.05)              # raises FMICallException on anything but OK
+        changed = inst.get(*names)
+        fmu.setReal([vr["current_x"], vr["current_z"]], [0.0, -0.1])
+        fmu.doStep(0.1, 0.05)
+        changed_again = inst.get(*names)
         fmu.terminate()
     finally:
         fmu.freeInstance()
-    assert any(status == fmi2Discard and "takes the current at initialisation only" in text
-               for status, text in inst.log)
+    core = [LumpedCable(LumpedParams(n_segments=5)) for _ in range(2)]
+    try:
+        expected = []
+        for cable, currents in zip(core, (((0.0, 0.0, 0.0), (0.3, 0.0, 0.0), (0.0, 0.0, -0.1)),
+                                          ((0.0, 0.0, 0.0),) * 3)):
+            rows = []
+            for current in currents:
+                cable.step(0.05, (0.0, 0.0, 0.0), (30.0, 0.0, 40.0), (0.0, 0.0, 0.0), current=current)
+                rows.append(np.r_[cable.end_force, cable.top_force])
+            expected.append(rows)
+    finally:
+        for cable in core:
+            cable.close()
+    np.testing.assert_array_equal(changed, expected[0][1])
+    np.testing.assert_array_equal(changed_again, expected[0][2])
+    assert changed[0] > expected[1][1][0] + 0.01   # the current towards north pulls the end north at once
+    assert not [text for status, text in inst.log if status >= 2]   # no Discard, no Error
     assert any(text.startswith("MoorDyn:  Running MoorDyn") for _, text in inst.log)   # its console output
 
 

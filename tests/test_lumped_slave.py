@@ -63,3 +63,21 @@ def test_in_a_current_the_outputs_start_at_the_quasi_static_solution(slave):
     assert slave.do_step(0.0, 0.05)
     assert any(m.msg.startswith("MoorDyn: ") for m in slave.log_queue)    # its console output, logged
     assert not [m for m in slave.log_queue if m.status.value >= 1]      # and no warning, no error
+
+
+def test_a_current_change_between_steps_is_taken_by_the_next_step(slave):
+    """The wrapper passes the current inputs to every core step (no Discard any more): a new current_y
+    is accepted and pulls the vehicle end towards east at once; setting it does not change the outputs
+    before the step (the lumped cable's outputs change in doStep only)."""
+    vr = _vr(slave)
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
+    slave.set_integer([vr["n_segments"]], [5])
+    slave.exit_initialization_mode()
+    assert slave.do_step(0.0, 0.05)
+    before = slave.get_real([vr["end_force_y"]])[0]
+    slave.set_real([vr["current_y"]], [0.3])
+    assert slave.get_real([vr["end_force_y"]])[0] == before
+    assert slave.do_step(0.05, 0.05)
+    assert slave.get_real([vr["end_force_y"]])[0] > before + 0.01
+    assert not [m for m in slave.log_queue if m.status.value >= 1]
