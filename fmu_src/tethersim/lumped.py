@@ -27,8 +27,9 @@ so that a cable hanging from the surface stays under MoorDyn's surface; the prob
 current, no waves, no seabed within SEABED_DEPTH) does not depend on where it sits.
 
 Current: a uniform current that may change at any step, through MoorDyn's externally driven water
-kinematics (input option ``WaveKin 1`` = WAVES_EXTERNAL, ``Currents 0``; MoorDyn 2.7 source
-Waves/WaveOptions.hpp). After Init, ExternalWaveKinInit counts the points MoorDyn wants kinematics at
+kinematics (input option ``WaveKin 1`` = WAVES_EXTERNAL, ``Currents 0``; read in the MoorDyn v2.7.1
+source, Waves/WaveOptions.hpp, and measured with moordyn 2.7.2: for a constant current the forces are
+bitwise those of the steady profile ``Currents 1`` used before, tests/test_lumped.py). After Init, ExternalWaveKinInit counts the points MoorDyn wants kinematics at
 (every line node, the two coupled points and the ground body) and ExternalWaveKinSet gives them all the
 same velocity and zero acceleration. MoorDyn holds what it is given until the next call: its
 ExternalWaveKinSet ignores the time argument (MoorDyn2.hpp: ``waves->setWaveKinematics(U, Ud)``, no
@@ -56,10 +57,10 @@ Initial state: MoorDyn's dynamic-relaxation initial condition (ICgenDynamic 1, t
 at most IC_MAX_TIME) for the ends held at their initial positions: the static equilibrium WITHOUT the
 current (MoorDyn 2.7.2 generates initial conditions without water kinematics, "No Waves or Currents"
 in its log, and the external kinematics can only be given after Init; in a current, held ends then
-drift to the steady state over some 1000 s). Or, given
-initial_shape (node positions, e.g. of the quasi-static cable in the current), the nodes start there at
-rest, set through MoorDyn's serialized state (layout checked, see _set_shape), and settle for
-SHAPE_SETTLE_TIME with the ends held.
+drift to the steady state over some 1000 s). Or, given initial_shape (node positions, e.g. of the
+quasi-static cable in the current), the nodes start there at rest, set through MoorDyn's serialized
+state (layout checked, see _set_shape), and settle for SHAPE_SETTLE_TIME with the ends held (in the
+current).
 
 State: get_state()/set_state() use MoorDyn's own serialization (MoorDyn_Serialize/Deserialize: node
 positions and velocities of every line and point) plus the little Python state held here (the current
