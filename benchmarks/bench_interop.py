@@ -4,24 +4,24 @@ match tethersim's master in the same coupling scheme, and how long does the defa
     python benchmarks/bench_interop.py [--stop-time 60] [--step 0.1]
 
 The experiment is the default one of models/TetheredVehicle.ssd (surge manoeuvre, 60 s, step 0.1 s)
-wherever the master can take the manoeuvre: tethersim (time table), libcosim (the table exported as
-a scenario file), the fmucontainer FMU run by fmpy (the table as fmpy's input). fmpy.ssp drives no
-component input, so it runs the unforced system (initial state, current, zero thrust), in the frame
-centred on the tether point (tethersim.interop.peers.centred_on_tether_point): in the standard frame
-it cannot start (fmi2Discard at t = 0, every connector starts at 0).
+in every master: tethersim (time table), libcosim (the table exported as a scenario file), the
+fmucontainer FMU run by fmpy (the table as fmpy's input), fmpy.ssp (the table on the system inputs of
+the exported <name>_fmpy.ssp). fmpy.ssp runs in the frame centred on the tether point
+(tethersim.interop.peers.centred_on_tether_point): in the standard frame it cannot start (fmi2Discard
+at t = 0, every connector starts at 0).
 
 "matches to" is the largest gap over the twelve vehicle states, each relative to the range of that
 state in the reference run, row by row (libcosim's and fmpy.ssp's row k holds t_k+1, see
 tethersim.interop.peers). References: tethersim jacobi for the Jacobi masters (libcosim, the
 parallel container), tethersim gauss-seidel for the sequential container, tethersim jacobi with
-connection_start="zero" for fmpy.ssp. Wall times include loading and initialising the FMUs (the
+connection_start="zero" and the table one step late for fmpy.ssp (which hands a system input to the
+component in the exchange after the step). Wall times include loading and initialising the FMUs (the
 container's build by fmucontainer is printed separately). Peers that are not installed are listed
 as such.
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import shutil
 import sys
@@ -132,13 +132,13 @@ def main(argv=None) -> int:
         except FMICallException as exc:
             rows.append(("fmpy.ssp, standard frame", "jacobi", f"no, every connector starts at 0: the cable's end on "
                          f"its top at t = 0 ({exc})", "", time.perf_counter() - t0))
-        unforced = dataclasses.replace(system, experiment=dataclasses.replace(system.experiment, input=None))
-        centred, _ = peers.centred_on_tether_point(unforced)
+        centred, _ = peers.centred_on_tether_point(system)
         centred_files = export_system(centred, work / "export_centred", step)
-        zero, _ = run_master(centred, work / "zero.csv", stop, step, "jacobi", None, connection_start="zero")
-        run = peers.run_fmpy_ssp(centred_files.ssp, centred_files.parameter_set, STATES, stop, step)
-        rows.append(("fmpy.ssp, tether-point frame, no thrust", "jacobi, zero start", "yes",
-                     f"{gap(zero, run.series, 1):.1e}", run.wall_time))
+        delayed = peers.delayed_table(table, step, work / "delayed.csv")
+        zero, _ = run_master(centred, work / "zero.csv", stop, step, "jacobi", delayed, connection_start="zero")
+        run = peers.run_fmpy_ssp(centred_files.fmpy_ssp, centred_files.parameter_set, STATES, stop, step, table)
+        rows.append(("fmpy.ssp, tether-point frame, table on system inputs", "jacobi, zero start, table one step late",
+                     "yes", f"{gap(zero, run.series, 1):.1e}", run.wall_time))
 
     print(f"The standard system, {stop:g} s at step {step:g} s ({n_steps} steps); matches = largest vehicle-state "
           f"gap relative to its range, against tethersim in the same scheme")

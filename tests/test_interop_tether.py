@@ -266,6 +266,33 @@ def test_fmpy_simulate_ssp_matches_the_master_with_zero_connection_start_in_the_
     np.testing.assert_allclose(propagated["vehicle.z"], standard["vehicle.z"] - offset[2], rtol=0, atol=1e-9)
 
 
+def test_fmpy_simulate_ssp_runs_the_manoeuvre_from_system_inputs_one_step_late(exported, tmp_path):
+    """fmpy.ssp drives only system inputs: export_system writes <name>_fmpy.ssp with one system input
+    per table column. fmpy.ssp moves a system input to the component in the exchange after the step,
+    so the thrusters get the table's value of t_k-1 in step k. Our master with the table delayed by
+    one step (peers.delayed_table) and connection_start="zero" gives the same run (measured 3e-13 of
+    range over 60 s at 0.1 s, bench_interop); with the table on time it does not."""
+    from tethersim.interop.bundle import export_system
+
+    _, system = exported
+    manoeuvre = MODELS / "manoeuvres" / "surge.csv"
+    centred, _ = peers.centred_on_tether_point(
+        dataclasses.replace(system, experiment=dataclasses.replace(system.experiment, input=manoeuvre)))
+    files = export_system(centred, tmp_path / "export", STEP)
+    assert files.fmpy_ssp.name == "TetheredVehicle_fmpy.ssp"
+    fmpy_run = peers.run_fmpy_ssp(files.fmpy_ssp, files.parameter_set, STATES, STOP, STEP, manoeuvre)
+    n = min(len(fmpy_run.times), N_STEPS)
+    delayed = peers.delayed_table(manoeuvre, STEP, tmp_path / "delayed.csv")
+    late = _run_master(centred, tmp_path / "late.csv", manoeuvre=delayed, connection_start="zero")
+    on_time = _run_master(centred, tmp_path / "on_time.csv", manoeuvre=manoeuvre, connection_start="zero")
+    for name in STATES:
+        scale = np.max(np.abs(late[name]))
+        gap = np.max(np.abs(late[name][1:n + 1] - fmpy_run.series[name][:n]))
+        assert gap <= STATE_TOLERANCE * max(scale, 1e-300), f"{name}: {gap:.3e} against range {scale:.3e}"
+    assert np.max(np.abs(on_time["vehicle.u"][1:n + 1] - fmpy_run.series["vehicle.u"][:n])) > 1e-4
+    assert fmpy_run.series["vehicle.x"][n - 1] - fmpy_run.series["vehicle.x"][0] > 1.0  # the thrust did act
+
+
 def test_export_in_the_tether_frame_from_the_command_line_runs_in_fmpy_ssp(exported, tmp_path, capsys):
     from tethersim import cli
 

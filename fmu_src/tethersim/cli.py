@@ -280,7 +280,7 @@ def cmd_export(args) -> int:
         print(f"positions are NED minus the tether point's start {offset.tolist()} m", file=sys.stderr)
     files = export_system(system, args.out, args.step)
     for path in (files.osp_system, *files.osp_model_descriptions, files.ssd, files.ssp, files.parameter_set,
-                 files.container, files.scenario):
+                 files.container, files.scenario, files.fmpy_ssp):
         if path is not None:
             print(path)
     if args.cross_check is not None:

@@ -13,6 +13,9 @@ The folder then holds the FMUs and, for each peer:
   (flat, see `tethersim.interop.ssd`) and ``<name>_parameters.ssv`` for fmpy.ssp;
 - fmu-manipulation-toolbox: ``<name>_container.json`` for ``fmucontainer -container`` (the inputs the
   default experiment's time table drives are exposed as container inputs, ``<component>_<variable>``);
+- fmpy.ssp, when the default experiment has a time table: ``<name>_fmpy.ssp``, the flat system plus
+  one system input connector per table column (``<component>_<variable>``), since fmpy.ssp drives
+  only system inputs (libcosim refuses these connectors, hence a file of its own);
 - the default experiment's time table (manoeuvre), if any, as a libcosim scenario
   ``<name>_scenario.json`` (`tethersim.interop.scenario`); the SSP and container files carry no table.
 """
@@ -39,6 +42,7 @@ class ExportedFiles:
     parameter_set: Path
     container: Path
     scenario: Path | None = None
+    fmpy_ssp: Path | None = None
 
 
 def _default_descriptions() -> dict[str, osp.OspModelDescription]:
@@ -96,7 +100,9 @@ def export_system(system: Any, out_dir: Path, step_size: float | None = None,
     if experiment.input is not None:
         from tethersim.master.inputs import TimeTable
 
-        table_columns = tuple(TimeTable.from_csv(experiment.input, experiment.interpolation or "linear").columns)
+        columns = TimeTable.from_csv(experiment.input, experiment.interpolation or "linear").columns
+        # component inputs only: a column named after a system connector has no place in the flat exports
+        table_columns = tuple(c for c in columns if "." in c)
     description = container.container_description(grouped, container_outputs, f"{name}Container.fmu", models,
                                                    inputs=table_columns)
     container_path = out_dir / f"{name}_container.json"
@@ -108,5 +114,9 @@ def export_system(system: Any, out_dir: Path, step_size: float | None = None,
         scenario_path = write_scenario(experiment.input, out_dir / f"{name}_scenario.json", grouped.base_step_size,
                                        experiment.stop_time, experiment.start_time,
                                        experiment.interpolation or "linear")
+    fmpy_path = None
+    if table_columns:
+        inputs = [osp.Endpoint(*column.split(".", 1)) for column in table_columns]
+        fmpy_path = ssd.write_ssp(grouped, models, out_dir, out_dir / f"{name}_fmpy.ssp", name, inputs)
     return ExportedFiles(out_dir, tuple(fmus), osp_path, tuple(written), ssd_path, ssp_path, ssv_path,
-                         container_path, scenario_path)
+                         container_path, scenario_path, fmpy_path)

@@ -165,16 +165,41 @@ def run_container(fmu: Path, outputs: Mapping[str, str], stop_time: float, step_
     return PeerRun("fmucontainer + fmpy", _version("fmu-manipulation-toolbox"), np.array(result["time"]), series, wall)
 
 
-def run_fmpy_ssp(ssp: Path, parameter_set: Path, names: Sequence[str], stop_time: float, step_size: float) -> PeerRun:
+def _fmpy_inputs(table_path: Path) -> dict:
+    """fmpy.ssp's `input`: system input connector name -> function of t, from a tethersim time table
+    (linear) with `component.variable` columns (connectors named by ssd.system_input_name)."""
+    from tethersim.interop.osp import Endpoint
+    from tethersim.interop.ssd import system_input_name
+    from tethersim.master.inputs import TimeTable
+
+    functions = {}
+    for j, column in enumerate(TimeTable.from_csv(table_path, "linear").columns):
+        table = TimeTable.from_csv(table_path, "linear")   # one per column: evaluate() wants non-decreasing t
+        values = np.zeros(len(table.columns))
+
+        def value(t, table=table, values=values, j=j):
+            table.evaluate(t, values)
+            return float(values[j])
+
+        functions[system_input_name(Endpoint(*_split(column)))] = value
+    return functions
+
+
+def run_fmpy_ssp(ssp: Path, parameter_set: Path, names: Sequence[str], stop_time: float, step_size: float,
+                 table: Path | None = None) -> PeerRun:
     """fmpy.ssp.simulate_ssp of a flat .ssp with the start values of `parameter_set` (.ssv with
     `component.` prefixes, as export_system writes). names: connectors to return, `component.variable`.
-    Rows: fmpy's, relabelled with the time they hold, t_1 .. t_N (see the module docstring)."""
+    table: a time table for the system inputs of an `<name>_fmpy.ssp` (export_system). fmpy.ssp sets a
+    system input before the step and moves it to the component input in the exchange after the step,
+    so the component sees the table's value of t_k-1 in step k (0.0 in step 0). Rows: fmpy's,
+    relabelled with the time they hold, t_1 .. t_N (see the module docstring)."""
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssv
 
     wall0 = time.perf_counter()
     result = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size,
-                          parameter_set=read_ssv(str(parameter_set)))
+                          parameter_set=read_ssv(str(parameter_set)),
+                          input={} if table is None else _fmpy_inputs(table))
     wall = time.perf_counter() - wall0
     missing = [n for n in names if n not in result.dtype.names]
     if missing:
@@ -207,6 +232,19 @@ def initial_tether_point(system, vehicle: str = "vehicle") -> np.ndarray:
     R = rotation_matrix(value["phi0"], value["theta0"], value["psi0"])
     r_t = np.array([value["tether_point_x"], value["tether_point_y"], value["tether_point_z"]])
     return np.array([value["x0"], value["y0"], value["z0"]]) + R @ r_t
+
+
+def delayed_table(table_path: Path, delay: float, out_path: Path) -> Path:
+    """The time table shifted later by `delay` [s] (its first values hold before): what a component
+    that receives the table one step late sees, for tethersim's master to reproduce fmpy.ssp's inputs."""
+    from tethersim.master.inputs import TimeTable
+
+    table = TimeTable.from_csv(table_path, "linear")
+    lines = ["time," + ",".join(table.columns)]
+    for t, row in zip(table.times, table.values):
+        lines.append(",".join(repr(float(x)) for x in (t + delay, *row)))
+    Path(out_path).write_text("\n".join(lines) + "\n")
+    return Path(out_path)
 
 
 def centred_on_tether_point(system, vehicle: str = "vehicle", cable: str = "cable"):

@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from .osp import Model, OspFormatError, OspSystem, expand_group_connection
+from .osp import Endpoint, Model, OspFormatError, OspSystem, expand_group_connection
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -72,16 +72,35 @@ def _add_parameters(parameters: ET.Element, values, prefix: str = "") -> None:
         ET.SubElement(element, f"{{{SSV}}}{_TYPES[type(value)]}", value=text)
 
 
-def flat_ssd_xml(system: OspSystem, models: Mapping[str, Model], name: str) -> bytes:
-    """The SystemStructureDescription text (FMU sources as in the OspSystem)."""
+def system_input_name(end: Endpoint) -> str:
+    """The system connector that feeds `end` in a description with system inputs (fmpy.ssp's inputs)."""
+    return f"{end.simulator}_{end.name}"
+
+
+def flat_ssd_xml(system: OspSystem, models: Mapping[str, Model], name: str,
+                 system_inputs: Sequence[Endpoint] = ()) -> bytes:
+    """The SystemStructureDescription text (FMU sources as in the OspSystem).
+
+    system_inputs: component inputs fed by a system input connector each (named by system_input_name),
+    the only inputs fmpy.ssp drives (its `input` argument). libcosim refuses such a description
+    (connections without a startElement), so the export writes it as a separate file for fmpy."""
     _register()
     pairs = list(_pairs(system, models))
     used: dict[str, set[str]] = {s.name: set() for s in system.simulators}
     for a, b in pairs:
         used[a.simulator].add(a.name)
         used[b.simulator].add(b.name)
+    for end in system_inputs:
+        used[end.simulator].add(end.name)
     root = ET.Element(f"{{{SSD}}}SystemStructureDescription", version="1.0", name=name)
     ssd_system = ET.SubElement(root, f"{{{SSD}}}System", name=name)
+    if system_inputs:
+        connectors = ET.SubElement(ssd_system, f"{{{SSD}}}Connectors")
+        for end in system_inputs:
+            fmu_variable = models[end.simulator].fmu.variables[end.name]
+            connector = ET.SubElement(connectors, f"{{{SSD}}}Connector", name=system_input_name(end), kind="input")
+            attributes = {"unit": fmu_variable.unit} if fmu_variable.unit else {}
+            ET.SubElement(connector, f"{{{SSC}}}{fmu_variable.type}", attributes)
     elements = ET.SubElement(ssd_system, f"{{{SSD}}}Elements")
     for simulator in system.simulators:
         component = ET.SubElement(elements, f"{{{SSD}}}Component", name=simulator.name, source=simulator.source,
@@ -103,6 +122,9 @@ def flat_ssd_xml(system: OspSystem, models: Mapping[str, Model], name: str) -> b
     for a, b in pairs:
         ET.SubElement(connections, f"{{{SSD}}}Connection", startElement=a.simulator, startConnector=a.name,
                       endElement=b.simulator, endConnector=b.name)
+    for end in system_inputs:
+        ET.SubElement(connections, f"{{{SSD}}}Connection", startConnector=system_input_name(end),
+                      endElement=end.simulator, endConnector=end.name)
     experiment = {"startTime": repr(float(system.start_time))}
     if system.end_time is not None:
         experiment["stopTime"] = repr(float(system.end_time))
@@ -123,9 +145,10 @@ def parameter_set_xml(system: OspSystem, name: str = "parameters") -> bytes:
     return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
 
 
-def write_ssp(system: OspSystem, models: Mapping[str, Model], folder: Path, path: Path, name: str) -> Path:
-    """An .ssp archive: SystemStructure.ssd (flat) and the FMUs under resources/ (sources are
-    resolved against folder, the folder of the OspSystem's relative sources)."""
+def write_ssp(system: OspSystem, models: Mapping[str, Model], folder: Path, path: Path, name: str,
+              system_inputs: Sequence[Endpoint] = ()) -> Path:
+    """An .ssp archive: SystemStructure.ssd (flat, see flat_ssd_xml) and the FMUs under resources/
+    (sources are resolved against folder, the folder of the OspSystem's relative sources)."""
     inside = {}
     simulators = []
     for simulator in system.simulators:
@@ -138,7 +161,7 @@ def write_ssp(system: OspSystem, models: Mapping[str, Model], folder: Path, path
     packed = OspSystem(tuple(simulators), system.connections, system.base_step_size, system.start_time,
                        system.end_time, system.algorithm)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", flat_ssd_xml(packed, models, name))
+        zf.writestr("SystemStructure.ssd", flat_ssd_xml(packed, models, name, system_inputs))
         for member, source in inside.items():
             zf.write(source, member)
     return Path(path)
