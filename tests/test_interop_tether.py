@@ -198,6 +198,13 @@ def test_libcosim_runs_the_flat_ssd_and_ssp_like_the_osp_system(exported, tmp_pa
     from tethersim.interop import ssd
 
     path, system = exported
+    # the pin: libcosim still refuses our own file (a libcosim that reads system connectors shows here)
+    log_output_level(CosimLogLevel.FATAL)
+    with pytest.raises(AssertionError, match="Unable to create execution"):
+        CosimExecution.from_ssp_file(str(path.parent / "TetheredVehicle.ssd"), step_size=round(STEP * 1e9))
+    from libcosimpy._internal import get_last_error_message
+
+    assert "startElement" in get_last_error_message()
     written, models = _flat(exported)
     flat_ssd = path.parent / "Flat.ssd"
     flat_ssd.write_bytes(ssd.flat_ssd_xml(written, models, "TetheredVehicle"))
