@@ -178,7 +178,14 @@ def test_build_script_builds_validated_fmus_from_any_folder(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     built = sorted(p.name for p in (tmp_path / "out").iterdir())
-    assert built == ["UmbilicalCable.fmu", "UnderwaterVehicle.fmu"]  # and no partial file left
+    assert built == ["UmbilicalCable.fmu", "UmbilicalCable_OspModelDescription.xml", "UnderwaterVehicle.fmu",
+                     "UnderwaterVehicle_OspModelDescription.xml"]  # and no partial file left
+    from tethersim.interop import osp
+
+    for model in ("UmbilicalCable", "UnderwaterVehicle"):   # the OSP descriptions fit the FMUs beside them
+        description = osp.read_model_description(tmp_path / "out" / f"{model}_OspModelDescription.xml")
+        fmu = osp.FmuInterface.from_fmu(tmp_path / "out" / f"{model}.fmu")
+        assert osp.check_model_description(description, fmu) == []
     assert len(proc.stdout.splitlines()) == 2 and "KiB" in proc.stdout
 
 

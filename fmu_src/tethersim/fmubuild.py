@@ -212,7 +212,12 @@ def _run_pythonfmu(script: Path, dest: Path, project_files: list[Path]) -> tuple
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path = DEFAULT_OUT_DIR, validate: bool = True) -> Path:
-    """Build one FMU into out_dir/<model_identifier>.fmu (replaced only when the new one is valid)."""
+    """Build one FMU into out_dir/<model_identifier>.fmu (replaced only when the new one is valid). The two
+    tether models also get their <Model>_OspModelDescription.xml beside the FMU (the OSP interface
+    specification of the tether end, where libcosim looks for it)."""
+    from .interop.osp import write_model_description
+    from .interop.tether import CABLE_MODEL, VEHICLE_MODEL, tether_model_description
+
     out_dir = Path(out_dir)
     for path in spec.sources():
         if not path.is_file():
@@ -260,12 +265,15 @@ def build_fmu(spec: FmuSpec, out_dir: Path = DEFAULT_OUT_DIR, validate: bool = T
         partial = out_dir / f".{spec.model_identifier}.fmu.partial"
         shutil.copyfile(built, partial)
         partial.replace(target)
+    if spec.model_identifier in (VEHICLE_MODEL, CABLE_MODEL):
+        write_model_description(tether_model_description(spec.model_identifier), out_dir)
     return target
 
 
 def build_all(out_dir: Path = DEFAULT_OUT_DIR, validate: bool = True) -> list[Path]:
-    """Build UnderwaterVehicle.fmu and UmbilicalCable.fmu into out_dir, and the cable kernel beside
-    tethersim/cable.py (skipped with a logged warning without a compiler); returns the FMU paths."""
+    """Build UnderwaterVehicle.fmu and UmbilicalCable.fmu into out_dir (with their OSP model descriptions,
+    see build_fmu), and the cable kernel beside tethersim/cable.py (skipped with a logged warning
+    without a compiler); returns the FMU paths."""
     build_cable_kernel(IN_TREE_KERNEL)
     return [build_fmu(spec, out_dir, validate=validate) for spec in SPECS]
 
