@@ -319,6 +319,19 @@ def test_discard_stops_the_run_and_keeps_the_rows_before(mocks, tmp_path):
     assert meta["status"] == "failed" and meta["error"] == str(e) and meta["steps_completed"] == 5
 
 
+def test_an_error_logged_while_leaving_initialisation_stops_the_run_before_the_first_step(mocks, tmp_path):
+    """pythonfmu 0.7 answers exitInitializationMode with OK whatever happened; an FMU that logs an
+    Error there (ours on a parameter out of range) is taken at its word: the run stops, naming it."""
+    sim = Simulation(read_system(failing(mocks, tmp_path, mode=4)), RunSettings(output=tmp_path / "r.csv"))
+    with pytest.raises(FMUStatusError) as info:
+        sim.run()
+    e = info.value
+    assert (e.component, e.function, e.status_name, e.time, e.logged) == (
+        "failer", "fmi2ExitInitializationMode", "Error", 0.0, True)
+    assert str(e) == "FMU 'failer' logged Error during fmi2ExitInitializationMode at t=0 s: mock error in initialisation"
+    assert json.loads(e.json_path.read_text())["steps_completed"] == 0
+
+
 def spy_on_fmu_calls(monkeypatch) -> list:
     """Record every FMI call made on instances created from now on: (instance, function, status
     reported before the call: 'ok', 'error' or 'fatal')."""

@@ -1,7 +1,9 @@
 """Mock FMU that fails on purpose: output y = time; from fail_time on, do_step fails.
 
 mode 0: never fails; mode 1: logs an error message and returns False (pythonfmu -> fmi2Discard);
-mode 2: raises (pythonfmu -> fmi2Fatal); mode 3: logs a warning in every step and succeeds.
+mode 2: raises (pythonfmu -> fmi2Fatal); mode 3: logs a warning in every step and succeeds;
+mode 4: logs an error when leaving initialisation mode, which pythonfmu still answers with OK (as
+our FMUs report a parameter out of range or an initial solve that failed).
 With the environment variable TSMOCK_FAIL_INSTANTIATE set, instantiation fails (fmi2Instantiate
 returns NULL).
 """
@@ -22,6 +24,10 @@ class TsMockFail(Fmi2Slave):
         self.register_variable(Integer("mode", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
         self.register_variable(Real("fail_time", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
         self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def exit_initialization_mode(self):
+        if self.mode == 4:
+            self.log("mock error in initialisation", Fmi2Status.error)
 
     def do_step(self, current_time, step_size):
         if self.mode == 3:

@@ -26,6 +26,8 @@ _LEVELS = {OK: logging.DEBUG, WARNING: logging.WARNING, DISCARD: logging.ERROR, 
 
 # instance name -> last message logged with status >= Warning (for error reports)
 _LAST_MESSAGE: dict[str, str] = {}
+# instance name -> (status, message) of the last message logged with status Error or Fatal
+_LOGGED_ERROR: dict[str, tuple[int, str]] = {}
 
 
 def fmu_logger(instance: str) -> logging.Logger:
@@ -38,6 +40,8 @@ def _log_message(env, instance_name, status, category, message) -> None:
     text = message.decode("utf-8", "replace") if message else ""
     if status >= WARNING:
         _LAST_MESSAGE[instance] = text
+    if status >= ERROR:
+        _LOGGED_ERROR[instance] = (status, text)
     fmu_logger(instance).log(_LEVELS.get(status, logging.ERROR), "%s", text)
 
 
@@ -217,7 +221,23 @@ class Slave:
         self.state = "initializing"
 
     def exit_initialization_mode(self, time: float) -> None:
-        self._call("fmi2ExitInitializationMode", time)
+        self._exit_initialization("fmi2ExitInitializationMode", time)
+
+    def _exit_initialization(self, function: str, time: float, *args) -> None:
+        """Leave initialisation mode. A message the FMU logs with status Error or Fatal during this call
+        counts as that status returned: FMUs that cannot return an error from initialisation (pythonfmu
+        0.7 maps everything but an exception to OK) report it so, and the run must not step on outputs
+        the FMU itself called invalid."""
+        _LOGGED_ERROR.pop(self.name, None)
+        self._call(function, time, *args)
+        logged = _LOGGED_ERROR.pop(self.name, None)
+        if logged is not None:
+            status, message = logged
+            if status == FATAL:
+                self.fatal = True
+            else:
+                self.errored = True
+            raise FMUStatusError(self.name, function, status, time, message, logged=True)
         self.state = "stepping"
 
     def get_real(self, vrs, n: int, out, time: float) -> None:
@@ -328,8 +348,7 @@ class Slave3(Slave):
         self.state = "initializing"
 
     def exit_initialization_mode(self, time: float) -> None:
-        self._call("fmi3ExitInitializationMode", time)
-        self.state = "stepping"
+        self._exit_initialization("fmi3ExitInitializationMode", time)
 
     def get_real(self, vrs, n: int, out, time: float) -> None:
         self.check(self.c_get_real(self.component, vrs, n, out), "fmi3GetFloat64", time)
