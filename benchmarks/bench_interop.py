@@ -11,8 +11,8 @@ the exported <name>_fmpy.ssp). fmpy.ssp runs in the frame centred on the tether 
 at t = 0, every connector starts at 0).
 
 "matches to" is the largest gap over the twelve vehicle states, each relative to the range of that
-state in the reference run, row by row (libcosim's and fmpy.ssp's row k holds t_k+1, see
-tethersim.interop.peers). References: tethersim jacobi for the Jacobi masters (libcosim, the
+state in the reference run, rows paired by time (tethersim.compare, as `tethersim compare` does;
+libcosim's and fmpy.ssp's first row is t_1, see tethersim.interop.peers). References: tethersim jacobi for the Jacobi masters (libcosim, the
 parallel container), tethersim gauss-seidel for the sequential container, tethersim jacobi with
 connection_start="zero" and the table one step late for fmpy.ssp (which hands a system input to the
 component in the exchange after the step). Wall times include loading and initialising the FMUs (the
@@ -49,18 +49,15 @@ def run_master(system, out: Path, stop: float, step: float, algorithm: str, tabl
     return {name: data[:, i] for i, name in enumerate(header)}, result.wall_time
 
 
-def gap(reference: dict, series: dict, first_row: int) -> float:
-    """Largest state gap relative to the state's range in the reference; series row j is reference row
-    first_row + j (rows beyond either end are not compared)."""
-    worst = 0.0
-    for name in STATES:
-        ref = reference[name][first_row:]
-        other = np.asarray(series[name])
-        n = min(len(ref), len(other))
-        scale = float(np.max(np.abs(reference[name])))
-        difference = float(np.max(np.abs(ref[:n] - other[:n])))
-        worst = max(worst, difference / scale if scale > 0.0 else difference)
-    return worst
+def gap(reference: dict, times, series: dict) -> float:
+    """Largest state gap relative to the state's range in the reference run, rows paired by time
+    (tethersim.compare; libcosim's and fmpy.ssp's rows start at t_1)."""
+    from tethersim.compare import compare_tables
+
+    header = ["time"] + STATES
+    report = compare_tables(header, np.column_stack([reference["time"]] + [reference[n] for n in STATES]),
+                            header, np.column_stack([times] + [series[n] for n in STATES]))
+    return report.worst.relative
 
 
 def main(argv=None) -> int:
@@ -101,7 +98,7 @@ def main(argv=None) -> int:
                               ("libcosim, flat .ssp", files.ssp)):
             try:
                 run = peers.run_libcosim(config, STATES, step, n_steps, scenario)
-                rows.append((label, "jacobi (fixed step)", "yes", f"{gap(jac, run.series, 1):.1e}", run.wall_time))
+                rows.append((label, "jacobi (fixed step)", "yes", f"{gap(jac, run.times, run.series):.1e}", run.wall_time))
             except peers.PeerUnavailable as exc:
                 rows.append((label, "jacobi (fixed step)", f"not installed: {exc}", "", None))
 
@@ -118,7 +115,7 @@ def main(argv=None) -> int:
                 build_time = time.perf_counter() - t0
                 run = peers.run_container(fmu, outputs, stop, step, peers.container_input(table, stop))
                 rows.append((f"{label} (built in {build_time:.1f} s)", scheme, "yes",
-                             f"{gap(reference, run.series, 0):.1e}", run.wall_time))
+                             f"{gap(reference, run.times, run.series):.1e}", run.wall_time))
             except peers.PeerUnavailable as exc:
                 rows.append((label, scheme, f"not installed: {exc}", "", None))
 
@@ -138,7 +135,7 @@ def main(argv=None) -> int:
         zero, _ = run_master(centred, work / "zero.csv", stop, step, "jacobi", delayed, connection_start="zero")
         run = peers.run_fmpy_ssp(centred_files.fmpy_ssp, centred_files.parameter_set, STATES, stop, step, table)
         rows.append(("fmpy.ssp, tether-point frame, table on system inputs", "jacobi, zero start, table one step late",
-                     "yes", f"{gap(zero, run.series, 1):.1e}", run.wall_time))
+                     "yes", f"{gap(zero, run.times, run.series):.1e}", run.wall_time))
 
     print(f"The standard system, {stop:g} s at step {step:g} s ({n_steps} steps); matches = largest vehicle-state "
           f"gap relative to its range, against tethersim in the same scheme")

@@ -137,6 +137,13 @@ def test_libcosim_matches_the_tethersim_master_in_jacobi(exported, tmp_path):
             assert gap <= tolerance * scale, f"{name}: {gap:.3e} against range {scale:.3e}"
     # the shift is real: unshifted, the inputs differ by a step's worth of motion
     assert np.max(np.abs(master["cable.end_x"][1:] - cosim["cable.end_x"])) > 1e-4
+    # what a user does with libcosim's output: `tethersim compare` pairs the rows by time
+    from tethersim import cli
+
+    libcosim_csv = tmp_path / "libcosim.csv"
+    np.savetxt(libcosim_csv, np.column_stack([np.array(times) / 1e9] + [cosim[n] for n in STATES]), delimiter=",",
+               header=",".join(["time"] + STATES), comments="", fmt="%.17g")
+    assert cli.main(["compare", str(tmp_path / "master.csv"), str(libcosim_csv), "--variables", *STATES]) == 0
 
 
 @pytest.mark.parametrize("sequential, algorithm", [(False, "jacobi"), (True, "gauss-seidel")])

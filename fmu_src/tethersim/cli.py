@@ -13,6 +13,7 @@ examples:
   tethersim export results/fmpy --tether-frame               the frame in which fmpy.ssp can start it
   tethersim run --algorithm jacobi --connection-start zero    start connections at 0 as fmpy.ssp does
   tethersim validate results/export/OspSystemStructure.xml   the OSP interface-specification rules
+  tethersim compare results/TetheredVehicle.csv their_run.csv   another tool's run against ours, per variable
   tethersim info models/UmbilicalCable.fmu        variables, units, dependencies
   tethersim validate models/TetheredVehicle.ssd   schema, FMUs, wiring, units, loops
   tethersim plot results/TetheredVehicle.csv --variables vehicle.x vehicle.u
@@ -142,6 +143,14 @@ def build_parser() -> argparse.ArgumentParser:
                                                "dependencies)?")
     p.add_argument("reference", type=Path, help="the FMU a component uses now")
     p.add_argument("candidate", type=Path, help="the FMU meant to replace it")
+
+    p = sub.add_parser("compare", help="how closely does another run (another tool's CSV) follow a reference run?")
+    p.add_argument("reference", type=Path, help="results CSV of the reference run (e.g. tethersim's)")
+    p.add_argument("other", type=Path, help="results CSV to check (time first, columns named as in the reference)")
+    p.add_argument("--variables", nargs="+", default=None, metavar="COMPONENT.VARIABLE",
+                   help="columns to compare (default: every column both files have)")
+    p.add_argument("--tolerance", type=_finite, default=1e-9,
+                   help="largest accepted gap relative to the variable's range in the reference (default 1e-9)")
 
     p = sub.add_parser("info", help="describe an FMU or a system")
     p.add_argument("path", type=Path)
@@ -411,6 +420,18 @@ def _system_info(path: Path) -> None:
     print(f"  Gauss-Seidel order: {' -> '.join(sim.plan.step_order)}")
 
 
+def cmd_compare(args) -> int:
+    """Exit 0 when every variable is within the tolerance, 1 when one is not (or a file is wrong)."""
+    from .compare import CompareError, compare_files
+
+    try:
+        report = compare_files(args.reference, args.other, args.variables, args.tolerance)
+    except CompareError as e:
+        return _error(str(e))
+    print("\n".join(report.lines()))
+    return EXIT_OK if report.ok else EXIT_ERROR
+
+
 def cmd_info(args) -> int:
     if args.path.suffix.lower() == ".fmu":
         _fmu_info(args.path)
@@ -509,6 +530,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_export(args)
         if args.command == "check-interface":
             return cmd_check_interface(args)
+        if args.command == "compare":
+            return cmd_compare(args)
         if args.command == "info":
             return cmd_info(args)
         if args.command == "validate":
