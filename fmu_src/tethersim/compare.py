@@ -75,20 +75,14 @@ class Comparison:
 
 
 def _pair_rows(t_ref: np.ndarray, t_other: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (i_ref, i_other) of the rows whose times agree within TIME_TOLERANCE (first match)."""
+    """Indices (i_ref, i_other) of the rows whose times agree within TIME_TOLERANCE (nearest match)."""
     order = np.argsort(t_ref, kind="stable")
     sorted_ref = t_ref[order]
-    pos = np.clip(np.searchsorted(sorted_ref, t_other), 1, max(len(sorted_ref) - 1, 1))
-    best = []
-    for j, t in enumerate(t_other):
-        candidates = [p for p in (pos[j] - 1, pos[j]) if 0 <= p < len(sorted_ref)]
-        p = min(candidates, key=lambda q: abs(sorted_ref[q] - t))
-        if abs(sorted_ref[p] - t) <= TIME_TOLERANCE * max(1.0, abs(t)):
-            best.append((order[p], j))
-    if not best:
-        return np.array([], dtype=int), np.array([], dtype=int)
-    i_ref, i_other = zip(*best)
-    return np.array(i_ref), np.array(i_other)
+    right = np.clip(np.searchsorted(sorted_ref, t_other), 0, len(sorted_ref) - 1)
+    left = np.clip(right - 1, 0, len(sorted_ref) - 1)
+    nearest = np.where(np.abs(sorted_ref[left] - t_other) <= np.abs(sorted_ref[right] - t_other), left, right)
+    close = np.abs(sorted_ref[nearest] - t_other) <= TIME_TOLERANCE * np.maximum(1.0, np.abs(t_other))
+    return order[nearest[close]], np.flatnonzero(close)
 
 
 def compare_tables(ref_header: Sequence[str], ref_rows: np.ndarray, other_header: Sequence[str],
