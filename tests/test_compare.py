@@ -40,6 +40,16 @@ def test_gap_is_relative_to_the_reference_range_and_located():
     assert compare_tables(HEADER, ref, HEADER, other, tolerance=3e-9).ok
 
 
+def test_a_nan_in_the_other_run_fails_and_is_the_worst_gap():
+    t = np.arange(4.0)
+    ref = table(t, t, 10.0 * t)
+    other = table(t, [0.0, 1.0, np.nan, 3.0], 10.0 * t + 1.0)
+    report = compare_tables(HEADER, ref, HEADER, other, tolerance=1.0)
+    x, v = report.gaps
+    assert np.isnan(x.absolute) and x.time == 2.0 and v.relative == pytest.approx(1.0 / 30.0)
+    assert report.worst is x and not report.ok
+
+
 def test_requested_variables_missing_in_the_other_table_fail_the_comparison():
     t = np.arange(3.0)
     report = compare_tables(HEADER, table(t, t, t), ["time", "a.x"], np.column_stack([t, t]),

@@ -8,7 +8,8 @@ masters record at different moments (libcosim's first sample is t_1, fmpy.ssp la
 start of its step, see tethersim.interop.peers), and only the times present in both files within
 TIME_TOLERANCE are compared. Each variable's gap is the largest absolute difference over those rows,
 relative to the variable's range in the reference (max |value|; an identically zero reference column
-is compared absolutely). A variable passes when its relative gap is <= tolerance.
+is compared absolutely). A variable passes when its relative gap is <= tolerance; a NaN on either side
+of a paired row is a gap of NaN, which never passes.
 
     from tethersim.compare import compare_tables
     report = compare_tables(ref_header, ref_rows, other_header, other_rows, tolerance=1e-9)
@@ -56,7 +57,7 @@ class Comparison:
 
     @property
     def worst(self) -> Gap | None:
-        return max(self.gaps, key=lambda g: g.relative, default=None)
+        return max(self.gaps, key=lambda g: (math.isnan(g.relative), g.relative), default=None)
 
     def lines(self) -> list[str]:
         out = [f"{'variable':<32} {'max gap':>12} {'of range':>10} {'at t [s]':>10}"]
@@ -117,7 +118,8 @@ def compare_tables(ref_header: Sequence[str], ref_rows: np.ndarray, other_header
     for name in variables:
         ref = ref_rows[:, ref_index[name]]
         difference = np.abs(other_rows[i_other, other_index[name]] - ref[i_ref])
-        k = int(np.argmax(difference))
+        undefined = np.flatnonzero(np.isnan(difference))   # a NaN on either side is the worst gap there is
+        k = int(undefined[0]) if len(undefined) else int(np.argmax(difference))
         scale = float(np.max(np.abs(ref)))
         absolute = float(difference[k])
         gaps.append(Gap(name, absolute, absolute / scale if scale > 0.0 else absolute, scale,
