@@ -516,7 +516,11 @@ def _status_of(call):
     return 0
 
 
-def test_bad_inputs_and_parameters_return_discard_with_a_message_and_the_host_survives(unzipped):
+def test_bad_inputs_and_parameters_return_discard_or_error_with_a_message_and_the_host_survives(unzipped):
+    """Bad inputs give fmi2Discard at doStep (a retry with other inputs works); what the slave can only
+    log as an Error (pythonfmu 0.7 returns OK) returns fmi2Error through the status shim in front of
+    pythonfmu's library (tethersim/fmi2_status_shim.c): a getReal of outputs the cable could not solve,
+    a parameter out of range at exitInitializationMode."""
     log = []
     v = Instance(unzipped, "UnderwaterVehicle", "bad_vehicle", log)
     v.init()
@@ -529,8 +533,8 @@ def test_bad_inputs_and_parameters_return_discard_with_a_message_and_the_host_su
     c = Instance(unzipped, "UmbilicalCable", "bad_cable", log)
     c.init(EA=0.0)
     c.set(end_x=100.0, end_z=0.0)  # 60 m inextensible cable, 100 m span
-    assert math.isnan(c.get("end_force_x")[0])
-    assert log[-1][1] == 3 and "no static solution" in log[-1][3]  # logged at the getReal (fmi2Error)
+    assert _status_of(lambda: c.get("end_force_x")) == 3  # fmi2Error, from the shim
+    assert log[-1][1] == 3 and "no static solution" in log[-1][3]  # the message behind it
     assert _status_of(lambda: c.fmu.doStep(0.0, H)) == 2
     assert log[-1][1] == 2 and "100.0" in log[-1][3]
     c.set(end_x=30.0, end_z=40.0)
@@ -540,7 +544,7 @@ def test_bad_inputs_and_parameters_return_discard_with_a_message_and_the_host_su
     p.fmu.setupExperiment(startTime=0.0)
     p.fmu.enterInitializationMode()
     p.set(rho_water=-5.0)
-    p.fmu.exitInitializationMode()  # pythonfmu 0.7 cannot fail this call without fmi2Fatal
+    assert _status_of(p.fmu.exitInitializationMode) == 3  # pythonfmu alone would answer OK
     assert log[-1][1] == 3 and "rho_water = -5.0" in log[-1][3]
     assert _status_of(lambda: p.fmu.doStep(0.0, H)) == 2
     assert "rho_water = -5.0" in log[-1][3]

@@ -1,6 +1,7 @@
 """The project's systems (models/*.ssd) with the real FMUs, built into a temporary folder."""
 from __future__ import annotations
 
+import json
 import logging
 import shutil
 from pathlib import Path
@@ -92,3 +93,20 @@ def test_vehicle_only_runs_the_same_manoeuvre(models, tmp_path):
     sim = Simulation(read_system(models / "VehicleOnly.ssd"), RunSettings(stop_time=2.0, output=tmp_path / "v.csv"))
     result = sim.run()
     assert result.status == "completed" and result.final_values["vehicle.u"] > 0.0
+
+
+def test_a_cable_parameter_out_of_range_stops_the_run_at_initialisation_naming_the_cable(models, tmp_path):
+    """The cable checks its parameters when it first needs them: here the master's initial propagation
+    reads its force (fmi2GetReal in initialisation mode). pythonfmu alone would answer OK with NaN; the
+    status shim in front of its library returns fmi2Error, and the run stops there, before any step."""
+    from tethersim.master import FMUStatusError
+
+    sim = Simulation(read_system(models / "TetheredVehicle.ssd"),
+                     RunSettings(stop_time=1.0, output=tmp_path / "r.csv", overrides={"cable.diameter": -1.0}))
+    with pytest.raises(FMUStatusError) as info:
+        sim.run()
+    e = info.value
+    assert (e.component, e.function, e.status_name, e.time) == ("cable", "fmi2GetReal", "Error", 0.0)
+    assert "diameter = -1.0" in e.message
+    assert not e.logged   # returned by the FMU itself, not inferred by the master from its log
+    assert json.loads(e.json_path.read_text())["steps_completed"] == 0

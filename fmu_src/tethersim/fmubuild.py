@@ -65,6 +65,8 @@ SRC = Path(__file__).resolve().parents[1]  # fmu_src/
 REPO = SRC.parent
 DEFAULT_OUT_DIR = REPO / "models"
 SUPPORT = SRC / "tethersim" / "fmuslave.py"
+#: C source of the library put in front of pythonfmu's (it turns an Error the slave logs into fmi2Error)
+STATUS_SHIM_SOURCE = SRC / "tethersim" / "fmi2_status_shim.c"
 
 #: Bump when the layout of the built FMU changes in a way the sources do not show.
 BUILD_FORMAT = "tethersim-fmubuild-1"
@@ -119,8 +121,8 @@ class FmuSpec:
 
     def sources(self) -> tuple[Path, ...]:
         kernel = self.kernel_source()
-        return (self.script, self.core, SUPPORT, Path(__file__).resolve(), *(() if kernel is None else (kernel,)),
-                *(source for _, source in self.extras))
+        return (self.script, self.core, SUPPORT, Path(__file__).resolve(), STATUS_SHIM_SOURCE,
+                *(() if kernel is None else (kernel,)), *(source for _, source in self.extras))
 
 
 #: model identifier -> C source of the compiled kernel of its core
@@ -254,7 +256,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path = DEFAULT_OUT_DIR, validate: bool = T
                 from exc
         xml = _complete_model_description(raw, slave, spec, digest)
         built = tmp / f"{spec.model_identifier}.fmu"
-        _rewrite_zip(raw, built, xml)
+        _rewrite_zip(raw, built, xml, _status_shim(raw, spec.model_identifier, tmp))
         if validate:
             problems = validate_fmu(built)
             if problems:
@@ -304,12 +306,55 @@ def build_optional(out_dir: Path = DEFAULT_OUT_DIR, validate: bool = True) -> tu
     return paths, skipped
 
 
-def _rewrite_zip(source: Path, target: Path, model_description: bytes) -> None:
+def _rewrite_zip(source: Path, target: Path, model_description: bytes,
+                 binaries: dict[str, Path] | None = None) -> None:
+    """Copy the FMU `source` to `target` with the new modelDescription.xml; binaries: archive name ->
+    file to store there (replacing or adding), a value None drops the member."""
+    binaries = binaries or {}
     with zipfile.ZipFile(source) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
-            if item.filename != "modelDescription.xml":
+            if item.filename != "modelDescription.xml" and item.filename not in binaries:
                 zout.writestr(item, zin.read(item.filename))
         zout.writestr("modelDescription.xml", model_description)
+        for name, path in binaries.items():
+            zout.write(path, name)
+
+
+def _status_shim(fmu: Path, model_identifier: str, work: Path) -> dict[str, Path]:
+    """Compile tethersim/fmi2_status_shim.c for this FMU: {archive name: file} that puts the shim in
+    place of pythonfmu's library and that library beside it (see the C file), or {} with a logged
+    warning when there is no C compiler, the platform is not linux64 or the compilation fails (the FMU
+    then keeps pythonfmu's library and its statuses: an Error is only logged)."""
+    import fmpy
+
+    from .kernelbuild import COMPILE_TIMEOUT, c_compiler
+
+    library = f"binaries/linux64/{model_identifier}.so"
+    with zipfile.ZipFile(fmu) as zf:
+        present = library in zf.namelist()
+    if fmpy.platform != "linux64" or not present:
+        logger.warning("%s: no status shim for platform %s: an error is only logged", model_identifier, fmpy.platform)
+        return {}
+    compiler = c_compiler()
+    if compiler is None:
+        logger.warning("%s: no C compiler, no status shim: an error is only logged", model_identifier)
+        return {}
+    inner_name = f"{model_identifier}_pythonfmu.so"
+    inner, shim = work / inner_name, work / f"{model_identifier}_shim.so"
+    with zipfile.ZipFile(fmu) as zf:
+        inner.write_bytes(zf.read(library))
+    headers = Path(fmpy.__file__).resolve().parent / "c-code"
+    command = [*compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", f"-I{headers}",
+               f'-DSHIM_INNER_LIBRARY="{inner_name}"', "-o", str(shim), str(STATUS_SHIM_SOURCE), "-ldl"]
+    try:
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        logger.warning("%s: status shim not compiled (%s): an error is only logged", model_identifier, exc)
+        return {}
+    if proc.returncode != 0:
+        logger.warning("%s: status shim not compiled: %s", model_identifier, proc.stderr.strip()[:500])
+        return {}
+    return {library: shim, f"binaries/linux64/{inner_name}": inner}
 
 
 # ------------------------------------------------------------------------------------------------------
