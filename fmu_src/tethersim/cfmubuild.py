@@ -1,7 +1,7 @@
 """Build the project's C FMUs (fmu_src/cfmu/<Name>/) when a C compiler is present.
 
     build_c_fmu(name, out_dir)   compile fmu_src/cfmu/<name>/*.c and zip <out_dir>/<name>.fmu -> path
-    c_compiler()                 the compiler used (CC, else cc, else gcc), or None
+    c_compiler()                 the compiler command used (tethersim.kernelbuild's), or None
     C_FMUS                       the names of the C FMUs in fmu_src/cfmu/
 
 Each folder holds Reference-FMUs style sources: model.c (the equations and the FMI 2.0 functions),
@@ -14,12 +14,13 @@ The result is checked with fmpy's validation before it replaces a file in out_di
 """
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import tempfile
 import zipfile
 from pathlib import Path
+
+from .kernelbuild import c_compiler
 
 __all__ = ["CFmuBuildError", "C_FMUS", "CFMU_DIR", "c_compiler", "build_c_fmu"]
 
@@ -34,14 +35,6 @@ _PLATFORMS = {"linux64": ("linux64", "x86_64-linux", ".so"), "darwin64": ("darwi
 
 class CFmuBuildError(Exception):
     """No compiler, a compilation error, or an FMU that fails validation."""
-
-
-def c_compiler() -> str | None:
-    """Path of the C compiler: $CC if set and found, else cc, else gcc; None if there is none."""
-    for candidate in (os.environ.get("CC"), "cc", "gcc"):
-        if candidate and shutil.which(candidate):
-            return shutil.which(candidate)
-    return None
 
 
 def build_c_fmu(name: str, out_dir: Path, validate: bool = True) -> Path:
@@ -65,7 +58,7 @@ def build_c_fmu(name: str, out_dir: Path, validate: bool = True) -> Path:
     out_dir = Path(out_dir)
     with tempfile.TemporaryDirectory(prefix="tethersim_cfmubuild_") as tmp:
         library = Path(tmp) / f"{name}{suffix}"
-        command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", f"-I{headers}", f"-I{source}",
+        command = [*compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", f"-I{headers}", f"-I{source}",
                    "-o", str(library), *map(str, sources), "-lm"]
         proc = subprocess.run(command, capture_output=True, text=True)
         if proc.returncode != 0:
