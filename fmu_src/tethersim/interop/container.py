@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .osp import Endpoint, Model, OspFormatError, OspSystem, expand_group_connection
+from .osp import Endpoint, Model, OspFormatError, OspSystem, variable_connections
 
 
 def output_name(end: Endpoint) -> str:
@@ -35,23 +35,7 @@ def container_description(system: OspSystem, outputs: Sequence[str], name: str =
     if len(set(fmu_names)) != len(fmu_names):
         raise OspFormatError(f"FMU file names {fmu_names} repeat: a container refers to FMUs by file name")
     fmu_of = {s.name: Path(s.source).name for s in system.simulators}
-    links = []
-    for connection in system.connections:
-        if connection.group:
-            if models is None:
-                raise OspFormatError("the system has group connections: give the models to expand them")
-            problems = []
-            pairs = [(a, b) for a, b, _, _ in expand_group_connection(connection, models, problems)]
-            if problems:
-                raise OspFormatError("; ".join(map(str, problems)))
-        else:
-            pairs = [(connection.a, connection.b)]
-        for a, b in pairs:
-            if models is not None:
-                causality = models[a.simulator].fmu.variables[a.name].causality
-                if causality == "input":
-                    a, b = b, a
-            links.append([fmu_of[a.simulator], a.name, fmu_of[b.simulator], b.name])
+    links = [[fmu_of[a.simulator], a.name, fmu_of[b.simulator], b.name] for a, b in variable_connections(system, models)]
     def endpoint(full: str, what: str) -> Endpoint:
         simulator, dot, variable = full.partition(".")
         if not dot or simulator not in by_name:

@@ -709,6 +709,26 @@ def expand_group_connection(connection: Connection, models: Mapping[str, Model],
     return pairs
 
 
+def variable_connections(system: OspSystem, models: Mapping[str, Model] | None = None) -> Iterator[tuple[Endpoint, Endpoint]]:
+    """(output end, input end) of every variable connection of the system, group connections expanded
+    (OspFormatError naming what does not pair). models None: only for a system without group connections,
+    whose pairs then come as written."""
+    for connection in system.connections:
+        if connection.group:
+            if models is None:
+                raise OspFormatError("the system has group connections: give the models to expand them")
+            problems: list[Problem] = []
+            pairs = [(a, b) for a, b, _, _ in expand_group_connection(connection, models, problems)]
+            if problems:
+                raise OspFormatError("; ".join(map(str, problems)))
+        else:
+            pairs = [(connection.a, connection.b)]
+        for a, b in pairs:
+            if models is not None and models[a.simulator].fmu.variables[a.name].causality == "input":
+                a, b = b, a
+            yield a, b
+
+
 def _unit_of(end: Endpoint, model: Model) -> Unit | None:
     """The unit a variable has in the system: the one its OSP group gives, else the FMU's."""
     name = None

@@ -25,7 +25,7 @@ import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from .osp import Endpoint, Model, OspFormatError, OspSystem, expand_group_connection
+from .osp import Endpoint, Model, OspFormatError, OspSystem, variable_connections
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -36,22 +36,6 @@ _TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
 def _register() -> None:
     for prefix, uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV)):
         ET.register_namespace(prefix, uri)
-
-
-def _pairs(system: OspSystem, models: Mapping[str, Model]):
-    """(output end, input end) of every variable connection, group connections expanded."""
-    for connection in system.connections:
-        if connection.group:
-            problems = []
-            pairs = [(a, b) for a, b, _, _ in expand_group_connection(connection, models, problems)]
-            if problems:
-                raise OspFormatError("; ".join(map(str, problems)))
-        else:
-            pairs = [(connection.a, connection.b)]
-        for a, b in pairs:
-            if models[a.simulator].fmu.variables[a.name].causality == "input":
-                a, b = b, a
-            yield a, b
 
 
 def _parameter_set(parent: ET.Element, name: str) -> ET.Element:
@@ -85,7 +69,7 @@ def flat_ssd_xml(system: OspSystem, models: Mapping[str, Model], name: str,
     the only inputs fmpy.ssp drives (its `input` argument). libcosim refuses such a description
     (connections without a startElement), so the export writes it as a separate file for fmpy."""
     _register()
-    pairs = list(_pairs(system, models))
+    pairs = list(variable_connections(system, models))
     used: dict[str, set[str]] = {s.name: set() for s in system.simulators}
     for a, b in pairs:
         used[a.simulator].add(a.name)
