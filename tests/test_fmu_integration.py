@@ -477,6 +477,10 @@ RESTORE_SCRIPT = textwrap.dedent("""
         fmu.doStep(k * 0.1, 0.1)
         rows.append(fmu.getReal([vr[n] for n in json.loads(sys.argv[-1])]))
     print(json.dumps(rows))
+    # free before exit: pythonfmu's library can corrupt the heap when a process exits with a live
+    # instance (its teardown then runs after Python's), seen as "corrupted double-linked list"
+    fmu.terminate()
+    fmu.freeInstance()
 """)
 
 
