@@ -131,14 +131,14 @@ def compare_files(reference: Path, other: Path, variables: Sequence[str] | None 
                   tolerance: float = 1e-9) -> Comparison:
     """compare_tables of two CSV files (header line, then numbers; CompareError for a file that is
     missing or not such a table)."""
+    from tethersim.master.results import read_csv
+
     tables = []
     for path in (Path(reference), Path(other)):
         if not path.is_file():
             raise CompareError(f"results file not found: {path}")
-        with open(path) as f:
-            header = [c.strip() for c in f.readline().strip().split(",")]
         try:
-            rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+            header, rows = read_csv(path)
         except ValueError as exc:
             raise CompareError(f"{path}: not a table of numbers after the header ({exc})") from None
         if rows.size == 0 or rows.shape[1] != len(header):

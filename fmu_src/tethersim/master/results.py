@@ -52,11 +52,12 @@ def write_metadata(path: Path, metadata: dict[str, Any]) -> None:
 
 
 def read_csv(path: Path):
-    """(columns, data) of a results CSV; data is a float array (rows, columns)."""
+    """(columns, data) of a results CSV; data is a float array (rows, columns). Header cells are stripped
+    (other tools write "time, x"); numpy's ValueError for rows that are not numbers."""
     import numpy as np
 
     path = Path(path)
     with open(path) as f:
-        header = f.readline().strip().split(",")
+        header = [cell.strip() for cell in f.readline().strip().split(",")]
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return header, data
