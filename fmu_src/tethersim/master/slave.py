@@ -171,8 +171,9 @@ class Slave:
         self.c_do_step = dll.fmi2DoStep
         self.state = "instantiated"
 
-    def check(self, status: int, function: str, time: float) -> None:
-        """Turn an FMI status into logging (Warning) or FMUStatusError (Discard, Error, Fatal)."""
+    def check(self, status: int, function: str, time: float, logged_message: str | None = None) -> None:
+        """Turn an FMI status into logging (Warning) or FMUStatusError (Discard, Error, Fatal).
+        logged_message: the status was only logged during the call, with this message."""
         if status == OK:
             return
         if status == WARNING:
@@ -182,7 +183,8 @@ class Slave:
             self.fatal = True
         elif status == ERROR:
             self.errored = True
-        raise FMUStatusError(self.name, function, status, time, _LAST_MESSAGE.get(self.name, ""))
+        message = _LAST_MESSAGE.get(self.name, "") if logged_message is None else logged_message
+        raise FMUStatusError(self.name, function, status, time, message, logged=logged_message is not None)
 
     def _call(self, function: str, time: float, *args) -> None:
         self.check(getattr(self.fmu.dll, function)(self.component, *args), function, time)
@@ -233,11 +235,7 @@ class Slave:
         logged = _LOGGED_ERROR.pop(self.name, None)
         if logged is not None:
             status, message = logged
-            if status == FATAL:
-                self.fatal = True
-            else:
-                self.errored = True
-            raise FMUStatusError(self.name, function, status, time, message, logged=True)
+            self.check(status, function, time, logged_message=message)
         self.state = "stepping"
 
     def get_real(self, vrs, n: int, out, time: float) -> None:
@@ -335,8 +333,8 @@ class Slave3(Slave):
 
     _FMI3_NAMES = {"fmi2GetReal": "fmi3GetFloat64", "fmi2SetReal": "fmi3SetFloat64", "fmi2DoStep": "fmi3DoStep"}
 
-    def check(self, status: int, function: str, time: float) -> None:
-        super().check(status, self._FMI3_NAMES.get(function, function), time)
+    def check(self, status: int, function: str, time: float, logged_message: str | None = None) -> None:
+        super().check(status, self._FMI3_NAMES.get(function, function), time, logged_message)
 
     def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
         self._experiment = (start_time, stop_time)   # FMI 3 takes them when entering initialisation
