@@ -19,6 +19,7 @@ Every runner raises PeerUnavailable (with the reason) when the peer is not insta
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
 import subprocess
@@ -172,9 +173,11 @@ def _fmpy_inputs(table_path: Path) -> dict:
     from tethersim.interop.ssd import system_input_name
     from tethersim.master.inputs import TimeTable
 
+    read = TimeTable.from_csv(table_path, "linear")
     functions = {}
-    for j, column in enumerate(TimeTable.from_csv(table_path, "linear").columns):
-        table = TimeTable.from_csv(table_path, "linear")   # one per column: evaluate() wants non-decreasing t
+    for j, column in enumerate(read.columns):
+        # one table per column: fmpy evaluates them in turn, and evaluate() wants non-decreasing t
+        table = TimeTable(read.times, read.values, read.columns, "linear", read.source)
         values = np.zeros(len(table.columns))
 
         def value(t, table=table, values=values, j=j):
@@ -209,18 +212,24 @@ def run_fmpy_ssp(ssp: Path, parameter_set: Path, names: Sequence[str], stop_time
 
 
 # -- fmpy.ssp: a frame in which "every connector starts at 0" is the truth for the positions ----------
+@functools.lru_cache(maxsize=16)
+def _start_values(fmu: str, modified_ns: int) -> dict[str, str | None]:
+    """Variable name -> start value of an FMU's model description (read once per file version)."""
+    from fmpy import read_model_description
+
+    return {v.name: v.start for v in read_model_description(fmu, validate=False).modelVariables}
+
+
 def _start_value(system, name: str) -> float:
     """The value the run gives `component.variable`: a parameter binding, else the FMU's start value."""
     if name in system.parameters:
         return float(system.parameters[name])
-    from fmpy import read_model_description
-
     component, variable = _split(name)
-    description = read_model_description(str(system.components[component].source), validate=False)
-    for v in description.modelVariables:
-        if v.name == variable:
-            return float(v.start)
-    raise ValueError(f"{name}: no such variable in {system.components[component].source}")
+    source = Path(system.components[component].source)
+    starts = _start_values(str(source), source.stat().st_mtime_ns)
+    if variable not in starts:
+        raise ValueError(f"{name}: no such variable in {source}")
+    return float(starts[variable])
 
 
 def initial_tether_point(system, vehicle: str = "vehicle") -> np.ndarray:
