@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .kernelbuild import c_compiler
 
-__all__ = ["CFmuBuildError", "C_FMUS", "CFMU_DIR", "c_compiler", "build_c_fmu"]
+__all__ = ["CFmuBuildError", "C_FMUS", "CFMU_DIR", "c_compiler", "fmi_headers", "build_c_fmu"]
 
 CFMU_DIR = Path(__file__).resolve().parents[1] / "cfmu"
 C_FMUS = tuple(sorted(p.name for p in CFMU_DIR.iterdir() if (p / "modelDescription.xml").is_file())) \
@@ -35,6 +35,13 @@ _PLATFORMS = {"linux64": ("linux64", "x86_64-linux", ".so"), "darwin64": ("darwi
 
 class CFmuBuildError(Exception):
     """No compiler, a compilation error, or an FMU that fails validation."""
+
+
+def fmi_headers() -> Path:
+    """The folder of the FMI 2.0 and 3.0 C headers that fmpy ships."""
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
 def build_c_fmu(name: str, out_dir: Path, validate: bool = True) -> Path:
@@ -53,7 +60,7 @@ def build_c_fmu(name: str, out_dir: Path, validate: bool = True) -> Path:
     fmi2_folder, fmi3_folder, suffix = _PLATFORMS[fmpy.platform]
     description = (source / "modelDescription.xml").read_text()
     folder = fmi3_folder if 'fmiVersion="3.0"' in description else fmi2_folder
-    headers = Path(fmpy.__file__).resolve().parent / "c-code"
+    headers = fmi_headers()
     sources = sorted(source.glob("*.c"))
     out_dir = Path(out_dir)
     with tempfile.TemporaryDirectory(prefix="tethersim_cfmubuild_") as tmp:

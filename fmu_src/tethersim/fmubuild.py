@@ -327,6 +327,7 @@ def _status_shim(fmu: Path, model_identifier: str, work: Path) -> dict[str, Path
     then keeps pythonfmu's library and its statuses: an Error is only logged)."""
     import fmpy
 
+    from .cfmubuild import fmi_headers
     from .kernelbuild import COMPILE_TIMEOUT, c_compiler
 
     library = f"binaries/linux64/{model_identifier}.so"
@@ -343,7 +344,7 @@ def _status_shim(fmu: Path, model_identifier: str, work: Path) -> dict[str, Path
     inner, shim = work / inner_name, work / f"{model_identifier}_shim.so"
     with zipfile.ZipFile(fmu) as zf:
         inner.write_bytes(zf.read(library))
-    headers = Path(fmpy.__file__).resolve().parent / "c-code"
+    headers = fmi_headers()
     command = [*compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", f"-I{headers}",
                f'-DSHIM_INNER_LIBRARY="{inner_name}"', "-o", str(shim), str(STATUS_SHIM_SOURCE), "-ldl"]
     try:

@@ -118,9 +118,9 @@ def build_c_host(kind: str, out_dir: Path) -> Path:
         raise CHostUnavailable("no C compiler (cc/gcc) on PATH to build the C hosts")
     exe = Path(out_dir) / f"interop_{kind}_host"
     if kind == "fmi2":
-        import fmpy
+        from tethersim.cfmubuild import fmi_headers
 
-        headers = Path(fmpy.__file__).parent / "c-code"
+        headers = fmi_headers()
         if not (headers / "fmi2Functions.h").is_file():
             raise CHostUnavailable(f"fmpy ships no FMI 2.0 headers at {headers}")
         flags = ["-D_POSIX_C_SOURCE=200809L", f"-I{headers}", "-ldl"]

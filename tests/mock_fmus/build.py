@@ -143,13 +143,15 @@ def _compile_fmu(out_dir: Path, source: str, model: str, model_description: str)
 
     import fmpy
 
+    from tethersim.cfmubuild import fmi_headers
+
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None or fmpy.platform != "linux64":
         return None
     work = out_dir / "c_build"
     work.mkdir(parents=True, exist_ok=True)
     library = work / f"{model}.so"
-    headers = Path(fmpy.__file__).parent / "c-code"
+    headers = fmi_headers()
     subprocess.run([compiler, "-shared", "-fPIC", "-O1", f"-I{headers}", "-o", str(library), str(HERE / source)],
                    check=True, capture_output=True)
     platform = "x86_64-linux" if model_description.count('fmiVersion="3.0"') else "linux64"
