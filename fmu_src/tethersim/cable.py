@@ -170,8 +170,17 @@ BROYDEN_MIN_REDUCTION = 0.5
 #: speed (first step and smallest step of the current scale factor). Once the miss is within
 #: position_tolerance, the last iterations to the round-off floor are bounded by max_iterations.
 COLD_DIRECT_ITERATIONS = 20
+#: Warm shooting: Newton/Broyden iterations from the first-order prediction to bring the miss within
+#: position_tolerance (it takes 1-4 in a smooth run) before following the last solution instead.
+WARM_DIRECT_ITERATIONS = 10
 CONTINUATION_FIRST_STEP = 0.25
 CONTINUATION_MIN_STEP = 1.0 / 8.0
+#: Smallest step of the continuation from the last solution to a warm solve's problem (when the direct
+#: warm solve fails); each halving costs a few integrations, the budget max_integrations still bounds it.
+WARM_CONTINUATION_MIN_STEP = 1.0 / 64.0
+#: Newton iterations allowed per continuation stage to bring the miss within position_tolerance: a stage
+#: starts next to its solution, so one that needs more is a stage too long (halved) or a lost branch.
+STAGE_ITERATIONS = 12
 #: Initial guess: if the chord load (weight + drag on the straight chord) is below this fraction
 #: of the weight, the weight alone is used for the guess catenary.
 GUESS_MIN_LOAD_FRACTION = 1.0e-3
@@ -186,11 +195,26 @@ CATENARY_RESIDUAL_FRACTION = 1.0e-15
 CATENARY_STALL_FRACTION = 1.0e-11
 CATENARY_MAX_LOG_STEP = 2.0
 CATENARY_MAX_ANGLE_STEP = 1.0
+#: The part of CableSolver._key that a warm start needs unchanged (parameters and settings).
+KEY_MODEL = slice(3, None)
+#: Central finite-difference step [m/s] of the end velocity for the damping d(end_force)/d(end velocity).
+VELOCITY_FD_STEP = 1.0e-6
+#: Step rule with a water velocity that varies along the cable (relative drag): over a step |V + s G| may
+#: change by this fraction of itself (h <= this |V| / |G|, but not below VELOCITY_STEP_FLOOR L), and a
+#: step ends where |V| is smallest. Where V passes through zero the drag |V_n| V_n has a kink in its
+#: second derivative that costs RK4 its order; measured against an independent DOP853 reference
+#: (tests/test_cable_relative_reference.py) the default settings gave 1.1e-4 without these rules.
+VELOCITY_CHANGE_PER_STEP = 0.05
+VELOCITY_STEP_FLOOR = 1.0e-3
+#: ... and no step is longer than this fraction of L (0.63 m for L = 60 m): steps of 4-7 m (which the
+#: turning rule allows on nearly straight parts) left errors of up to 1.5e-5 of the force against that
+#: reference, at most L/64 1.3e-6, at most L/96 4.9e-7 (benchmarks/bench_relative_drag.py).
+GRADED_STEP_FRACTION = 1.0 / 96.0
 #: Optional compiled integrator (see the module docstring): file name beside this module, the ABI
 #: version it must report (bumped with every change of _integrate or _constant_load_position, in
 #: cable_kernel.c too), and the environment variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 1
+KERNEL_ABI = 2
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -254,6 +278,10 @@ class CableParams:
     cd_tangential [-]     tangential drag coefficient on the perimeter pi d, >= 0. 0.015: the
                           skin-friction value used for cables in MoorDyn examples (CdAx).
     rho_water     [kg/m3] water density, > 0. 1025: sea water.
+    relative_drag [-]     1: the drag takes the water velocity relative to the moving cable,
+                          V(s) = V_c - v(s) with v(s) = v_top + (s/L)(v_end - v_top) (the end
+                          velocities given to solve()); 0: the paper's model, the current alone
+                          as if the cable were at rest (velocities ignored). Default 1.
     """
 
     length: float = 60.0
@@ -263,6 +291,7 @@ class CableParams:
     cd_normal: float = 1.2
     cd_tangential: float = 0.015
     rho_water: float = 1025.0
+    relative_drag: int = 1
 
     def __post_init__(self):
         _check_finite_range("length", self.length, 0.0, low_open=True)
@@ -276,6 +305,8 @@ class CableParams:
         _check_finite_range("cd_normal", self.cd_normal, 0.0)
         _check_finite_range("cd_tangential", self.cd_tangential, 0.0)
         _check_finite_range("rho_water", self.rho_water, 0.0, low_open=True)
+        if self.relative_drag not in (0, 1):
+            raise CableParameterError(f"relative_drag = {self.relative_drag!r} is not allowed (0 or 1)")
 
 
 @dataclass(frozen=True)
@@ -333,15 +364,17 @@ class SolverSettings:
 # The normalised problem
 # ---------------------------------------------------------------------------------------------
 class _Problem:
-    """One solve, normalised: span D = end - top [m, NED], length L [m], current V [m/s, NED],
-    and the load constants. Always integrated from the top (s = 0) to the end (s = L).
+    """One solve, normalised: span D = end - top [m, NED], length L [m], the water velocity
+    relative to the cable V + s G [m/s, NED] (V at s = 0, G [1/s] its constant gradient along s),
+    and the load constants. Always integrated from the start (s = 0) to the far end (s = L).
     Not changed once built: :meth:`replaced` makes a variant (the kernel's packed copy of the
     constants is built once per problem)."""
 
-    __slots__ = ("D", "L", "V", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change", "max_steps", "_packed")
+    __slots__ = ("D", "L", "V", "G", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change", "max_steps",
+                 "_packed")
 
     def replaced(self, **changes):
-        """A copy with the given fields (D, L, V, h_max) changed."""
+        """A copy with the given fields (D, L, V, G, h_max) changed."""
         other = _Problem.__new__(_Problem)
         for name in _Problem.__slots__:
             setattr(other, name, getattr(self, name))
@@ -354,14 +387,16 @@ class _Problem:
         """The constants as the kernel's problem array (P_* layout of cable_kernel.c), built once."""
         if self._packed is None:
             Vx, Vy, Vz = self.V
+            Gx, Gy, Gz = self.G
             self._packed = _KernelProblem(self.L, self.w, self.cn, self.ct, self.iEA, Vx, Vy, Vz, self.h_max,
-                                          self.turn, self.load_change)
+                                          self.turn, self.load_change, Gx, Gy, Gz)
         return self._packed
 
-    def __init__(self, params, settings, span, length, current):
+    def __init__(self, params, settings, span, length, current, gradient=(0.0, 0.0, 0.0)):
         self.D = span
         self.L = length
         self.V = current
+        self.G = gradient
         self.w = float(params.wet_weight)
         self.cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
         self.ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
@@ -372,10 +407,10 @@ class _Problem:
         self.max_steps = int(settings.max_steps)
         self._packed = None
 
-    def load(self, t):
-        """Load per unit unstretched length [N/m, NED] for the unit tangent t (3 floats)."""
+    def load(self, t, s=0.0):
+        """Load per unit unstretched length [N/m, NED] for the unit tangent t (3 floats) at s [m]."""
         tx, ty, tz = t
-        Vx, Vy, Vz = self.V
+        Vx, Vy, Vz = _add_scaled(self.V, s, self.G)
         vt = Vx * tx + Vy * ty + Vz * tz
         nx, ny, nz = Vx - vt * tx, Vy - vt * ty, Vz - vt * tz
         an = self.cn * math.sqrt(nx * nx + ny * ny + nz * nz)
@@ -602,16 +637,31 @@ def _integrate(prob, T0x, T0y, T0z, record=None):
 
 
 def _integrate_python(prob, T0x, T0y, T0z, record=None):
-    """The pure-Python integrator: the reference of the kernel (arguments and result of _integrate)."""
+    """The pure-Python integrator: the reference of the kernel (arguments and result of _integrate).
+
+    The water velocity relative to the cable is V(s) = V + s G (prob.V at s = 0, prob.G its
+    gradient along s; G = 0 for a cable at rest or relative_drag = 0). With G = 0 the loads use
+    the constant V and the arithmetic is that of the uniform-current integrator, operation for
+    operation; otherwise each RK4 stage takes V at its own s (s, s + h/2, s + h) and the step rule
+    takes |V| at the step's start."""
     L, w, cn, ct, iEA = prob.L, prob.w, prob.cn, prob.ct, prob.iEA
-    Vx, Vy, Vz = prob.V
+    V0x, V0y, V0z = prob.V
+    Gx, Gy, Gz = prob.G
+    graded = Gx != 0.0 or Gy != 0.0 or Gz != 0.0
+    if graded:
+        # |V(s)| is smallest at s_min (where V passes through or near 0: the kink of |V| V)
+        g2 = Gx * Gx + Gy * Gy + Gz * Gz
+        inv_g = 1.0 / math.sqrt(g2)
+        s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2
+        h_floor = VELOCITY_STEP_FLOOR * prob.L
+        h_graded = GRADED_STEP_FRACTION * prob.L
     inv_hmax, inv_turn, max_steps = 1.0 / prob.h_max, 1.0 / prob.turn, prob.max_steps
-    speed = math.sqrt(Vx * Vx + Vy * Vy + Vz * Vz)
+    speed = math.sqrt(V0x * V0x + V0y * V0y + V0z * V0z)
     inv_eps = 1.0 / prob.load_change
     sqrt = math.sqrt
 
-    def load(Tx, Ty, Tz):
-        # f(t) and |T| (see module docstring); t = T/|T|
+    def load(Tx, Ty, Tz, Vx, Vy, Vz):
+        # f(t) and |T| (see module docstring); t = T/|T|, (Vx, Vy, Vz) the water velocity there
         n = sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
         m = 1.0 / n if n > TENSION_FLOOR else 0.0
         tx, ty, tz = Tx * m, Ty * m, Tz * m
@@ -621,13 +671,17 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         at = ct * abs(vt) * vt
         return an * nx + at * tx, an * ny + at * ty, w + an * nz + at * tz, n
 
+    Vx, Vy, Vz = Vmx, Vmy, Vmz = Vex, Vey, Vez = V0x, V0y, V0z
     Tx, Ty, Tz = T0x, T0y, T0z
-    k1x, k1y, k1z, n = load(Tx, Ty, Tz)
+    k1x, k1y, k1z, n = load(Tx, Ty, Tz, Vx, Vy, Vz)
     s = rx = ry = rz = 0.0
     steps = 0
     while True:
         if record is not None:
             record.append((s, Tx, Ty, Tz, rx, ry, rz))
+        if graded:  # the water velocity at the step's start (the end of the last step)
+            Vx, Vy, Vz = Vex, Vey, Vez
+            speed = sqrt(Vx * Vx + Vy * Vy + Vz * Vz)
         # step length from the tangent's turning rate |f_perp|/|T|
         m = 1.0 / n if n > TENSION_FLOOR else 0.0
         ft = (k1x * Tx + k1y * Ty + k1z * Tz) * m * m
@@ -639,22 +693,38 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         vn = sqrt(max(speed * speed - vt * vt, 0.0))
         dfdt = speed * (2.0 * cn * vn + 3.0 * ct * abs(vt))
         h = 1.0 / (inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m))
+        if graded:
+            # the water velocity changes by at most VELOCITY_CHANGE_PER_STEP of itself over a step (the
+            # length scale of its direction and of |V| is |V|/|G|), and a step ends at s_min
+            hv = VELOCITY_CHANGE_PER_STEP * speed * inv_g
+            if hv < h_floor:
+                hv = h_floor
+            if h_graded < hv:
+                hv = h_graded
+            if hv < h:
+                h = hv
+            if s < s_min < s + h:
+                h = s_min - s
         rem = L - s
         last = h >= rem
         if last:
             h = rem  # a sliver of a last step is harmless and keeps r(L) continuous in T(0)
         hh = 0.5 * h
+        if graded:
+            sm, se = s + hh, s + h
+            Vmx, Vmy, Vmz = V0x + sm * Gx, V0y + sm * Gy, V0z + sm * Gz
+            Vex, Vey, Vez = V0x + se * Gx, V0y + se * Gy, V0z + se * Gz
         Y2x, Y2y, Y2z = Tx - hh * k1x, Ty - hh * k1y, Tz - hh * k1z
-        k2x, k2y, k2z, n2 = load(Y2x, Y2y, Y2z)
+        k2x, k2y, k2z, n2 = load(Y2x, Y2y, Y2z, Vmx, Vmy, Vmz)
         Y3x, Y3y, Y3z = Tx - hh * k2x, Ty - hh * k2y, Tz - hh * k2z
-        k3x, k3y, k3z, n3 = load(Y3x, Y3y, Y3z)
+        k3x, k3y, k3z, n3 = load(Y3x, Y3y, Y3z, Vmx, Vmy, Vmz)
         Y4x, Y4y, Y4z = Tx - h * k3x, Ty - h * k3y, Tz - h * k3z
-        k4x, k4y, k4z, n4 = load(Y4x, Y4y, Y4z)
+        k4x, k4y, k4z, n4 = load(Y4x, Y4y, Y4z, Vex, Vey, Vez)
         Fx = (k1x + 2.0 * (k2x + k3x) + k4x) / 6.0
         Fy = (k1y + 2.0 * (k2y + k3y) + k4y) / 6.0
         Fz = (k1z + 2.0 * (k2z + k3z) + k4z) / 6.0
         Tbx, Tby, Tbz = Tx - h * Fx, Ty - h * Fy, Tz - h * Fz
-        kbx, kby, kbz, nb = load(Tbx, Tby, Tbz)
+        kbx, kby, kbz, nb = load(Tbx, Tby, Tbz, Vex, Vey, Vez)
         dx, dy, dz = _constant_load_position(Tx, Ty, Tz, Fx, Fy, Fz, h, iEA)
         # Simpson correction: RK4 stages minus the straight tension path (0 for constant load)
         Mx, My, Mz = Tx - hh * Fx, Ty - hh * Fy, Tz - hh * Fz
@@ -691,7 +761,7 @@ class _StepLimit(Exception):
 
 #: ctypes types of the kernel's arguments: the problem (layout of the P_* enum in cable_kernel.c)
 #: and the output (T(L) x y z, r(L) x y z, s reached).
-_KernelProblem = ctypes.c_double * 11
+_KernelProblem = ctypes.c_double * 14
 _KernelOutput = ctypes.c_double * 7
 
 
@@ -800,19 +870,24 @@ class CableSolution:
     stiffness    (3, 3) [N/m] d(end_force)/d(end position), top end fixed; computed on first
                              access (closed form: analytic; shooting: finite-difference
                              Jacobian of the shooting map at the converged T(0)) and cached
+    damping      (3, 3) [N s/m] d(end_force)/d(end velocity), top end and its velocity fixed:
+                             the drag relative to the cable's motion (zero when relative_drag
+                             = 0); computed on first access (central differences in the end
+                             velocity at the converged T(0)) and cached
     shape(n_points)          (n, 3) [m] positions from top to end, equally spaced in s
     tension_profile(n_points) (n, 3) [N] T(s) at the same points
     The force vectors are read-only numpy arrays; no attribute can be rebound.
     """
 
     __slots__ = ("_end_force", "_top_force", "end_tension", "top_tension", "residual", "iterations",
-                 "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn")
+                 "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn",
+                 "_damping", "_damping_fn")
 
     #: the lazily computed attributes, the only ones that may be filled in after construction
-    _LAZY = frozenset(("_stiffness", "_nodes"))
+    _LAZY = frozenset(("_stiffness", "_damping", "_nodes"))
 
     def __init__(self, start, T0, TL, total_drag, residual, iterations, method, prob, nodes, stiffness_fn,
-                 flipped=False):
+                 flipped=False, damping_fn=None):
         # start (3 floats) [m]: where the integration began (the top, or the vehicle end if
         # flipped); T0, TL (3 floats each): tension at the start and at the far end of the
         # integration; nodes: the step nodes (s, T, r) of that integration, or a function
@@ -836,6 +911,8 @@ class CableSolution:
         init(self, "_nodes", nodes)
         init(self, "_stiffness", None)
         init(self, "_stiffness_fn", stiffness_fn)
+        init(self, "_damping", None)
+        init(self, "_damping_fn", damping_fn)
 
     def __setattr__(self, name, value):
         # immutable once built; only the lazily computed stiffness and nodes may be filled in
@@ -852,6 +929,12 @@ class CableSolution:
         if self._stiffness is None:
             self._stiffness = _read_only_array(self._stiffness_fn())
         return self._stiffness
+
+    @property
+    def damping(self):
+        if self._damping is None:
+            self._damping = _read_only_array(np.zeros((3, 3)) if self._damping_fn is None else self._damping_fn())
+        return self._damping
 
     def _profile(self, n_points):
         n_points = int(n_points)
@@ -923,25 +1006,31 @@ class _Reproducer:
     error is raised, since the repr of the parameter dataclasses costs more than a warm solve's
     arithmetic."""
 
-    __slots__ = ("params", "settings", "top", "end", "current", "length")
+    __slots__ = ("params", "settings", "top", "end", "current", "length", "top_velocity", "end_velocity")
 
-    def __init__(self, params, settings, top, end, current, length):
+    def __init__(self, params, settings, top, end, current, length, top_velocity, end_velocity):
         self.params, self.settings = params, settings
         self.top, self.end, self.current, self.length = top, end, current, length
+        self.top_velocity, self.end_velocity = top_velocity, end_velocity
 
     def __str__(self):
         return (f"CableSolver({self.params!r}, {self.settings!r}).solve(top={list(self.top)!r}, "
-                f"end={list(self.end)!r}, current={list(self.current)!r}, length={self.length!r})")
+                f"end={list(self.end)!r}, current={list(self.current)!r}, length={self.length!r}, "
+                f"top_velocity={list(self.top_velocity)!r}, end_velocity={list(self.end_velocity)!r})")
 
 
 class CableSolver:
     """Quasi-static cable solver with warm start.
 
-    solve(top, end, current=(0, 0, 0), length=None) -> CableSolution
+    solve(top, end, current=(0, 0, 0), length=None, top_velocity=(0, 0, 0), end_velocity=(0, 0, 0))
+            -> CableSolution
         top     (3,) [m, NED] top end position (ship/winch)
         end     (3,) [m, NED] vehicle end position
-        current (3,) [m/s, NED] uniform current velocity (the cable is static)
+        current (3,) [m/s, NED] uniform current velocity
         length  [m] unstretched length, > 0; None -> params.length
+        top_velocity, end_velocity (3,) [m/s, NED] velocities of the two ends: with
+                params.relative_drag = 1 the drag at s takes the water velocity relative to the
+                cable, V(s) = current - v_top - (s/L)(v_end - v_top); ignored with 0
     The solver keeps the last converged T(0) and the inverse shooting Jacobian; a solve of the
     same cable after a small move starts from a first-order prediction and uses Broyden updates.
     """
@@ -971,14 +1060,17 @@ class CableSolver:
         self._warm = None
 
     # -- main entry -------------------------------------------------------------------------
-    def solve(self, top, end, current=(0.0, 0.0, 0.0), length=None) -> CableSolution:
+    def solve(self, top, end, current=(0.0, 0.0, 0.0), length=None, top_velocity=(0.0, 0.0, 0.0),
+              end_velocity=(0.0, 0.0, 0.0)) -> CableSolution:
         top_v = _vec3("top", top)
         end_v = _vec3("end", end)
         cur_v = _vec3("current", current)
+        top_u = _vec3("top_velocity", top_velocity)
+        end_u = _vec3("end_velocity", end_velocity)
         L = self.params.length if length is None else _check_finite_range("length", length, 0.0, low_open=True)
         L = float(L)
         D = _sub(end_v, top_v)
-        reproducer = _Reproducer(self.params, self.settings, top_v, end_v, cur_v, L)
+        reproducer = _Reproducer(self.params, self.settings, top_v, end_v, cur_v, L, top_u, end_u)
         if self.params.EA == 0.0:
             span = _norm(D)
             if L <= span * (1.0 + INEXTENSIBLE_TAUT_MARGIN):
@@ -986,8 +1078,14 @@ class CableSolver:
                     f"no static solution: inextensible cable (EA = 0) of length {L!r} m is not longer than "
                     f"its span {span!r} m by the margin INEXTENSIBLE_TAUT_MARGIN = {INEXTENSIBLE_TAUT_MARGIN}; "
                     f"reproduce with: {reproducer}")
-        prob = _Problem(self.params, self.settings, D, L, cur_v)
-        if not any(cur_v) and not self.settings.force_shooting:
+        if self.params.relative_drag:
+            # V(s) = current - v_top + s G, G = -(v_end - v_top)/L
+            V0 = _sub(cur_v, top_u)
+            G = _scale(-1.0 / L, _sub(end_u, top_u))
+        else:
+            V0, G = cur_v, (0.0, 0.0, 0.0)
+        prob = _Problem(self.params, self.settings, D, L, V0, G)
+        if not any(V0) and not any(G) and not self.settings.force_shooting:
             return self._solve_catenary(prob, top_v, reproducer)
         self._budget = int(self.settings.max_integrations)
         try:
@@ -1061,7 +1159,7 @@ class CableSolver:
         D = np.array(prob.D)
         chord = float(np.linalg.norm(D))
         t = D / chord if chord > 0.0 else np.array([0.0, 0.0, 1.0])
-        F = np.array(prob.load(t.tolist()))
+        F = np.array(prob.load(t.tolist(), 0.5 * prob.L))
         if np.linalg.norm(F) < GUESS_MIN_LOAD_FRACTION * abs(prob.w):
             F = np.array([0.0, 0.0, prob.w])  # drag cancels weight on the chord: use the weight
         try:
@@ -1071,8 +1169,9 @@ class CableSolver:
         return tuple(T0.tolist())
 
     def _key(self, prob):
-        """Length, current, parameters and settings of a solve (the secant update needs all equal)."""
-        return (prob.L, prob.V, self.params, self.settings)
+        """Length, water velocity, parameters and settings of a solve (the secant update needs all
+        equal; the warm start needs the last two, KEY_MODEL, equal)."""
+        return (prob.L, prob.V, prob.G, self.params, self.settings)
 
     def _warm_guess(self, prob):
         """First-order prediction (T0 + J^-1 dD, J^-1) from the last shooting solve of the same
@@ -1089,18 +1188,28 @@ class CableSolver:
         solver on the reversed span, from the vehicle end (flip True). In strong currents the
         tension equation is unstable in one direction of s (perturbations of T(0) grow by 10^3
         and more along the cable), so the orientation is chosen by the size of the shooting
-        Jacobian at the initial guesses. Warm: keep the orientation, Newton/Broyden from the
-        first-order prediction. Cold: Newton from the catenary guess in each orientation (best
-        first), then continuation in the current speed from the exact no-current catenary.
+        Jacobian at the initial guesses. Warm: Newton/Broyden from the first-order prediction in
+        the last solve's orientation; if that fails, continuation from the last solution to this
+        problem in that orientation and then in the other. Cold: Newton from the catenary guess in
+        each orientation (best first), then continuation in the water velocity from the exact
+        no-current catenary, in each orientation.
         """
         warm = self._warm
-        if warm is not None and warm["key"][2:] == self._key(prob)[2:]:
+        if warm is not None and warm["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
             oriented = self._oriented(prob, warm["flip"])
             try:
-                result = self._newton(oriented, *self._warm_guess(oriented), reproducer)
+                result = self._newton(oriented, *self._warm_guess(oriented), reproducer,
+                                      approach_iterations=WARM_DIRECT_ITERATIONS)
                 return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
             except CableConvergenceError:
-                pass  # fall back to a cold solve
+                pass
+            for flip in (warm["flip"], not warm["flip"]):
+                oriented = self._oriented(prob, flip)
+                try:
+                    result = self._warm_continuation(oriented, flip, reproducer)
+                    return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=False)
+                except CableConvergenceError:
+                    pass
         candidates = sorted((self._sensitivity(self._oriented(prob, flip), reproducer), flip)
                             for flip in (False, True))
         for _, flip in candidates:
@@ -1111,15 +1220,23 @@ class CableSolver:
                 return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
             except CableConvergenceError:
                 continue
-        flip = candidates[0][1]
-        oriented = self._oriented(prob, flip)
-        result = self._continuation(oriented, reproducer)
-        return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
+        for rank, (_, flip) in enumerate(candidates):
+            oriented = self._oriented(prob, flip)
+            try:
+                result = self._continuation(oriented, reproducer)
+            except CableConvergenceError:
+                if rank == len(candidates) - 1:
+                    raise
+                continue
+            return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
 
     @staticmethod
     def _oriented(prob, flip):
-        """The problem integrated from the top (flip False) or from the vehicle end (True)."""
-        return prob.replaced(D=_scale(-1.0, prob.D)) if flip else prob
+        """The problem integrated from the top (flip False) or from the vehicle end (True): the
+        reversed span, and the water velocity taken from the vehicle end, V + L G, with -G."""
+        if not flip:
+            return prob
+        return prob.replaced(D=_scale(-1.0, prob.D), V=_add_scaled(prob.V, prob.L, prob.G), G=_scale(-1.0, prob.G))
 
     def _sensitivity(self, prob, reproducer):
         """Dimensionless size of the shooting Jacobian |d r(L)/d T(0)| |T(0)| / L at the guess."""
@@ -1131,25 +1248,54 @@ class CableSolver:
         return value if math.isfinite(value) else math.inf
 
     def _continuation(self, prob, reproducer):
-        """Solve with the current scaled by lam = 0 -> 1, each stage from the previous solution."""
-        V = prob.V
+        """Solve with the water velocity scaled by lam = 0 -> 1, from the exact no-current catenary."""
+        V, G = prob.V, prob.G
         T0 = tuple(_catenary_T0(np.array(prob.D), np.array([0.0, 0.0, prob.w]), prob.L, prob.iEA,
                                 reproducer).tolist())
-        lam, dlam, total_it = 0.0, CONTINUATION_FIRST_STEP, 0
-        while lam < 1.0:
-            trial = min(1.0, lam + dlam)
-            staged = prob.replaced(V=_scale(trial, V))
+        return self._follow(lambda lam: prob.replaced(V=_scale(lam, V), G=_scale(lam, G)), T0, None,
+                            CONTINUATION_MIN_STEP, reproducer)
+
+    def _warm_continuation(self, prob, flip, reproducer):
+        """Solve ``prob`` (in orientation ``flip``) by following the last solution along the straight
+        path from its problem to this one: span, length and water velocity moved together by
+        mu = 0 -> 1. A run moves its inputs continuously, so this finds the branch the cable is on
+        where a direct warm solve fails (e.g. a slack cable that the relative drag streams into a
+        hairpin). In the other orientation than the last solve's, it starts from the tension at
+        that solve's far end, reversed (T'(s) = -T(L - s)), with a fresh Jacobian."""
+        warm = self._warm
+        L0, V0, G0 = warm["key"][0:3]
+        start = prob.replaced(D=warm["D"], L=L0, V=V0, G=G0)
+        T_start, Jinv = warm["T0"], warm["Jinv"]
+        if flip != warm["flip"]:
+            start = self._oriented(start, True)  # the reversal is its own inverse
+            T_start, Jinv = _scale(-1.0, warm["TL"]), None
+        D0, L0, V0, G0 = start.D, start.L, start.V, start.G
+
+        def stage(mu):
+            return prob.replaced(D=_add_scaled(D0, mu, _sub(prob.D, D0)), L=L0 + mu * (prob.L - L0),
+                                 V=_add_scaled(V0, mu, _sub(prob.V, V0)), G=_add_scaled(G0, mu, _sub(prob.G, G0)))
+
+        return self._follow(stage, T_start, Jinv, WARM_CONTINUATION_MIN_STEP, reproducer)
+
+    def _follow(self, stage, T0, Jinv, min_step, reproducer):
+        """Newton along the problems stage(mu), mu = 0 -> 1 (stage(1) the problem to solve), each from the
+        solution of the last; the step in mu is halved on failure (CableConvergenceError below
+        min_step) and doubled on success. Returns the _newton tuple of stage(1)."""
+        mu, dmu, total_it = 0.0, CONTINUATION_FIRST_STEP, 0
+        while True:
+            trial = min(1.0, mu + dmu)
             try:
-                T0n, _, _, it, _ = self._newton(staged, T0, None, reproducer)
+                T0n, TL, R, it, Jinv_n = self._newton(stage(trial), T0, Jinv, reproducer,
+                                                      approach_iterations=STAGE_ITERATIONS)
             except CableConvergenceError:
-                dlam *= 0.5
-                if dlam < CONTINUATION_MIN_STEP:
+                dmu *= 0.5
+                if dmu < min_step:
                     raise
                 continue
-            T0, lam, total_it = T0n, trial, total_it + it
-            dlam = min(2.0 * dlam, 1.0)
-        T0, TL, R, it, Jinv = self._newton(prob, T0, None, reproducer)
-        return T0, TL, R, total_it + it, Jinv
+            T0, Jinv, mu, total_it = T0n, Jinv_n, trial, total_it + it
+            if mu >= 1.0:
+                return T0, TL, R, total_it, Jinv
+            dmu = min(2.0 * dmu, 1.0)
 
     def _newton(self, prob, T0, Jinv, reproducer, approach_iterations=None):
         """Newton on T(0): finite-difference Jacobian when Jinv is None or progress is slow,
@@ -1276,8 +1422,12 @@ class CableSolver:
             _integrate(prob, T0[0], T0[1], T0[2], record)
             return record
 
+        cache = {}
+
         def jacobians():
-            return self._fd_jacobian(prob, T0, TL, R, reproducer, central=True)
+            if "J" not in cache:
+                cache["J"] = self._fd_jacobian(prob, T0, TL, R, reproducer, central=True)
+            return cache["J"]
 
         def stiffness_from(Jr, JT):
             # From the top: end_force = -T(L), T(0) follows the end through r(L) = D,
@@ -1285,6 +1435,32 @@ class CableSolver:
             # From the vehicle end: end_force = T(0) and D = top - end, so K = -(dr(L)/dT(0))^-1.
             Jr_inv = np.array(self._invert(Jr, T0, reproducer))
             return -Jr_inv if flip else -(np.array(JT) @ Jr_inv)
+
+        def damping():
+            # The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from the
+            # vehicle end, V by -dv and G by +dv/L. At fixed end position T(0) follows through
+            # r(L) = D: dT(0)/dv = -(dr(L)/dT(0))^-1 dR/dv|T(0), and the end force is -T(L) (from the
+            # top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0) (C = dT(0)/dv).
+            Jr, JT = jacobians()
+            Jr_inv = np.array(self._invert(Jr, T0, reproducer))
+            dR, dTL = np.empty((3, 3)), np.empty((3, 3))
+            delta = VELOCITY_FD_STEP
+            for j in range(3):
+                e = [0.0, 0.0, 0.0]
+                e[j] = delta
+                moved = []
+                for sign in (1.0, -1.0):
+                    dv = _scale(sign, e)
+                    if flip:
+                        varied = prob.replaced(V=_sub(prob.V, dv), G=_add_scaled(prob.G, 1.0 / prob.L, dv))
+                    else:
+                        varied = prob.replaced(G=_add_scaled(prob.G, -1.0 / prob.L, dv))
+                    moved.append(self._evaluate(varied, T0, reproducer))
+                (TLp, Rp), (TLm, Rm) = moved
+                dTL[:, j] = [(a - b) / (2.0 * delta) for a, b in zip(TLp, TLm)]
+                dR[:, j] = [(a - b) / (2.0 * delta) for a, b in zip(Rp, Rm)]
+            dT0 = -Jr_inv @ dR
+            return dT0 if flip else -(np.array(JT) @ dT0 + dTL)
 
         if cold:
             Jr, JT = jacobians()
@@ -1300,6 +1476,7 @@ class CableSolver:
                 updated = self._broyden(Jinv, _sub(T0, previous["T0"]), _sub(prob.D, previous["D"]))
                 Jinv = Jinv if updated is None else updated
         # all immutable (tuples): the warm start is stored without copies
-        self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "Jinv": Jinv}
+        self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL, "Jinv": Jinv}
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
-                             "shooting", prob, nodes, stiffness, flipped=flip)
+                             "shooting", prob, nodes, stiffness, flipped=flip,
+                             damping_fn=damping if self.params.relative_drag else None)

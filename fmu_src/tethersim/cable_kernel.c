@@ -1,6 +1,7 @@
 /* Optional compiled kernel of the cable core's shooting integrator (tethersim/cable.py).
  *
- * A C99 port of cable.py's _integrate() without recording (record=None), with the load function,
+ * A C99 port of cable.py's _integrate() without recording (record=None), with the load function
+ * (the water velocity V + s G relative to the cable, taken at each RK4 stage's s when G != 0),
  * the step rule, _constant_load_position() and the TENSION_FLOOR guards, written operation for
  * operation in the order of the Python code, so that its results are BITWISE equal to the
  * pure-Python path (which stays the reference and the fallback; tests/test_cable_kernel.py
@@ -18,12 +19,17 @@
  */
 #include <math.h>
 
-#define KERNEL_ABI 1
+#define KERNEL_ABI 2
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
+/* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
+#define VELOCITY_CHANGE_PER_STEP 0.05
+#define VELOCITY_STEP_FLOOR 1.0e-3
+#define GRADED_STEP_FRACTION (1.0 / 96.0)
 
 /* Layout of the problem array (cable.py _kernel_problem): */
-enum { P_L, P_W, P_CN, P_CT, P_IEA, P_VX, P_VY, P_VZ, P_H_MAX, P_TURN, P_LOAD_CHANGE, P_COUNT };
+/* V: water velocity relative to the cable at s = 0 [m/s]; G: its gradient along s [1/s] */
+enum { P_L, P_W, P_CN, P_CT, P_IEA, P_VX, P_VY, P_VZ, P_H_MAX, P_TURN, P_LOAD_CHANGE, P_GX, P_GY, P_GZ, P_COUNT };
 
 typedef struct {
     double w, cn, ct, Vx, Vy, Vz;
@@ -107,18 +113,35 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     const double *prob, long long max_steps, double T0x, double T0y, double T0z, double *out)
 {
     const double L = prob[P_L], cn = prob[P_CN], ct = prob[P_CT], iEA = prob[P_IEA];
-    const double Vx = prob[P_VX], Vy = prob[P_VY], Vz = prob[P_VZ];
-    const Load p = {prob[P_W], cn, ct, Vx, Vy, Vz};
+    const double V0x = prob[P_VX], V0y = prob[P_VY], V0z = prob[P_VZ];
+    const double Gx = prob[P_GX], Gy = prob[P_GY], Gz = prob[P_GZ];
+    const int graded = Gx != 0.0 || Gy != 0.0 || Gz != 0.0;
+    double inv_g = 0.0, s_min = 0.0, h_floor = 0.0, h_graded = 0.0;
+    if (graded) {
+        double g2 = Gx * Gx + Gy * Gy + Gz * Gz;
+        inv_g = 1.0 / sqrt(g2);
+        s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2;
+        h_floor = VELOCITY_STEP_FLOOR * L;
+        h_graded = GRADED_STEP_FRACTION * L;
+    }
+    /* the water velocity at the step's start (ps), its middle (pm) and its end (pe) */
+    Load ps = {prob[P_W], cn, ct, V0x, V0y, V0z};
+    Load pm = ps, pe = ps;
     const double inv_hmax = 1.0 / prob[P_H_MAX], inv_turn = 1.0 / prob[P_TURN];
-    const double speed = sqrt(Vx * Vx + Vy * Vy + Vz * Vz);
+    double speed = sqrt(V0x * V0x + V0y * V0y + V0z * V0z);
     const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
 
     double Tx = T0x, Ty = T0y, Tz = T0z;
     double k1x, k1y, k1z, n;
-    load(&p, Tx, Ty, Tz, &k1x, &k1y, &k1z, &n);
+    load(&ps, Tx, Ty, Tz, &k1x, &k1y, &k1z, &n);
     double s = 0.0, rx = 0.0, ry = 0.0, rz = 0.0;
     long long steps = 0;
     for (;;) {
+        if (graded) {
+            ps = pe;
+            speed = sqrt(ps.Vx * ps.Vx + ps.Vy * ps.Vy + ps.Vz * ps.Vz);
+        }
+        const double Vx = ps.Vx, Vy = ps.Vy, Vz = ps.Vz;
         /* step length from the tangent's turning rate and the drag's sensitivity (cable.py) */
         double m = inverse_tension(n);
         double ft = (k1x * Tx + k1y * Ty + k1z * Tz) * m * m;
@@ -129,23 +152,43 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
         double vn = sqrt(0.0 > vn2 ? 0.0 : vn2); /* Python max(vn2, 0.0) */
         double dfdt = speed * (2.0 * cn * vn + 3.0 * ct * fabs(vt));
         double h = 1.0 / (inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m));
+        if (graded) {
+            double hv = VELOCITY_CHANGE_PER_STEP * speed * inv_g;
+            if (hv < h_floor)
+                hv = h_floor;
+            if (h_graded < hv)
+                hv = h_graded;
+            if (hv < h)
+                h = hv;
+            if (s < s_min && s_min < s + h)
+                h = s_min - s;
+        }
         double rem = L - s;
         int last = h >= rem;
         if (last)
             h = rem;
         double hh = 0.5 * h;
+        if (graded) {
+            double sm = s + hh, se = s + h;
+            pm.Vx = V0x + sm * Gx;
+            pm.Vy = V0y + sm * Gy;
+            pm.Vz = V0z + sm * Gz;
+            pe.Vx = V0x + se * Gx;
+            pe.Vy = V0y + se * Gy;
+            pe.Vz = V0z + se * Gz;
+        }
         double k2x, k2y, k2z, n2, k3x, k3y, k3z, n3, k4x, k4y, k4z, n4, kbx, kby, kbz, nb;
         double Y2x = Tx - hh * k1x, Y2y = Ty - hh * k1y, Y2z = Tz - hh * k1z;
-        load(&p, Y2x, Y2y, Y2z, &k2x, &k2y, &k2z, &n2);
+        load(&pm, Y2x, Y2y, Y2z, &k2x, &k2y, &k2z, &n2);
         double Y3x = Tx - hh * k2x, Y3y = Ty - hh * k2y, Y3z = Tz - hh * k2z;
-        load(&p, Y3x, Y3y, Y3z, &k3x, &k3y, &k3z, &n3);
+        load(&pm, Y3x, Y3y, Y3z, &k3x, &k3y, &k3z, &n3);
         double Y4x = Tx - h * k3x, Y4y = Ty - h * k3y, Y4z = Tz - h * k3z;
-        load(&p, Y4x, Y4y, Y4z, &k4x, &k4y, &k4z, &n4);
+        load(&pe, Y4x, Y4y, Y4z, &k4x, &k4y, &k4z, &n4);
         double Fx = (k1x + 2.0 * (k2x + k3x) + k4x) / 6.0;
         double Fy = (k1y + 2.0 * (k2y + k3y) + k4y) / 6.0;
         double Fz = (k1z + 2.0 * (k2z + k3z) + k4z) / 6.0;
         double Tbx = Tx - h * Fx, Tby = Ty - h * Fy, Tbz = Tz - h * Fz;
-        load(&p, Tbx, Tby, Tbz, &kbx, &kby, &kbz, &nb);
+        load(&pe, Tbx, Tby, Tbz, &kbx, &kby, &kbz, &nb);
         double dx, dy, dz;
         constant_load_position(Tx, Ty, Tz, Fx, Fy, Fz, h, iEA, &dx, &dy, &dz);
         /* Simpson correction: RK4 stages minus the straight tension path */
