@@ -193,7 +193,8 @@ class LumpedMassCable(support.TethersimSlave):
             self.log_warning("this build carries no quasi-static cable core: in the current the lumped cable "
                              "starts from MoorDyn's no-current equilibrium (its held ends take ~1000 s to settle)")
             return None
-        names = [f.name for f in dataclasses.fields(quasi_static.CableParams)]
+        # the shape of a cable at rest in the current (relative drag would change nothing: no velocities)
+        names = [f.name for f in dataclasses.fields(quasi_static.CableParams) if hasattr(params, f.name)]
         try:
             qs_params = quasi_static.CableParams(**{n: getattr(params, n) for n in names})
             solution = quasi_static.CableSolver(qs_params).solve(top, end, current)

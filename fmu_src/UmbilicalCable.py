@@ -15,6 +15,7 @@ next to this script under names derived from this module's unique name (see teth
 
 import dataclasses
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
@@ -51,12 +52,15 @@ INPUTS = (
     ("end_x", "m", "vehicle end position, NED north", 30.0),
     ("end_y", "m", "vehicle end position, NED east", 0.0),
     ("end_z", "m", "vehicle end position, NED down", 40.0),
-    ("end_vx", "m/s", "vehicle end velocity, NED north (unused by the quasi-static model)", 0.0),
-    ("end_vy", "m/s", "vehicle end velocity, NED east (unused by the quasi-static model)", 0.0),
-    ("end_vz", "m/s", "vehicle end velocity, NED down (unused by the quasi-static model)", 0.0),
+    ("end_vx", "m/s", "vehicle end velocity, NED north (drag relative to the cable, relative_drag = 1)", 0.0),
+    ("end_vy", "m/s", "vehicle end velocity, NED east (drag relative to the cable, relative_drag = 1)", 0.0),
+    ("end_vz", "m/s", "vehicle end velocity, NED down (drag relative to the cable, relative_drag = 1)", 0.0),
     ("top_x", "m", "top end (ship/winch) position, NED north", 0.0),
     ("top_y", "m", "top end (ship/winch) position, NED east", 0.0),
     ("top_z", "m", "top end (ship/winch) position, NED down", 0.0),
+    ("top_vx", "m/s", "top end velocity, NED north (drag relative to the cable, relative_drag = 1)", 0.0),
+    ("top_vy", "m/s", "top end velocity, NED east (drag relative to the cable, relative_drag = 1)", 0.0),
+    ("top_vz", "m/s", "top end velocity, NED down (drag relative to the cable, relative_drag = 1)", 0.0),
     ("current_x", "m/s", "uniform current velocity, NED north", 0.0),
     ("current_y", "m/s", "uniform current velocity, NED east", 0.0),
     ("current_z", "m/s", "uniform current velocity, NED down", 0.0),
@@ -74,9 +78,26 @@ OUTPUTS = (
     ("solver_residual", "m", "miss of the vehicle end by the last solve (shooting residual)"),
     ("solver_iterations", "1", "Newton iterations of the last solve (0: closed form)"),
 )
-#: The inputs the static solution depends on (not the end velocity).
-SOLVE_INPUTS = ("top_x", "top_y", "top_z", "end_x", "end_y", "end_z", "current_x", "current_y", "current_z",
-                "length")
+_AXES = "xyz"
+#: The linearisation of the end force for stiffness-aware coupling (computed only when read):
+#: F(p, v) ~ F + K (p - p_ref) + C (v - v_ref), K_ij = dF_i/dp_j, C_ij = dF_i/dv_j, with p_ref, v_ref
+#: the end position and velocity the force was solved at.
+COUPLING_OUTPUTS = (
+    tuple((f"end_stiffness_{i}{j}", "N/m", f"stiffness d end_force_{i} / d end_{j} (top end fixed)")
+          for i in _AXES for j in _AXES)
+    + tuple((f"end_damping_{i}{j}", "N.s/m", f"damping d end_force_{i} / d end_v{j} of the relative drag "
+             f"(0 with relative_drag = 0)") for i in _AXES for j in _AXES)
+)
+REFERENCE_OUTPUTS = (
+    tuple((f"end_ref_{a}", "m", f"end position the force and its derivatives belong to, NED {a}") for a in _AXES)
+    + tuple((f"end_ref_v{a}", "m/s", f"end velocity the force and its derivatives belong to, NED {a}")
+            for a in _AXES)
+)
+#: The inputs the static solution depends on; the velocities only with relative drag.
+POSITION_INPUTS = ("top_x", "top_y", "top_z", "end_x", "end_y", "end_z", "current_x", "current_y", "current_z",
+                   "length")
+VELOCITY_INPUTS = ("top_vx", "top_vy", "top_vz", "end_vx", "end_vy", "end_vz")
+SOLVE_INPUTS = POSITION_INPUTS + VELOCITY_INPUTS
 
 # [unit] (None: Integer), meaning, (min, max) as the core validates them (closure of strict bounds).
 PARAMETERS = {
@@ -86,6 +107,9 @@ PARAMETERS = {
     "cd_normal": ("1", "normal drag coefficient on the diameter, >= 0", (0.0, None)),
     "cd_tangential": ("1", "tangential drag coefficient on the perimeter pi d, >= 0", (0.0, None)),
     "rho_water": ("kg/m3", "water density, > 0", (0.0, None)),
+    "relative_drag": (None, "1 = drag from the water velocity relative to the moving cable, v(s) linear between "
+                      "the end velocities; 0 = the current alone, as if the cable were at rest (the paper's "
+                      "model)", (0, 1)),
     "position_tolerance": ("m", "solver: largest accepted miss of the vehicle end, > 0", (0.0, None)),
     "force_tolerance": ("1", "solver: converged when the next Newton correction of T(0) is below this fraction "
                         "of |T(0)| (that correction is then applied), > 0", (0.0, None)),
@@ -128,8 +152,9 @@ class UmbilicalCable(support.TethersimSlave):
         self._param_fields = _fields(core.CableParams, skip=("length",))
         self._setting_fields = _fields(core.SolverSettings)
         knowns = list(SOLVE_INPUTS) + [f.name for f in self._param_fields + self._setting_fields]
-        for name, unit, text in OUTPUTS:
-            self.add_output(name, unit, text, depends_on=SOLVE_INPUTS, initial_depends_on=knowns)
+        for name, unit, text in OUTPUTS + COUPLING_OUTPUTS + REFERENCE_OUTPUTS:
+            self.add_output(name, unit, text, depends_on=SOLVE_INPUTS, initial_depends_on=knowns,
+                            lazy=(name, unit, text) in COUPLING_OUTPUTS)
         defaults = {**dataclasses.asdict(core.CableParams()), **dataclasses.asdict(core.SolverSettings())}
         for f in self._param_fields + self._setting_fields:
             if f.name not in PARAMETERS:
@@ -138,6 +163,10 @@ class UmbilicalCable(support.TethersimSlave):
             self.add_parameter(f.name, unit, text, defaults[f.name], minimum=minimum, maximum=maximum,
                                integer=unit is None)
         self._output_names = tuple(n for n, _, _ in OUTPUTS)
+        self._coupling_names = tuple(n for n, _, _ in COUPLING_OUTPUTS)
+        self._reference_names = tuple(n for n, _, _ in REFERENCE_OUTPUTS)
+        self._solve_inputs = SOLVE_INPUTS
+        self._solution = None
 
     # -- hooks ---------------------------------------------------------------------------------------
     def _configure(self):
@@ -146,6 +175,9 @@ class UmbilicalCable(support.TethersimSlave):
         self._solver = core.CableSolver(params, settings)
         self._solved_key = None
         self._failure = None
+        self._solution = None
+        # without relative drag the velocities change nothing: they do not cause a new solve
+        self._solve_inputs = SOLVE_INPUTS if params.relative_drag else POSITION_INPUTS
 
     def _refresh_outputs(self):
         bad = self.first_non_finite(SOLVE_INPUTS)
@@ -153,14 +185,15 @@ class UmbilicalCable(support.TethersimSlave):
             self._solved_key = None
             self._nan_outputs()
             raise core.CableParameterError(f"input {bad} is not finite")
-        key = self.values(SOLVE_INPUTS)
+        key = self.values(self._solve_inputs)
         if key == self._solved_key:
             return
         if self._failure is not None and self._failure[0] == key:
             raise core.CableError(self._failure[1])  # deterministic: the same solve would fail again
         top, end, current, length = key[0:3], key[3:6], key[6:9], key[9]
+        velocities = self.values(VELOCITY_INPUTS)
         try:
-            sol = self._solver.solve(top, end, current, length)
+            sol = self._solver.solve(top, end, current, length, velocities[0:3], velocities[3:6])
         except core.CableError as exc:
             self._failure = (key, f"{type(exc).__name__}: {exc}")
             self._solved_key = None  # the outputs are NaN now, no longer those of the last solve
@@ -168,12 +201,30 @@ class UmbilicalCable(support.TethersimSlave):
             raise
         self._solved_key = key
         self._failure = None
+        self._solution = sol
         self.publish(self._output_names, sol.end_force.tolist() + sol.top_force.tolist()
                      + [sol.end_tension, sol.top_tension, sol.residual, sol.iterations])
+        self.publish(self._reference_names, end + velocities[3:6])
+        self.lazy_outputs_stale()
         limit = self._solver.settings.max_iterations
         if sol.iterations > ITERATION_WARNING_FRACTION * limit:
             self.log_warning(f"cable solve needed {sol.iterations} of max_iterations = {limit} Newton iterations "
                              f"(top = {top}, end = {end}, current = {current}, length = {length})")
+
+    def _fill_lazy_outputs(self):
+        """The stiffness and damping of the last solution (finite differences of the shooting map:
+        up to 12 integrations, so only when a host reads them)."""
+        sol = self._solution
+        if sol is None:
+            values = [math.nan] * len(self._coupling_names)
+        else:
+            try:
+                values = sol.stiffness.ravel().tolist() + sol.damping.ravel().tolist()
+            except core.CableError as exc:
+                values = [0.0] * len(self._coupling_names)
+                self.log_warning(f"end stiffness and damping not available ({exc}); published as 0: the force "
+                                 f"is held over the step")
+        self.publish(self._coupling_names, values)
 
     def _advance(self, t, h):
         self._refresh_outputs()  # inputs are held over the step: the static solution at its end

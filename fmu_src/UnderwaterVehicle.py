@@ -57,6 +57,18 @@ INPUTS = (
     ("current_y", "m/s", "uniform current velocity, NED east"),
     ("current_z", "m/s", "uniform current velocity, NED down"),
 )
+_AXES = "xyz"
+#: Stiffness-aware coupling (optional: all zero = the cable force is held over the step): the force at the
+#: tether point p, moving at v, is cable_force + K (p - p_ref) + C (v - v_ref) in every RK4 stage.
+COUPLING_INPUTS = (
+    tuple((f"cable_stiffness_{i}{j}", "N/m", f"cable end stiffness d cable_force_{i} / d tether_{j}")
+          for i in _AXES for j in _AXES)
+    + tuple((f"cable_damping_{i}{j}", "N.s/m", f"cable end damping d cable_force_{i} / d tether_v{j}")
+            for i in _AXES for j in _AXES)
+    + tuple((f"cable_ref_{a}", "m", f"tether point position the cable force belongs to, NED {a}") for a in _AXES)
+    + tuple((f"cable_ref_v{a}", "m/s", f"tether point velocity the cable force belongs to, NED {a}")
+            for a in _AXES)
+)
 ETA = (
     ("x", "m", "position north, NED"), ("y", "m", "position east, NED"), ("z", "m", "depth (position down), NED"),
     ("phi", "rad", "roll angle (Euler zyx)"), ("theta", "rad", "pitch angle (Euler zyx)"),
@@ -144,6 +156,8 @@ class UnderwaterVehicle(support.TethersimSlave):
         for name, unit, text in TETHER:
             # p + R r_t and R (nu1 + omega x r_t): the initial state and the tether point
             self.add_output(name, unit, text, initial_depends_on=initial_names + geometry)
+        for name, unit, text in COUPLING_INPUTS:  # after the design interface (design.md section 2)
+            self.add_input(name, unit, text, 0.0)
         for name, start in defaults.items():
             unit, meaning = _parameter_unit_and_meaning(name)
             source = core.PARAMETER_SOURCES.get(name)
@@ -159,6 +173,7 @@ class UnderwaterVehicle(support.TethersimSlave):
         self._eta_nu_names = tuple(n for n, _, _ in ETA + NU)
         self._tether_names = tuple(n for n, _, _ in TETHER)
         self._initial_names = tuple(initial_names)
+        self._coupling_names = tuple(n for n, _, _ in COUPLING_INPUTS)
 
     # -- hooks ---------------------------------------------------------------------------------------
     def _configure(self):
@@ -172,11 +187,14 @@ class UnderwaterVehicle(support.TethersimSlave):
 
     def _advance(self, t, h):
         v = self._v
+        coupling = self.values(self._coupling_names)
         self._vehicle.step(
             t, h,
             (v["tau_X"], v["tau_Y"], v["tau_Z"], v["tau_K"], v["tau_M"], v["tau_N"]),
             (v["cable_force_x"], v["cable_force_y"], v["cable_force_z"]),
             (v["current_x"], v["current_y"], v["current_z"]),
+            core.CableLinearisation(coupling[0:9], coupling[9:18], coupling[18:21], coupling[21:24])
+            if any(coupling[0:18]) else None,
         )
         self._publish()
 

@@ -96,6 +96,26 @@ def problem_from_system(ssd: Path, table: Path) -> TetheredProblem:
                            thrust_from_table(table), with_cable="cable" in system.components)
 
 
+#: Connections of the stiffness-aware coupling in the standard system (cable derivatives -> vehicle).
+COUPLING_CONNECTORS = ("end_stiffness_", "end_damping_", "end_ref_")
+
+
+def held_force_system(ssd: Path, folder: Path) -> Path:
+    """A copy of the system file ``ssd`` in ``folder`` (beside the same FMUs and parameter files: the
+    folder must be ssd's own) without the stiffness-aware coupling connections, i.e. with the cable
+    force held over each communication step, as before that coupling existed."""
+    from lxml import etree
+
+    tree = etree.parse(str(ssd))
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    for c in tree.findall(".//ssd:Connection", ns):
+        if c.get("startElement") == "cable" and c.get("startConnector", "").startswith(COUPLING_CONNECTORS):
+            c.getparent().remove(c)
+    out = Path(folder) / f"{Path(ssd).stem}_held_force.ssd"
+    tree.write(str(out), xml_declaration=True, encoding="UTF-8")
+    return out
+
+
 def tether_position(x, params: vehicle.VehicleParams) -> np.ndarray:
     """(3,) tether point [m, NED] of state x: p + R(phi, theta, psi) r_t."""
     return np.asarray(x[0:3], float) + vehicle.rotation_matrix(x[3], x[4], x[5]) @ params.r_t

@@ -2,8 +2,10 @@
 
 The surge-with-cable manoeuvre of models/TetheredVehicle.ssd, run by the master at several
 communication steps h, against tests/monolithic_reference.py (the same cores as one ODE system, RK4
-with the cable solved in every stage). Gauss-Seidel holds the cable force (and the thrust) over a
-step, so the error is expected to be first order in h. Measured (benchmarks/bench_accuracy.py, 60 s,
+with the cable solved in every stage). The master holds the thrust table over a step (first order in
+h); the cable force follows the tether point within the step through the cable's stiffness and damping
+(stiffness-aware coupling, second order), or is held (first order) in the system without those
+connections. Measured (benchmarks/bench_accuracy.py, 60 s,
 reference dt = 0.01 s): max error 5.4e-2, 2.7e-2, 1.3e-2, 5.3e-3, 2.6e-3 m for h = 0.2, 0.1, 0.05, 0.02,
 0.01 s over 42.8 m travelled; observed order 1.00 +- 0.01. Two first-order parts (bench_accuracy.py
 --split): the master's hold of the thrust table over a step during the 2 s ramp (max 1.2e-2 m at h = 0.05
@@ -27,6 +29,8 @@ pytestmark = pytest.mark.integration
 ERROR_BUDGET = 0.01
 #: "Roughly first order": the observed order between consecutive steps within these bounds.
 ORDER_RANGE = (0.8, 1.25)
+#: The same for second order (the coupling error with the cable's stiffness applied within the step).
+SECOND_ORDER_RANGE = (1.7, 2.4)
 #: RK4 step of the reference [s]: at dt = 0.05 s it is within 1.1e-6 m of dt = 0.01 s after the 60 s
 #: manoeuvre (measured), three orders of magnitude below the co-simulation errors tested here.
 REFERENCE_STEP = 0.05
@@ -88,20 +92,31 @@ def test_default_step_error_below_one_percent_and_first_order(models, tmp_path):
     check_reference(problem, ref, SHORT_STOP, min(e.max_error for e in errors.values()))
 
 
-def test_coupling_error_alone_is_first_order(models, tmp_path):
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_coupling_error_alone_first_order_held_second_order_with_stiffness(models, tmp_path, algorithm):
     # Against a reference whose thrust is held over each step as the master holds the table input, what
-    # is left is the error of holding the cable force (Gauss-Seidel). Measured over 10 s: 1.36e-3,
-    # 6.9e-4, 3.4e-4 m for h = 0.2, 0.1, 0.05 s, some 35 times below the error of the held thrust
-    # during the 2 s ramp (4.8e-2 m at h = 0.2 s), which dominates the total error.
+    # is left is the coupling error. Holding the cable force over the step (the system without the
+    # stiffness-aware connections) is first order: measured over 10 s, Gauss-Seidel 1.36e-3, 6.9e-4,
+    # 3.4e-4 m and Jacobi 4.1e-3, 2.1e-3, 1.0e-3 m for h = 0.2, 0.1, 0.05 s. With the cable's stiffness
+    # and damping applied in every RK4 stage (the standard system) it is second order: Gauss-Seidel
+    # 1.5e-5, 3.7e-6, 9.3e-7 m; Jacobi 1.0e-4, 2.6e-5, 6.5e-6 m.
     ssd = models / "TetheredVehicle.ssd"
     problem = mono.problem_from_system(ssd, Simulation(read_system(ssd)).tables[0].source)
-    coupling = {}
+    held_force = mono.held_force_system(ssd, models)
+    held_errors, coupled_errors = {}, {}
     for h in (0.2, 0.1, 0.05):
         held = mono.simulate(dataclasses.replace(problem, thrust_hold=h), SHORT_STOP, REFERENCE_STEP)
-        t, p, _ = mono.cosim_positions(ssd, h, SHORT_STOP, tmp_path / f"h{h:g}.csv")
-        coupling[h] = mono.position_error(t, p, held)
-    assert coupling[0.05].max_error > 1e-5     # not zero: the held cable force does cost accuracy
-    check_orders(coupling)
+        t, p, _ = mono.cosim_positions(held_force, h, SHORT_STOP, tmp_path / f"held{h:g}.csv", algorithm)
+        held_errors[h] = mono.position_error(t, p, held)
+        t, p, _ = mono.cosim_positions(ssd, h, SHORT_STOP, tmp_path / f"coupled{h:g}.csv", algorithm)
+        coupled_errors[h] = mono.position_error(t, p, held)
+    assert held_errors[0.05].max_error > 1e-4     # not zero: the held cable force does cost accuracy
+    check_orders(held_errors)
+    steps = (0.2, 0.1, 0.05)
+    orders = mono.observed_orders(steps, [coupled_errors[h].max_error for h in steps])
+    assert all(SECOND_ORDER_RANGE[0] < q < SECOND_ORDER_RANGE[1] for q in orders), orders
+    for h in steps:   # and far smaller at every step
+        assert coupled_errors[h].max_error < 0.05 * held_errors[h].max_error, (h, coupled_errors[h], held_errors[h])
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tethersim.cfmubuild import C_FMUS, CFmuBuildError, build_c_fmu, c_compiler
-from tethersim.interface import check_interface
+from tethersim.interface import check_interface, replace_component
 from test_master_system import systems_with_built_fmus
 from tethersim.master import RunSettings, Simulation, read_system
 from tethersim.master.results import read_csv
@@ -54,10 +54,7 @@ def test_elastic_tether_passes_the_interface_check_for_the_cable(built, name):
 def run_with_tether(built, tmp_path, name):
     """TetheredVehicle with the component `cable` taken from the C FMU `name`: 25 m of a soft tether
     (EA 100 N: 4 N/m) to a vehicle 30 m down, stretched all along; 5 s of the surge manoeuvre."""
-    system = read_system(built / "TetheredVehicle.ssd")
-    components = dict(system.components)
-    components["cable"] = dataclasses.replace(components["cable"], source=built / f"{name}.fmu")
-    system = dataclasses.replace(system, components=components)
+    system = replace_component(read_system(built / "TetheredVehicle.ssd"), "cable", built / f"{name}.fmu")
     record = ("vehicle.x", "vehicle.z", "vehicle.theta", "cable.end_x", "cable.end_y", "cable.end_z",
               "cable.end_force_x", "cable.end_force_y", "cable.end_force_z", "cable.end_tension")
     result = Simulation(system, RunSettings(stop_time=5.0, step_size=STEP, output=tmp_path / f"{name}.csv", record=record,

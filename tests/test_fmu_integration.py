@@ -55,9 +55,12 @@ CABLE_INTERFACE = {
                                         ("cd_tangential", "1"), ("rho_water", "kg/m3"))},
 }
 CABLE_FEEDTHROUGH = {"end_x", "end_y", "end_z", "top_x", "top_y", "top_z", "current_x", "current_y", "current_z",
-                     "length"}
+                     "length", "end_vx", "end_vy", "end_vz", "top_vx", "top_vy", "top_vz"}
 VEHICLE_OUTPUTS = [n for n, (c, _) in VEHICLE_INTERFACE.items() if c == "output"]
 CABLE_OUTPUTS = [n for n, (c, _) in CABLE_INTERFACE.items() if c == "output"]
+#: The cable's outputs for stiffness-aware coupling (not in design.md's table; declared after it).
+CABLE_COUPLING_OUTPUTS = ([f"end_{kind}_{i}{j}" for kind in ("stiffness", "damping") for i in "xyz" for j in "xyz"]
+                          + [f"end_ref_{a}" for a in ("x", "y", "z", "vx", "vy", "vz")])
 
 
 # The cores as this test module imported them (above). The session's FMUs are built from these bytes, so
@@ -234,7 +237,7 @@ def test_model_structure_declares_the_direct_dependencies(fmus):
     md = read_model_description(str(fmus["UmbilicalCable"]))
     for unknown in md.outputs:
         assert {d.name for d in unknown.dependencies} == CABLE_FEEDTHROUGH, unknown.variable.name
-    assert [u.variable.name for u in md.initialUnknowns] == CABLE_OUTPUTS
+    assert [u.variable.name for u in md.initialUnknowns] == CABLE_OUTPUTS + CABLE_COUPLING_OUTPUTS
     md = read_model_description(str(fmus["UnderwaterVehicle"]))
     assert [u.variable.name for u in md.outputs] == VEHICLE_OUTPUTS
     assert all(u.dependencies == [] for u in md.outputs)  # no direct feedthrough
@@ -628,7 +631,8 @@ HOST_SCRIPT = textwrap.dedent('''
 ALTERATION = {
     "vehicle.py": "\nVehicleParams.__init__.__defaults__ = "
                   "tuple(2.0 * d for d in VehicleParams.__init__.__defaults__)\n",
-    "cable.py": "\nCableParams.__init__.__defaults__ = tuple(2.0 * d for d in CableParams.__init__.__defaults__)\n",
+    "cable.py": "\nCableParams.__init__.__defaults__ = tuple(2.0 * d if isinstance(d, float) else d\n"
+                "                                         for d in CableParams.__init__.__defaults__)\n",
 }
 
 

@@ -23,7 +23,7 @@ VEHICLE_INPUTS = ["tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N", "cable_f
 VEHICLE_OUTPUTS = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r", "tether_x", "tether_y",
                    "tether_z", "tether_vx", "tether_vy", "tether_vz"]
 CABLE_INPUTS = ["end_x", "end_y", "end_z", "end_vx", "end_vy", "end_vz", "top_x", "top_y", "top_z",
-                "current_x", "current_y", "current_z", "length"]
+                "top_vx", "top_vy", "top_vz", "current_x", "current_y", "current_z", "length"]
 CABLE_OUTPUTS = ["end_force_x", "end_force_y", "end_force_z", "top_force_x", "top_force_y", "top_force_z",
                  "end_tension", "top_tension", "solver_residual", "solver_iterations"]
 
@@ -109,7 +109,7 @@ def test_cable_parameters_are_the_core_fields_with_core_defaults():
     d = Driver("UmbilicalCable")
     params, settings = cable.CableParams(), cable.SolverSettings()
     expected = {**{k: getattr(params, k) for k in ("diameter", "wet_weight", "EA", "cd_normal", "cd_tangential",
-                                                    "rho_water")},
+                                                    "rho_water", "relative_drag")},
                 **{f: getattr(settings, f) for f in settings.__dataclass_fields__}}
     assert set(d.slave.parameter_names) == set(expected)
     for name, value in expected.items():

@@ -98,7 +98,7 @@ def output_to_local(name):
 @pytest.mark.parametrize("change,expected", [
     (rename("end_vx", "end_velocity_x"),
      "end_vx: missing; the reference has input Real [m/s] (vehicle end velocity, NED north "
-     "(unused by the quasi-static model))"),
+     "(drag relative to the cable, relative_drag = 1))"),
     (set_unit("end_x", "mm"), "end_x: unit 'mm', the reference has 'm' (no conversion on connections)"),
     (drop_unit("end_force_z"), "end_force_z: no unit, the reference has 'N'"),
     (drop_dependency("end_force_x", "end_x"),
@@ -143,4 +143,6 @@ def test_lumped_mass_cable_stands_in_for_the_cable(built):
     report = check_interface(built / "UmbilicalCable.fmu", lumped)
     assert report.ok, report.problems
     # its own solver settings differ: the quasi-static cable's are reported as unbound notes
-    assert report.notes and "position_tolerance" in report.notes[0]
+    assert any("position_tolerance" in note for note in report.notes)
+    # and it has no stiffness-aware coupling: optional, so its connections are dropped
+    assert "end_stiffness_xx" in report.missing_optional and "end_ref_vz" in report.missing_optional

@@ -42,6 +42,9 @@ FORCES = [f"vehicle.cable_force_{a}" for a in ("x", "y", "z")]
 # at initialisation: the forces were 2.3e-9 N apart and vehicle.q 2e-9 of its range, above 1e-9.
 STATE_TOLERANCE = 1e-9
 
+#: The stiffness-aware coupling's plain connections in the standard system: K (9), C (9), p_ref, v_ref (6).
+COUPLING_LINKS = 24
+
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> tuple[Path, object]:
@@ -73,7 +76,8 @@ def test_exported_system_passes_the_osp_checks(exported):
 def test_exported_system_connects_exactly_what_the_ssd_connects(exported):
     path, system = exported
     written = osp.read_system_structure(path)
-    assert [c.group for c in written.connections] == [True, True]  # the two tether group connections
+    # the two tether group connections; the stiffness-aware coupling as plain connections
+    assert [c.group for c in written.connections].count(True) == 2
     models = {}
     for simulator in written.simulators:
         interface = osp.FmuInterface.from_fmu(path.parent / simulator.source)
@@ -81,6 +85,9 @@ def test_exported_system_connects_exactly_what_the_ssd_connects(exported):
         models[simulator.name] = osp.Model(interface, osp.read_model_description(md_path))
     pairs = set()
     for connection in written.connections:
+        if not connection.group:
+            pairs.add(frozenset((str(connection.a), str(connection.b))))
+            continue
         for a, b, _, _ in osp.expand_group_connection(connection, models, []):
             pairs.add(frozenset((str(a), str(b))))
     ssd = {frozenset((str(c.start), str(c.end))) for c in system.connections
@@ -164,7 +171,7 @@ def test_fmucontainer_of_the_exported_system_matches_the_tethersim_master(export
         models[simulator.name] = osp.Model(interface, tether.tether_model_description(interface.model_name))
     fmu_name = f"TetheredContainer{'Sequential' if sequential else ''}.fmu"
     description = container.container_description(written, STATES, fmu_name, models, sequential)
-    assert len(description["link"]) == 9
+    assert len(description["link"]) == 9 + COUPLING_LINKS
     (tmp_path / "container.json").write_text(json.dumps(description))
     done = subprocess.run([str(exe), "-container", str(tmp_path / "container.json"), "-fmu-directory", str(path.parent)],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -340,9 +347,9 @@ def test_export_system_writes_one_folder_that_the_peers_load(exported, tmp_path)
     assert osp.check_system_file(files.osp_system) == []
     written = osp.read_system_structure(files.osp_system)
     assert [s.source for s in written.simulators] == ["UnderwaterVehicle.fmu", "UmbilicalCable.fmu"]
-    assert [c.group for c in written.connections] == [True, True]
+    assert sorted(c.group for c in written.connections) == [False] * COUPLING_LINKS + [True, True]
     description = json.loads(files.container.read_text())
-    assert len(description["link"]) == 9
+    assert len(description["link"]) == 9 + COUPLING_LINKS
     assert ["UnderwaterVehicle.fmu", "x", "vehicle_x"] in description["output"]
     try:
         from libcosimpy.CosimExecution import CosimExecution

@@ -45,6 +45,8 @@ def at_rest():
 def test_defaults_are_those_of_the_quasi_static_cable():
     lumped = LumpedParams()
     for name, value in vars(CableParams()).items():
+        if name == "relative_drag":
+            continue   # a quasi-static model choice: the lumped-mass cable's drag is relative by nature
         assert getattr(lumped, name) == value, name
 
 

@@ -28,10 +28,11 @@ def models(tmp_path_factory):
 
 
 def with_cable(system, fmu: Path):
-    """The same system with the component `cable` taken from another FMU (nothing else changed)."""
-    components = dict(system.components)
-    components["cable"] = dataclasses.replace(components["cable"], source=fmu)
-    return dataclasses.replace(system, components=components)
+    """The same system with the component `cable` taken from another FMU (as run --replace does: the
+    stiffness-aware coupling, which the lumped cable does not offer, is dropped)."""
+    from tethersim.interface import replace_component
+
+    return replace_component(system, "cable", fmu)
 
 
 #: Communication step of these runs [s] (fixed here, not the system default): 100 steps in 5 s.

@@ -301,7 +301,7 @@ def test_dynamic_cable_fmu_with_another_interface_gives_one_line(models, tmp_pat
                      "--dynamic-cable", str(models / "UnderwaterVehicle.fmu")])
     assert code == cli.EXIT_ERROR
     line = _one_error_line(capsys)
-    assert "--replace cable=" in line and "cannot stand in for UmbilicalCable.fmu" in line
+    assert "--dynamic-cable " in line and "cannot stand in for UmbilicalCable.fmu" in line
 
 
 def test_dynamic_cable_without_moordyn_gives_one_line(models, tmp_path, capsys, monkeypatch):

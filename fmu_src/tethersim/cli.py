@@ -254,24 +254,14 @@ def cmd_build(args) -> int:
 
 def _replace_components(system, replacements, parser):
     """The system with components run from other FMUs, each checked by the interface check first."""
-    import dataclasses
+    from .interface import replace_component
 
-    from .interface import check_interface
-    from .master import ConfigurationError
-
-    components = dict(system.components)
     for name, fmu in replacements:
-        if name not in components:
+        if name not in system.components:
             parser.error(f"--replace {name}=...: no component {name!r} in {system.name} "
-                         f"(components: {', '.join(components)})")
-        report = check_interface(components[name].source, fmu)
-        if not report.ok:
-            more = f" (and {len(report.problems) - 1} more; see tethersim check-interface)" \
-                if len(report.problems) > 1 else ""
-            raise ConfigurationError(f"--replace {name}={fmu}: it cannot stand in for "
-                                     f"{components[name].source.name}: {report.problems[0]}{more}")
-        components[name] = dataclasses.replace(components[name], source=fmu.resolve())
-    return dataclasses.replace(system, components=components)
+                         f"(components: {', '.join(system.components)})")
+        system = replace_component(system, name, fmu, where=f"--replace {name}={fmu}")
+    return system
 
 
 def cmd_export(args) -> int:

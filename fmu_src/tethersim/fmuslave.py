@@ -76,6 +76,9 @@ class TethersimSlave(Fmi2Slave):
                           (the core's state must then be unchanged)
     _core_state()         picklable deep copy of all hidden state that affects later outputs
     _restore_core_state(state)   the inverse, called after _configure()
+    and, if it declares lazy outputs (add_output(..., lazy=True): costly values that only some hosts
+    read), _fill_lazy_outputs(), which publishes them; it runs when a get asks for one of them after
+    lazy_outputs_stale() was called, and before the FMU state is saved.
     """
 
     log_categories = {
@@ -108,6 +111,8 @@ class TethersimSlave(Fmi2Slave):
         self._broken: str | None = None
         self._dirty = True
         self._start_time = 0.0
+        self._lazy_vrs: set[int] = set()
+        self._lazy_stale = False
 
     # ---------------------------------------------------------------------------------------------------
     # Declaration
@@ -132,13 +137,16 @@ class TethersimSlave(Fmi2Slave):
         self.input_names.append(name)
 
     def add_output(self, name: str, unit: str, description: str, depends_on: Sequence[str] = (),
-                   initial_depends_on: Sequence[str] = ()) -> None:
+                   initial_depends_on: Sequence[str] = (), lazy: bool = False) -> None:
         """Continuous Real output [unit]; depends_on: the inputs it depends on directly (ModelStructure/
-        Outputs), initial_depends_on: the inputs and parameters its initial value depends on."""
+        Outputs), initial_depends_on: the inputs and parameters its initial value depends on; lazy: filled
+        by _fill_lazy_outputs() only when read (see the class docstring)."""
         self._add(name, Fmi2Causality.output, description, _NAN, integer=False,
                   info={"unit": unit, "depends_on": tuple(depends_on),
                         "initial_depends_on": tuple(initial_depends_on)})
         self.output_names.append(name)
+        if lazy:
+            self._lazy_vrs.add(next(vr for vr, n in self._real_vr.items() if n == name))
 
     def add_parameter(self, name: str, unit: str | None, description: str, start, *, minimum=None,
                       maximum=None, integer: bool = False) -> None:
@@ -181,6 +189,18 @@ class TethersimSlave(Fmi2Slave):
     def _restore_core_state(self, state) -> None:
         raise NotImplementedError
 
+    def _fill_lazy_outputs(self) -> None:
+        pass
+
+    def lazy_outputs_stale(self) -> None:
+        """The lazy outputs no longer match the other outputs: _fill_lazy_outputs() when next read."""
+        self._lazy_stale = bool(self._lazy_vrs)
+
+    def _complete_lazy_outputs(self) -> None:
+        if self._lazy_stale:
+            self._lazy_stale = False
+            self._fill_lazy_outputs()
+
     # ---------------------------------------------------------------------------------------------------
     # Logging and failure helpers
     # ---------------------------------------------------------------------------------------------------
@@ -210,6 +230,7 @@ class TethersimSlave(Fmi2Slave):
     def _nan_outputs(self) -> None:
         for n in self.output_names:
             self._v[n] = _NAN
+        self._lazy_stale = False
 
     def first_non_finite(self, names: Sequence[str]) -> str | None:
         """'name = value' of the first of `names` whose value is not finite, else None."""
@@ -318,6 +339,8 @@ class TethersimSlave(Fmi2Slave):
     def _get(self, vrs, by_vr: dict[int, str], kind: str, missing) -> list:
         if self._dirty:
             self._refresh()
+        if self._lazy_stale and not self._lazy_vrs.isdisjoint(vrs):
+            self._complete_lazy_outputs()
         v = self._v
         try:
             return [v[by_vr[vr]] for vr in vrs]
@@ -371,6 +394,7 @@ class TethersimSlave(Fmi2Slave):
     # ---------------------------------------------------------------------------------------------------
     @_never_raise(lambda args: {"invalid": "fmi2GetFMUstate failed (see the previous error)"})
     def _get_fmu_state(self):
+        self._complete_lazy_outputs()  # the state holds values, not the solution they come from
         return copy.deepcopy({
             "format": STATE_FORMAT,
             "build": type(self).__module__,
@@ -397,6 +421,7 @@ class TethersimSlave(Fmi2Slave):
         self._broken = state["broken"]
         self._dirty = state["dirty"]
         self._start_time = state["start_time"]
+        self._lazy_stale = False  # a saved state is complete (see _get_fmu_state)
         self._configured = False
         if state["configured"]:
             self._configure()

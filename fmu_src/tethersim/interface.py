@@ -12,8 +12,15 @@ the reference:
   - the same unit (no conversion happens on a connection; a missing unit cannot be checked),
   - at least the reference's direct dependencies of each output (a master orders its steps by them:
     a cable force that no longer declares its dependency on the end position would be read before
-    the vehicle has moved), and no direct dependency where the reference has none (that can close an
-    algebraic loop the system did not have).
+    the vehicle has moved), except those on the end velocities (IGNORABLE_DEPENDENCY: a model whose
+    drag ignores the cable's motion, as the quasi-static cable with relative_drag = 0, has none), and
+    no direct dependency where the reference has none (that can close an algebraic loop the system
+    did not have).
+
+Optional variables (OPTIONAL_VARIABLE: the stiffness-aware coupling of design.md section 2, the
+cable's end stiffness and damping and the vehicle's inputs for them, and the top end's velocity) may be
+missing: the candidate then works as before they existed (the force held over a step, a top at rest),
+and `run --replace` drops their connections; each is listed as a note.
 
 Each problem is one line naming the variable, what the reference has and what the candidate has.
 Notes (not failures) list reference parameters the candidate lacks (a parameter file binding them is
@@ -23,6 +30,8 @@ Both FMI 2.0 and FMI 3.0 co-simulation FMUs can be compared with each other.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,23 +40,35 @@ from .master.algorithm import direct_dependencies
 from .master.errors import MasterError
 from .master.slave import read_fmu_description, variable_unit
 
-__all__ = ["InterfaceReport", "check_interface", "main"]
+__all__ = ["InterfaceReport", "check_interface", "is_optional", "replace_component", "main", "OPTIONAL_VARIABLE"]
 
 #: FMI 3 type names -> the FMI 2 name they correspond to (for comparing across versions).
 _TYPE_ALIASES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Int64": "Integer",
                  "Int16": "Integer", "Int8": "Integer", "UInt32": "Integer", "UInt16": "Integer",
                  "UInt8": "Integer", "UInt64": "Integer"}
 INTERFACE_CAUSALITIES = ("input", "output")
+#: Inputs an output of the reference may depend on directly without the candidate's having to: the end
+#: velocities, which only drag relative to the cable's motion uses.
+IGNORABLE_DEPENDENCY = re.compile(r"(end|top)_v[xyz]")
+#: Interface variables a stand-in may lack (see the module docstring).
+OPTIONAL_VARIABLE = re.compile(r"(end|cable)_(stiffness|damping)_[xyz]{2}|(end|cable)_ref_v?[xyz]|top_v[xyz]")
+
+
+def is_optional(name: str) -> bool:
+    """True if a stand-in may lack the interface variable ``name`` (OPTIONAL_VARIABLE)."""
+    return OPTIONAL_VARIABLE.fullmatch(name) is not None
 
 
 @dataclass
 class InterfaceReport:
-    """problems: one line each, empty = the candidate can stand in; notes: informative lines."""
+    """problems: one line each, empty = the candidate can stand in; notes: informative lines;
+    missing_optional: the optional interface variables the candidate lacks (their connections go)."""
 
     reference: Path
     candidate: Path
     problems: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    missing_optional: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -87,6 +108,9 @@ def check_interface(reference: Path, candidate: Path) -> InterfaceReport:
         if ref.causality not in INTERFACE_CAUSALITIES:
             continue
         cand = cand_vars.get(name)
+        if cand is None and is_optional(name):
+            report.missing_optional.append(name)
+            continue
         if cand is None:
             text = f" ({ref.description})" if ref.description else ""
             problems.append(f"{name}: missing; the reference has {_describe(ref)}{text}")
@@ -109,7 +133,7 @@ def check_interface(reference: Path, candidate: Path) -> InterfaceReport:
         if cand is None or cand.causality != "output":
             continue   # reported above
         declared = set(cand_deps.get(name, ()))
-        missing = [d for d in needed if d not in declared]
+        missing = [d for d in needed if d not in declared and not IGNORABLE_DEPENDENCY.fullmatch(d)]
         if missing:
             problems.append(f"{name}: does not declare its direct dependency on {', '.join(missing)} "
                             "(the master orders the steps by it)")
@@ -120,11 +144,41 @@ def check_interface(reference: Path, candidate: Path) -> InterfaceReport:
         elif extra:
             notes.append(f"{name}: also depends directly on {', '.join(extra)}")
 
+    if report.missing_optional:
+        notes.append("optional interface variables the candidate does not have (their connections are dropped; "
+                     "it works as without them): " + ", ".join(report.missing_optional))
     missing_parameters = [n for n, v in ref_vars.items() if v.causality == "parameter" and n not in cand_vars]
     if missing_parameters:
         notes.append("reference parameters the candidate does not have (bindings to them are ignored): "
                      + ", ".join(missing_parameters))
     return report
+
+
+def replace_component(system, name: str, fmu: Path, where: str | None = None):
+    """``system`` (a master SystemDescription) with its component ``name`` run from ``fmu``, after the
+    interface check: ConfigurationError (prefixed by ``where``) if the FMU cannot stand in; the
+    connections and connectors of optional variables the FMU lacks are dropped."""
+    from .master import ConfigurationError
+
+    fmu = Path(fmu)
+    where = where or f"component {name} from {fmu}"
+    if name not in system.components:
+        raise ConfigurationError(f"{where}: no component {name!r} in {system.name} "
+                                 f"(components: {', '.join(system.components)})")
+    components = dict(system.components)
+    report = check_interface(components[name].source, fmu)
+    if not report.ok:
+        more = f" (and {len(report.problems) - 1} more; see tethersim check-interface)" \
+            if len(report.problems) > 1 else ""
+        raise ConfigurationError(f"{where}: it cannot stand in for {components[name].source.name}: "
+                                 f"{report.problems[0]}{more}")
+    missing = set(report.missing_optional)
+    components[name] = dataclasses.replace(
+        components[name], source=fmu.resolve(),
+        connectors=tuple(c for c in components[name].connectors if c.name not in missing))
+    connections = [c for c in system.connections
+                   if not any(end.element == name and end.connector in missing for end in (c.start, c.end))]
+    return dataclasses.replace(system, components=components, connections=connections)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -39,6 +39,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .interface import replace_component
+
 MANOEUVRES = ("surge", "heave", "sway", "turning")
 #: case name -> system file (in the models folder)
 CASES = {"without_cable": "VehicleOnly.ssd", "with_cable": "TetheredVehicle.ssd"}
@@ -596,9 +598,9 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
             raise ConfigurationError(f"{CASES['with_cable']} has no component 'cable' to run from a dynamic "
                                      f"cable FMU (components: {', '.join(quasi_static.components)})")
         dynamic_fmu = _dynamic_cable_fmu(models, settings).resolve()
-        # the mechanism of `tethersim run --replace` (interface checked first); the parser it takes is only
-        # used for a missing component, excluded above
-        systems[DYNAMIC_CASE] = cli._replace_components(quasi_static, [("cable", dynamic_fmu)], None)
+        # the mechanism of `tethersim run --replace` (interface checked first)
+        systems[DYNAMIC_CASE] = replace_component(quasi_static, "cable", dynamic_fmu,
+                                                  where=f"--dynamic-cable {dynamic_fmu}")
 
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     csvs, runs, metas, run_times = {}, {}, {}, {}

@@ -81,6 +81,8 @@ __all__ = [
     "damping_matrix",
     "restoring_forces",
     "cable_wrench",
+    "CableLinearisation",
+    "COUPLING_RATE_DT",
     "state_derivative",
     "rk4_integrate",
     "sub_step_sizes",
@@ -121,6 +123,13 @@ DEFAULT_SUB_STEP = 0.05
 
 # Relative tolerance for "the interval is an integer number of sub-steps" (h / sub_step = 5.000000000000001).
 _SUB_STEP_COUNT_RTOL = 1e-9
+
+#: With a linearised cable force (CableLinearisation) the RK4 sub-step is shortened so that
+#: omega dt <= this and c dt <= this, where omega^2 = |C_p| |K| and c = |C_p| |C| bound the rates the
+#: cable's stiffness K and damping C give the tether point (C_p its mobility, see _Model.mobility). RK4's
+#: amplitude and phase errors per sub-step are then below 1e-4 (stability would allow 2.8): a taut 60 m
+#: cable of EA = 1e5 N (K ~ 1.7e3 N/m) on the BlueROV2 shortens 0.05 s to about 0.028 s.
+COUPLING_RATE_DT = 0.5
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -497,7 +506,8 @@ def cable_wrench(eta: Sequence[float], cable_force_ned: Sequence[float], r_t: Se
 class _Model:
     """Everything the right-hand side needs, precomputed once per parameter set (incl. M^-1)."""
 
-    __slots__ = ("m", "xg", "yg", "zg", "ib", "a", "dl", "dq", "w_minus_b", "gx", "gy", "gz", "rt", "minv")
+    __slots__ = ("m", "xg", "yg", "zg", "ib", "a", "dl", "dq", "w_minus_b", "gx", "gy", "gz", "rt", "minv",
+                 "mobility")
 
     def __init__(self, params: VehicleParams):
         self.m = params.mass
@@ -513,7 +523,12 @@ class _Model:
         self.gx, self.gy, self.gz = (w * params.xg - b * params.xb, w * params.yg - b * params.yb,
                                      w * params.zg - b * params.zb)
         self.rt = (params.tether_point_x, params.tether_point_y, params.tether_point_z)
-        self.minv = tuple(tuple(float(v) for v in row) for row in np.linalg.inv(mass_matrix(params)))
+        minv = np.linalg.inv(mass_matrix(params))
+        self.minv = tuple(tuple(float(v) for v in row) for row in minv)
+        # Mobility of the tether point [1/kg]: its acceleration per unit force applied there,
+        # C_p = B^T M^-1 B with tau = B F^b, B = [I; S(r_t)] (the largest eigenvalue, for the step rule).
+        b = np.vstack((np.eye(3), skew(self.rt)))
+        self.mobility = float(np.linalg.norm(b.T @ minv @ b, 2))
 
 
 @functools.lru_cache(maxsize=64)
@@ -521,8 +536,11 @@ def _model(params: VehicleParams) -> _Model:
     return _Model(params)
 
 
-def _xdot(md: _Model, x, tau, fn, vc) -> list:
-    """x_dot (12 floats) for state x, thrust tau (6), cable force fn (3, NED), current vc (3, NED)."""
+def _xdot(md: _Model, x, tau, fn, vc, lin=None) -> list:
+    """x_dot (12 floats) for state x, thrust tau (6), cable force fn (3, NED), current vc (3, NED).
+
+    lin: None (the force fn is held), or a CableLinearisation: the force at the tether point of this
+    state is then fn + K (p_t - p_ref) + C (v_t - v_ref), p_t and v_t its position and velocity (NED)."""
     _, _, _, phi, theta, psi, u, v, w, p, q, r = x
     if not -PITCH_LIMIT <= theta <= PITCH_LIMIT:
         _check_pitch(theta)
@@ -604,6 +622,20 @@ def _xdot(md: _Model, x, tau, fn, vc) -> list:
     k3 -= gx * r32 - gy * r31
     # tau + tau_cable, F^b = R^T F^n
     fx, fy, fz = fn
+    if lin is not None:
+        # tether point p + R r_t and its velocity R (v + omega x r_t), NED
+        tx, ty, tz = md.rt
+        bx, by, bz = u + q * tz - r * ty, v + r * tx - p * tz, w + p * ty - q * tx
+        K, C, (px0, py0, pz0), (vx0, vy0, vz0) = lin.K, lin.C, lin.p_ref, lin.v_ref
+        dpx = x[0] + r11 * tx + r12 * ty + r13 * tz - px0
+        dpy = x[1] + r21 * tx + r22 * ty + r23 * tz - py0
+        dpz = x[2] + r31 * tx + r32 * ty + r33 * tz - pz0
+        dvx = r11 * bx + r12 * by + r13 * bz - vx0
+        dvy = r21 * bx + r22 * by + r23 * bz - vy0
+        dvz = r31 * bx + r32 * by + r33 * bz - vz0
+        fx += K[0] * dpx + K[1] * dpy + K[2] * dpz + C[0] * dvx + C[1] * dvy + C[2] * dvz
+        fy += K[3] * dpx + K[4] * dpy + K[5] * dpz + C[3] * dvx + C[4] * dvy + C[5] * dvz
+        fz += K[6] * dpx + K[7] * dpy + K[8] * dpz + C[6] * dvx + C[7] * dvy + C[8] * dvz
     fbx = r11 * fx + r21 * fy + r31 * fz
     fby = r12 * fx + r22 * fy + r32 * fz
     fbz = r13 * fx + r23 * fy + r33 * fz
@@ -637,12 +669,48 @@ def _floats(name: str, value, n: int) -> tuple:
     return out
 
 
-def state_derivative(t: float, x, tau, cable_force_ned, current_ned, params: VehicleParams) -> np.ndarray:
+def state_derivative(t: float, x, tau, cable_force_ned, current_ned, params: VehicleParams,
+                     cable_linearisation: "CableLinearisation | None" = None) -> np.ndarray:
     """x_dot (12,) for the state x = [eta, nu] (12,) at time t [s] (unused: the model is time-invariant with the
     inputs held). tau (6,) [N, N m] thrust in {b}; cable_force_ned (3,) [N] force of the cable ON the vehicle, NED;
-    current_ned (3,) [m/s] uniform current, NED. Pure: returns a new array, never changes its arguments."""
+    current_ned (3,) [m/s] uniform current, NED; cable_linearisation: None, or the cable force's derivatives
+    (the force then follows the tether point, see CableLinearisation). Pure: returns a new array, never changes
+    its arguments."""
     return np.array(_xdot(_model(params), _floats("x", x, 12), _floats("tau", tau, 6),
-                          _floats("cable_force_ned", cable_force_ned, 3), _floats("current_ned", current_ned, 3)))
+                          _floats("cable_force_ned", cable_force_ned, 3), _floats("current_ned", current_ned, 3),
+                          cable_linearisation))
+
+
+@dataclass(frozen=True)
+class CableLinearisation:
+    """The cable force's first-order model for stiffness-aware coupling: at a tether point p_t [m] moving
+    at v_t [m/s] (NED) the force on the vehicle is F + K (p_t - p_ref) + C (v_t - v_ref), F the force given
+    with it (the cable's end_force at p_ref, v_ref).
+
+    K (9,) [N/m] row major, K_ij = dF_i / dp_j (the cable's end stiffness); C (9,) [N s/m] row major,
+    C_ij = dF_i / dv_j (its damping from relative drag); p_ref (3,) [m], v_ref (3,) [m/s], NED."""
+
+    K: tuple
+    C: tuple
+    p_ref: tuple
+    v_ref: tuple
+
+    def __post_init__(self) -> None:
+        for name, n in (("K", 9), ("C", 9), ("p_ref", 3), ("v_ref", 3)):
+            object.__setattr__(self, name, _floats(f"cable linearisation {name}", getattr(self, name), n))
+
+    @property
+    def is_zero(self) -> bool:
+        """True if K and C vanish: the force is then simply held."""
+        return not (any(self.K) or any(self.C))
+
+    def sub_step(self, md: _Model) -> float:
+        """Longest RK4 sub-step [s] for the rates this linearisation gives the tether point (COUPLING_RATE_DT);
+        inf when K and C vanish."""
+        k = math.sqrt(sum(v * v for v in self.K))
+        c = math.sqrt(sum(v * v for v in self.C))
+        rate = max(math.sqrt(md.mobility * k), md.mobility * c)
+        return math.inf if rate == 0.0 else COUPLING_RATE_DT / rate
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -769,20 +837,26 @@ class Vehicle:
         self.__init__(params, x[ETA], x[NU], sub_step)
 
     # -- stepping ------------------------------------------------------------------------------------------
-    def step(self, t: float, h: float, tau, cable_force_ned, current_ned) -> None:
+    def step(self, t: float, h: float, tau, cable_force_ned, current_ned,
+             cable_linearisation: CableLinearisation | None = None) -> None:
         """Advance the state from t to t + h [s] with the inputs held: tau (6,) [N, N m] thrust in {b},
         cable_force_ned (3,) [N] force of the cable ON the vehicle (NED), current_ned (3,) [m/s] (NED).
-        Raises VehicleParameterError for non-finite inputs or h <= 0, AttitudeSingularityError near theta = +-90
-        deg (state unchanged then), VehicleError if the state became non-finite."""
+        cable_linearisation: None (the force is held over the step), or the force's derivatives: every RK4
+        stage then takes the force at its own tether point, and the sub-step is shortened to what the
+        cable's stiffness needs (COUPLING_RATE_DT). Raises VehicleParameterError for non-finite inputs or
+        h <= 0, AttitudeSingularityError near theta = +-90 deg (state unchanged then), VehicleError if the
+        state became non-finite."""
         tau = _floats("tau", tau, 6)
         fn = _floats("cable_force_ned", cable_force_ned, 3)
         vc = _floats("current_ned", current_ned, 3)
         md = self._model
+        lin = None if cable_linearisation is None or cable_linearisation.is_zero else cable_linearisation
+        sub_step = self._sub_step if lin is None else min(self._sub_step, lin.sub_step(md))
 
         def f(_t, x):
-            return _xdot(md, x, tau, fn, vc)
+            return _xdot(md, x, tau, fn, vc, lin)
 
-        x_new = rk4_integrate(f, t, self._x, h, self._sub_step)
+        x_new = rk4_integrate(f, t, self._x, h, sub_step)
         if not all(math.isfinite(v) for v in x_new):
             raise VehicleError(f"state became non-finite in the step from t = {t!r} s over h = {h!r} s: {x_new}")
         _check_pitch(x_new[4])
