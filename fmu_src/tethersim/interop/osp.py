@@ -41,16 +41,40 @@ connection-axis        a resulting variable connection joins different axes     
 input-connected-twice  one input is the target of two connections                          (libcosim refuses to load)
 unknown-simulator      a connection names a simulator that is not in the system
 unknown-group          a group connection names a group the model description lacks
+power-bond-causality   a power-bond connection does not run from an FMU output (a) to an   (libcosim pairs the wrong
+                       FMU input (b), or joins non-Real variables                          variables, or fails)
 =====================  ==================================================================  ============================
 
 Units are compatible when dimension, factor and offset agree: libcosim connects values as they
 are, without conversion.
+
+ECCO (libcosim's energy-conservation-based co-simulation, adaptive step) in the system file, as
+libcosim's parser (src/cosim/osp_config_parser.cpp, libcosimc 0.11) reads it:
+
+- ``<Algorithm>ecco</Algorithm>`` and an ``<EccoConfiguration>`` after ``<Connections>``
+  (`EccoConfiguration`, all ten parameters are required: libcosim dereferences each);
+- a power bond is a scalar effort/flow pair: two ``VariableConnection`` elements with the same
+  ``powerBond="<name>"`` attribute, one in each direction between the same two simulators, each
+  ``Variable`` with ``causality="output"`` or ``"input"`` (libcosim takes the sides of the bond
+  from these attributes, not from the FMUs). ECCO then compares, after every step, input x output
+  of one side with input x output of the other and adapts the next step to the mismatch.
+  Here a power-bond `Connection` has ``a`` = the output and ``b`` = the input.
+
+Two libcosim limits shape what can be written. The schema allows ``powerBond`` on a
+``VariableGroupConnection``, but the parser keeps no causality for group endpoints and fails ("bad
+optional access"): OspSystem refuses such a bond (OspFormatError), bonds are declared on plain
+connections only (`with_power_bonds` turns connected LinearMechanicalPorts into them, one bond per
+axis). And the loader checks the bond count inside its loop over bond names, so a file with more
+than one bond is refused ("The number of powerbonds (1) is not equal to the number of unique power
+bond names (3)"): `libcosim_xml_refusal` reports that (`LIBCOSIM_XML_MAX_POWER_BONDS`); such a
+file is still what the schema means, and tethersim.interop.peers.run_libcosim_ecco runs it through
+libcosim's C API instead.
 """
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -82,7 +106,10 @@ GENERIC = "Generic"
 SCHEMA_ORDER = ("Generic", "Force", "LinearVelocity", "LinearDisplacement", "LinearMechanicalPort",
                 "LinearMechanicalQuasiPort")
 GROUP_KINDS = frozenset(SCHEMA_ORDER)
-ALGORITHMS = ("fixedStep",)  # ecco needs its own configuration block, not written here
+ALGORITHMS = ("fixedStep", "ecco")  # libcosim compares them case-insensitively
+CAUSALITIES = ("output", "input")    # the causality attribute of a power-bond connection's two ends
+#: Power bonds a libcosim 0.11 (libcosimpy 0.0.6) OspSystemStructure.xml may declare (see above).
+LIBCOSIM_XML_MAX_POWER_BONDS = 1
 
 
 class OspFormatError(ValueError):
@@ -503,16 +530,91 @@ class Endpoint:
 
 @dataclass(frozen=True)
 class Connection:
-    """A VariableConnection (group=False: two variable names) or a VariableGroupConnection."""
+    """A VariableConnection (group=False: two variable names) or a VariableGroupConnection.
+
+    power_bond: the name of the ECCO power bond this VariableConnection is one half of (None: an
+    ordinary connection); then ``a`` is the output and ``b`` the input, written as their
+    ``causality`` attributes."""
 
     a: Endpoint
     b: Endpoint
     group: bool = False
+    power_bond: str | None = None
+
+
+# <EccoConfiguration> element -> EccoConfiguration field, in the order of libcosim's parser
+ECCO_ELEMENTS = (
+    ("SafetyFactor", "safety_factor"), ("StepSize", "step_size"), ("MinimumStepSize", "min_step_size"),
+    ("MaximumStepSize", "max_step_size"), ("MinimumChangeRate", "min_change_rate"),
+    ("MaximumChangeRate", "max_change_rate"), ("ProportionalGain", "p_gain"), ("IntegralGain", "i_gain"),
+    ("RelativeTolerance", "rel_tolerance"), ("AbsoluteTolerance", "abs_tolerance"),
+)
+
+
+@dataclass(frozen=True)
+class EccoConfiguration:
+    """libcosim's ECCO parameters (``cosim::ecco_algorithm_params``; Sadjina and Pedersen 2020).
+
+    step_size [s] is the first step; min_step_size, max_step_size [s] bound every step (libcosim
+    rounds them to whole nanoseconds). After each step libcosim takes, for every bond, the power
+    residual r = |u_a y_a - u_b y_b| (input times output on each side), the error
+    e = rms_bonds(r h / (abs_tolerance + rel_tolerance * max_bonds(r) h)) and the next step
+    h * clamp(safety_factor * e^-(i_gain + p_gain) * e_prev^p_gain, min_change_rate, max_change_rate),
+    then clamps it to [min_step_size, max_step_size]. It never repeats a step (no rollback), and the
+    first two steps both have step_size.
+
+    The defaults of the controller are those of libcosim's own ECCO example (tests/data/fmi2/
+    quarter_truck); libcosimpy's EccoParams defaults min_change_rate=0.01, max_change_rate=0.2, with
+    which every step is at most 0.2 times the one before it."""
+
+    step_size: float
+    min_step_size: float
+    max_step_size: float
+    abs_tolerance: float
+    rel_tolerance: float
+    safety_factor: float = 0.8
+    min_change_rate: float = 0.2
+    max_change_rate: float = 1.5
+    p_gain: float = 0.2
+    i_gain: float = 0.15
+
+    def __post_init__(self):
+        for name in ("step_size", "min_step_size", "max_step_size", "abs_tolerance", "rel_tolerance",
+                     "safety_factor", "min_change_rate", "max_change_rate", "p_gain", "i_gain"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise OspFormatError(f"ECCO {name}={value!r} must be a finite number")
+            object.__setattr__(self, name, float(value))
+        if not 0.0 < self.min_step_size <= self.step_size <= self.max_step_size:
+            raise OspFormatError(f"ECCO steps: need 0 < min_step_size={self.min_step_size!r} <= "
+                                 f"step_size={self.step_size!r} <= max_step_size={self.max_step_size!r}")
+        if round(self.min_step_size * 1e9) < 1:
+            raise OspFormatError(f"ECCO min_step_size={self.min_step_size!r} is below libcosim's 1 ns resolution")
+        if not (self.abs_tolerance > 0.0 and self.rel_tolerance >= 0.0):
+            raise OspFormatError(f"ECCO tolerances: need abs_tolerance={self.abs_tolerance!r} > 0 (it is the "
+                                 f"error's only floor) and rel_tolerance={self.rel_tolerance!r} >= 0")
+        if not 0.0 < self.min_change_rate <= self.max_change_rate:
+            raise OspFormatError(f"ECCO change rates: need 0 < min_change_rate={self.min_change_rate!r} <= "
+                                 f"max_change_rate={self.max_change_rate!r}")
+        if self.safety_factor <= 0.0 or self.p_gain < 0.0 or self.i_gain < 0.0:
+            raise OspFormatError(f"ECCO controller: need safety_factor={self.safety_factor!r} > 0, "
+                                 f"p_gain={self.p_gain!r} >= 0, i_gain={self.i_gain!r} >= 0")
+
+
+@dataclass(frozen=True)
+class PowerBond:
+    """One ECCO power bond of a system: its two connections, `first` from simulator A (output) to
+    B (input), `second` from B to A."""
+
+    name: str
+    first: Connection
+    second: Connection
 
 
 @dataclass(frozen=True)
 class OspSystem:
-    """The contents of an OspSystemStructure.xml (fixed-step algorithm)."""
+    """The contents of an OspSystemStructure.xml: fixed-step, or ECCO (algorithm "ecco", its
+    parameters in `ecco` and at least one power bond among the connections)."""
 
     simulators: tuple[Simulator, ...]
     connections: tuple[Connection, ...]
@@ -520,6 +622,7 @@ class OspSystem:
     start_time: float = 0.0
     end_time: float | None = None
     algorithm: str = "fixedStep"
+    ecco: EccoConfiguration | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "simulators", tuple(self.simulators))
@@ -536,9 +639,43 @@ class OspSystem:
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:
             raise OspFormatError(f"simulator names {duplicates} are used more than once")
+        bonds = self.power_bonds()  # checks their shape
+        if self.algorithm == "ecco":
+            if self.ecco is None:
+                raise OspFormatError("algorithm='ecco' needs its parameters (ecco=EccoConfiguration(...)); libcosim: "
+                                     "'No configuration parameters found for ecco algorithm.'")
+            if not bonds:
+                raise OspFormatError("algorithm='ecco' needs at least one power bond (Connection.power_bond); "
+                                     "libcosim: 'No power bonds were found'")
 
     def simulator(self, name: str) -> Simulator | None:
         return next((s for s in self.simulators if s.name == name), None)
+
+    def power_bonds(self) -> tuple[PowerBond, ...]:
+        """The power bonds in order of first appearance (OspFormatError for one libcosim cannot form)."""
+        by_name: dict[str, list[Connection]] = {}
+        for connection in self.connections:
+            if connection.power_bond is None:
+                continue
+            if connection.group:
+                raise OspFormatError(
+                    f"power bond {connection.power_bond!r} on the group connection {connection.a} <-> "
+                    f"{connection.b}: libcosim keeps no causality for group endpoints and fails ('bad optional "
+                    f"access'); declare the bond on VariableConnections (osp.with_power_bonds)")
+            if not connection.power_bond:
+                raise OspFormatError(f"{connection.a} -> {connection.b}: the power bond name is empty")
+            by_name.setdefault(connection.power_bond, []).append(connection)
+        bonds = []
+        for name, pair in by_name.items():
+            if len(pair) != 2:
+                raise OspFormatError(f"power bond {name!r} has {len(pair)} connections; a bond is exactly two "
+                                     f"(libcosim: 'does not have 2 connections')")
+            first, second = pair
+            if not (first.a.simulator == second.b.simulator != first.b.simulator == second.a.simulator):
+                raise OspFormatError(f"power bond {name!r}: {first.a} -> {first.b} and {second.a} -> {second.b} "
+                                     f"must join two simulators, one connection each way")
+            bonds.append(PowerBond(name, first, second))
+        return tuple(bonds)
 
 
 def _initial_value_element(value: InitialValue) -> tuple[str, str]:
@@ -579,8 +716,17 @@ def system_structure_xml(system: OspSystem) -> bytes:
             kind, endpoint = ("VariableGroupConnection", "VariableGroup") if connection.group \
                 else ("VariableConnection", "Variable")
             element = ET.SubElement(connections, f"{{{ns}}}{kind}")
-            for end in (connection.a, connection.b):
-                ET.SubElement(element, f"{{{ns}}}{endpoint}", simulator=end.simulator, name=end.name)
+            if connection.power_bond is not None:
+                element.set("powerBond", connection.power_bond)
+            for end, causality in zip((connection.a, connection.b), CAUSALITIES):
+                attributes = {"simulator": end.simulator, "name": end.name}
+                if connection.power_bond is not None:
+                    attributes["causality"] = causality
+                ET.SubElement(element, f"{{{ns}}}{endpoint}", attributes)
+    if system.ecco is not None:
+        ecco = ET.SubElement(root, f"{{{ns}}}EccoConfiguration")
+        for tag, name in ECCO_ELEMENTS:
+            ET.SubElement(ecco, f"{{{ns}}}{tag}").text = repr(getattr(system.ecco, name))
     return _tostring(root)
 
 
@@ -613,8 +759,18 @@ def _initial_value(element: ET.Element, what: str) -> InitialValue:
     raise OspFormatError(f"{what}: unknown value element <{kind}>")
 
 
+def _read_ecco(element: ET.Element, where: str) -> EccoConfiguration:
+    values = {_local(child.tag): child.text for child in element}
+    missing = [tag for tag, _ in ECCO_ELEMENTS if tag not in values]
+    if missing:
+        raise OspFormatError(f"{where} <EccoConfiguration>: {missing} missing (libcosim reads all ten)")
+    return EccoConfiguration(**{name: _float(values[tag], f"{where} <{tag}>") for tag, name in ECCO_ELEMENTS})
+
+
 def read_system_structure(path: Path) -> OspSystem:
-    """Read an OspSystemStructure.xml (fixedStep systems; Functions are not supported)."""
+    """Read an OspSystemStructure.xml (fixedStep or ecco systems; Functions are not supported).
+
+    A power-bond connection comes back with a = the end whose causality attribute is "output"."""
     path = Path(path)
     if path.is_dir():
         path = path / SYSTEM_STRUCTURE_FILE
@@ -654,13 +810,23 @@ def read_system_structure(path: Path) -> OspSystem:
         ends = [Endpoint(e.get("simulator", ""), e.get("name", "")) for e in element]
         if len(ends) != 2:
             raise OspFormatError(f"{path.name}: a <{kind}> has two endpoints, got {len(ends)}")
-        connections.append(Connection(ends[0], ends[1], group=kind == "VariableGroupConnection"))
+        bond = element.get("powerBond")
+        if bond is not None and kind == "VariableConnection":
+            causalities = [e.get("causality") for e in element]
+            if sorted(causalities, key=str) != sorted(CAUSALITIES):
+                raise OspFormatError(f"{path.name}: power bond {bond!r} connection {ends[0]} <-> {ends[1]}: "
+                                     f"causality attributes {causalities}, need one 'output' and one 'input'")
+            if causalities[0] == "input":
+                ends.reverse()
+        connections.append(Connection(ends[0], ends[1], group=kind == "VariableGroupConnection", power_bond=bond))
     algorithm = children["Algorithm"].text.strip() if "Algorithm" in children else "fixedStep"
+    algorithm = {a.lower(): a for a in ALGORITHMS}.get(algorithm.lower(), algorithm)  # libcosim lowercases it
+    ecco = _read_ecco(children["EccoConfiguration"], path.name) if "EccoConfiguration" in children else None
     base_step = number("BaseStepSize", None)
     if base_step is None:
-        raise OspFormatError(f"{path.name}: <BaseStepSize> is required for a fixedStep system")
+        raise OspFormatError(f"{path.name}: <BaseStepSize> is required (libcosim refuses a system without one)")
     return OspSystem(tuple(simulators), tuple(connections), base_step, number("StartTime", 0.0),
-                     number("EndTime", None), algorithm)
+                     number("EndTime", None), algorithm, ecco)
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -792,6 +958,20 @@ def check_system(system: OspSystem, models: Mapping[str, Model]) -> list[Problem
     for target, count in targets.items():
         if count > 1:
             problems.append(Problem("input-connected-twice", str(target), f"input is the target of {count} connections"))
+    for connection in system.connections:
+        if connection.power_bond is None or any(e.simulator not in models for e in (connection.a, connection.b)):
+            continue
+        where = f"power bond {connection.power_bond!r}: {connection.a} -> {connection.b}"
+        for end, causality in zip((connection.a, connection.b), CAUSALITIES):
+            var = models[end.simulator].fmu.variables.get(end.name)
+            if var is None:
+                continue  # unknown-variable, reported above
+            if var.causality != causality:
+                problems.append(Problem("power-bond-causality", where,
+                                        f"{end} is declared {causality} but the FMU has it {var.causality}"))
+            if var.type != "Real":
+                problems.append(Problem("power-bond-causality", where,
+                                        f"{end} is {var.type}; ECCO multiplies Real values"))
     return problems
 
 
@@ -805,6 +985,22 @@ def find_model_description(model_name: str, fmu_path: Path, system_dir: Path) ->
     return None
 
 
+def system_models(system: OspSystem, system_dir: Path) -> dict[str, Model]:
+    """Simulator name -> Model: each FMU (source relative to system_dir) and the OSP model
+    description libcosim would find for it (OspFormatError for a missing FMU)."""
+    system_dir = Path(system_dir)
+    models = {}
+    for simulator in system.simulators:
+        fmu = (system_dir / simulator.source).resolve()
+        if not fmu.is_file():
+            raise OspFormatError(f"simulator {simulator.name!r}: FMU {simulator.source!r} not found "
+                                 f"(relative to {system_dir})")
+        interface = FmuInterface.from_fmu(fmu)
+        md_path = find_model_description(interface.model_name, fmu, system_dir)
+        models[simulator.name] = Model(interface, read_model_description(md_path) if md_path else None)
+    return models
+
+
 def check_system_file(path: Path) -> list[Problem]:
     """Read an OspSystemStructure.xml with its FMUs and OSP model descriptions and check it.
 
@@ -813,13 +1009,96 @@ def check_system_file(path: Path) -> list[Problem]:
     if path.is_dir():
         path = path / SYSTEM_STRUCTURE_FILE
     system = read_system_structure(path)
-    models = {}
-    for simulator in system.simulators:
-        fmu = (path.parent / simulator.source).resolve()
-        if not fmu.is_file():
-            raise OspFormatError(f"simulator {simulator.name!r}: FMU {simulator.source!r} not found "
-                                 f"(relative to {path.parent})")
-        interface = FmuInterface.from_fmu(fmu)
-        md_path = find_model_description(interface.model_name, fmu, path.parent)
-        models[simulator.name] = Model(interface, read_model_description(md_path) if md_path else None)
-    return check_system(system, models)
+    return check_system(system, system_models(system, path.parent))
+
+
+# ------------------------------------------------------------------------------------------------------
+# ECCO: power bonds from mechanical ports
+# ------------------------------------------------------------------------------------------------------
+def libcosim_xml_refusal(system: OspSystem) -> str | None:
+    """Why libcosim 0.11 (libcosimpy 0.0.6) refuses to load this system from its XML file though the
+    schema allows it, or None (see the module docstring)."""
+    bonds = system.power_bonds()
+    if len(bonds) > LIBCOSIM_XML_MAX_POWER_BONDS:
+        return (f"{len(bonds)} power bonds: libcosim's loader accepts {LIBCOSIM_XML_MAX_POWER_BONDS} (it compares the "
+                f"bonds added so far with all bond names inside its loop, osp_config_parser.cpp add_power_bonds)")
+    return None
+
+
+def _split_group_connection(connection: Connection, models: Mapping[str, Model]) -> list[Connection]:
+    """One level of a group connection: a group connection per pair of sub-groups and a variable
+    connection per pair of its own variables (in libcosim's positional pairing)."""
+    a = models[connection.a.simulator].description.find(connection.a.name)
+    b = models[connection.b.simulator].description.find(connection.b.name)
+    parts = [Connection(Endpoint(connection.a.simulator, sub_a.name), Endpoint(connection.b.simulator, sub_b.name),
+                        group=True) for sub_a, sub_b in zip(a.groups, b.groups)]
+    parts += [Connection(Endpoint(connection.a.simulator, var_a.ref), Endpoint(connection.b.simulator, var_b.ref))
+              for var_a, var_b in zip(a.variables, b.variables)]
+    return parts
+
+
+def with_power_bonds(system: OspSystem, ports: Sequence[Connection], models: Mapping[str, Model],
+                     ecco: EccoConfiguration) -> OspSystem:
+    """`system` as an ECCO system: every pair of connected LinearMechanicalPorts in `ports` (group
+    connections, e.g. vehicle.tether_port <-> cable.end_port) becomes one power bond per axis, named
+    ``<simulator>.<port>.<axis>`` after the port of side a: the force connection and the velocity
+    connection of that axis, as VariableConnections from output to input with the bond's name.
+
+    The bond variables must already be connected in `system` (plainly or inside group connections,
+    either direction): a group connection holding some of them is split into its parts, down to
+    the variables, and the parts without bond variables stay group connections (the tether's
+    quasi-port connection becomes its LinearDisplacement connection plus the three force halves).
+    Nothing else changes, so the system connects exactly the same variables. OspFormatError for a
+    port connection that is not a LinearMechanicalPort pair or whose variables are not connected."""
+    bonds: dict[frozenset, str] = {}   # {end, end} of a force or velocity connection -> bond name
+    for port in ports:
+        groups = []
+        for end in (port.a, port.b):
+            description = models[end.simulator].description
+            group = description.find(end.name) if description is not None else None
+            if group is None or group.kind != "LinearMechanicalPort":
+                raise OspFormatError(f"power bond port {end}: {end.simulator} has no LinearMechanicalPort "
+                                     f"{end.name!r}")
+            groups.append(group.groups)  # (Force, LinearVelocity), VariableGroup enforces the order
+        (force_a, velocity_a), (force_b, velocity_b) = groups
+        sizes = {len(g.variables) for g in (force_a, velocity_a, force_b, velocity_b)}
+        if len(sizes) != 1:
+            raise OspFormatError(f"power bond ports {port.a} <-> {port.b}: the Force and LinearVelocity groups of "
+                                 f"both ports must hold as many variables (one bond per axis)")
+        for i, (fa, va, fb, vb) in enumerate(zip(force_a.variables, velocity_a.variables, force_b.variables,
+                                                  velocity_b.variables)):
+            name = f"{port.a}.{fa.axis if fa.axis is not None else i}"
+            for var_a, var_b in ((fa, fb), (va, vb)):
+                key = frozenset((Endpoint(port.a.simulator, var_a.ref), Endpoint(port.b.simulator, var_b.ref)))
+                if key in bonds:
+                    raise OspFormatError(f"{' <-> '.join(sorted(map(str, key)))} is in two power bonds")
+                bonds[key] = name
+    covered: set[frozenset] = set()
+    kept: list[Connection] = []
+    todo = list(system.connections)
+    while todo:
+        connection = todo.pop(0)
+        if connection.group:
+            problems = []
+            inner = {frozenset((a, b)) for a, b, _, _ in expand_group_connection(connection, models, problems)}
+            if problems:
+                raise OspFormatError("; ".join(map(str, problems)))
+            if inner & bonds.keys():
+                todo[:0] = _split_group_connection(connection, models)
+            else:
+                kept.append(connection)
+            continue
+        key = frozenset((connection.a, connection.b))
+        if key not in bonds:
+            kept.append(connection)
+            continue
+        a, b = connection.a, connection.b
+        if models[a.simulator].fmu.variables[a.name].causality == "input":
+            a, b = b, a
+        kept.append(Connection(a, b, power_bond=bonds[key]))
+        covered.add(key)
+    missing = [" <-> ".join(sorted(map(str, key))) for key in bonds if key not in covered]
+    if missing:
+        raise OspFormatError(f"power bond variables not connected in the system: {missing}")
+    return OspSystem(system.simulators, tuple(kept), system.base_step_size, system.start_time, system.end_time,
+                     "ecco", ecco)

@@ -8,6 +8,8 @@ tests and benchmarks/bench_interop.py) compare like with like:
 - libcosim (`run_libcosim`): its observer samples right after the FMUs stepped, before the exchange.
   Rows are t_1 .. t_N; states equal tethersim's rows 1..N, inputs and direct-feedthrough outputs
   appear one row later than in tethersim (which records after the exchange).
+- libcosim's ECCO algorithm (`run_libcosim_ecco`, adaptive steps on power bonds): the same rows, at
+  the times ECCO stepped to (`communication_steps` gives the steps).
 - fmu-manipulation-toolbox's container run by fmpy (`run_container`): fmpy's rows t_0 .. t_N, as
   tethersim's.
 - fmpy.ssp (`run_fmpy_ssp`): fmpy.ssp.simulate_ssp steps every component (Jacobi), then applies the
@@ -22,6 +24,7 @@ import contextlib
 import functools
 import io
 import json
+import math
 import subprocess
 import sys
 import time
@@ -106,6 +109,194 @@ def run_libcosim(config: Path, names: Sequence[str], step_size: float, n_steps: 
         times, _, values = observer.time_series_real_samples(index[component], refs[component][variable], 1, n_steps)
         series[name] = np.array(values)
     return PeerRun("libcosim", _version("libcosimpy"), np.array(times) / 1e9, series, wall)
+
+
+ECCO_ROUTES = ("auto", "xml", "api")
+
+
+def ecco_params(config):
+    """libcosimpy's EccoParams for an osp.EccoConfiguration (all ten values, none of libcosimpy's defaults)."""
+    from libcosimpy.CosimAlgorithm import EccoParams
+
+    return EccoParams(safety_factor=config.safety_factor, step_size=config.step_size,
+                      min_step_size=config.min_step_size, max_step_size=config.max_step_size,
+                      min_change_rate=config.min_change_rate, max_change_rate=config.max_change_rate,
+                      abs_tolerance=config.abs_tolerance, rel_tolerance=config.rel_tolerance,
+                      p_gain=config.p_gain, i_gain=config.i_gain)
+
+
+def _libcosim_error(what: str) -> RuntimeError:
+    from libcosimpy._internal import get_last_error_message
+
+    return RuntimeError(f"{what}: {get_last_error_message() or 'libcosim gave no message'}")
+
+
+def _ecco_execution_api(system, folder: Path, models):
+    """An ECCO execution of `system` built through libcosim's C API: (execution, algorithm, slaves)
+    (the caller keeps all three for the run)."""
+    from libcosimpy.CosimAlgorithm import CosimAlgorithm
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    from tethersim.interop import osp
+
+    if system.start_time != 0.0:
+        raise ValueError(f"start_time={system.start_time!r}: libcosimpy 0.0.6 creates an execution from an algorithm "
+                         f"at t = 0 only")
+    try:
+        algorithm = CosimAlgorithm.create_ecco_algorithm(ecco_params(system.ecco))
+    except RuntimeError as exc:
+        raise RuntimeError(f"libcosim refused the ECCO parameters {system.ecco}: {exc}") from None
+    execution = CosimExecution.from_algorithm(algorithm)
+    index, refs, slaves = {}, {}, []
+    for simulator in system.simulators:
+        fmu = (Path(folder) / simulator.source).resolve()
+        slave = CosimLocalSlave(str(fmu), simulator.name)
+        if not slave.ptr():
+            raise _libcosim_error(f"libcosim cannot load {fmu}")
+        slaves.append(slave)
+        i = execution.add_local_slave(slave)
+        if i < 0:
+            raise _libcosim_error(f"libcosim refused the simulator {simulator.name!r}")
+        index[simulator.name] = i
+        refs[simulator.name] = {v.name.decode(): v.reference for v in execution.slave_variables(i)}
+
+    def ref(end) -> int:
+        return refs[end.simulator][end.name]
+
+    def kind(end) -> str:
+        return models[end.simulator].fmu.variables[end.name].type
+
+    setters = {"Real": (execution.real_initial_value, float), "Integer": (execution.integer_initial_value, int),
+               "Enumeration": (execution.integer_initial_value, int),
+               "Boolean": (execution.boolean_initial_value, bool), "String": (execution.string_initial_value, str)}
+    for simulator in system.simulators:
+        for variable, value in simulator.initial_values:
+            end = osp.Endpoint(simulator.name, variable)
+            if variable not in refs[simulator.name]:
+                raise ValueError(f"initial value of {end}: no such variable")
+            setter, convert = setters[kind(end)]
+            if not setter(index[simulator.name], ref(end), convert(value)):
+                raise _libcosim_error(f"libcosim refused the initial value {end} = {value!r}")
+    connect = {"Real": execution.connect_real_variables, "Integer": execution.connect_integer_variables,
+               "Enumeration": execution.connect_integer_variables, "Boolean": execution.connect_boolean_variables,
+               "String": execution.connect_string_variables}
+    for output, input_ in osp.variable_connections(system, models):
+        if connect[kind(output)](index[output.simulator], ref(output), index[input_.simulator], ref(input_)) != 0:
+            raise _libcosim_error(f"libcosim refused the connection {output} -> {input_}")
+    for bond in system.power_bonds():
+        # side 1 = the first connection's output side: (v1, u1) = its output and the second connection's input
+        v1, u1, v2, u2 = bond.first.a, bond.second.b, bond.second.a, bond.first.b
+        if algorithm.add_power_bond(index[v1.simulator], ref(v1), ref(u1), index[v2.simulator], ref(v2), ref(u2)) != 0:
+            raise _libcosim_error(f"libcosim refused the power bond {bond.name!r}")
+    return execution, algorithm, slaves
+
+
+def run_libcosim_ecco(config: Path, names: Sequence[str], stop_time: float, scenario: Path | None = None,
+                      route: str = "auto", chunk: float = 5.0) -> PeerRun:
+    """libcosim's ECCO run of an ECCO OspSystemStructure.xml (osp.with_power_bonds writes one) from its
+    start time until stop_time; `scenario`: a libcosim scenario file loaded before the run.
+
+    route "xml": libcosim loads the file itself (CosimExecution.from_osp_config_file); libcosim 0.11
+    loads at most one power bond that way (osp.libcosim_xml_refusal). "api": the file is read here
+    and the same system is built through libcosim's C API (CosimExecution.from_algorithm, slaves,
+    initial values, connections, CosimAlgorithm.add_power_bond per bond), for any number of bonds.
+    "auto": "xml" when libcosim can load the file, else "api".
+
+    Every power-bond variable is observed as well: ECCO reads the bond inputs after each step, and
+    libcosim exposes an input only for setting unless an observer asks for it ("Variable with
+    reference .. not found in exposed variables", the run stops after its first step).
+    Rows t_1 .. t_N at the times ECCO reached (see run_libcosim); ECCO does not shorten its last
+    step, and libcosim ends a run once less than 1 % of a step is left, so t_N may lie past stop_time.
+    The samples are fetched every `chunk` seconds of simulated time (the observer's buffer holds one
+    chunk at the smallest step), which does not change the steps."""
+    try:
+        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimManipulator import CosimManipulator
+        from libcosimpy.CosimObserver import CosimObserver
+        from libcosimpy.CosimAlgorithm import CosimAlgorithm  # noqa: F401  (libcosimpy >= 0.0.6: ECCO)
+    except ImportError:
+        raise PeerUnavailable("libcosimpy with ECCO is not installed (pip install 'libcosimpy>=0.0.6')") from None
+    from tethersim.interop import osp
+
+    if route not in ECCO_ROUTES:
+        raise ValueError(f"route={route!r}, allowed {ECCO_ROUTES}")
+    log_output_level(CosimLogLevel.WARNING)
+    wall0 = time.perf_counter()
+    config = Path(config)
+    if config.is_dir():
+        config = config / osp.SYSTEM_STRUCTURE_FILE
+    system = osp.read_system_structure(config)
+    if system.algorithm != "ecco":
+        raise ValueError(f"{config}: algorithm {system.algorithm!r}; run_libcosim_ecco runs ECCO systems "
+                         f"(osp.with_power_bonds), run_libcosim fixed-step ones")
+    if not stop_time > system.start_time:
+        raise ValueError(f"stop_time={stop_time!r} must be after the start time {system.start_time!r}")
+    if route == "auto":
+        route = "xml" if osp.libcosim_xml_refusal(system) is None else "api"
+    keep = ()
+    if route == "xml":
+        try:
+            execution = CosimExecution.from_osp_config_file(str(config))
+        except AssertionError as exc:  # libcosimpy asserts on a NULL execution
+            raise RuntimeError(f"libcosim refused {config.name}: {exc}") from None
+    else:
+        models = osp.system_models(system, config.parent)
+        execution, *keep = _ecco_execution_api(system, config.parent, models)
+    span = stop_time - system.start_time
+    chunk = min(float(chunk), span)
+    buffer = math.ceil(chunk / system.ecco.min_step_size) + 16
+    observer = CosimObserver.create_time_series(buffer_size=buffer)
+    execution.add_observer(observer)
+    if scenario is not None:
+        manager = CosimManipulator.create_scenario_manager()
+        execution.add_manipulator(manager)
+        if not execution.load_scenario(manager, str(scenario)):
+            raise _libcosim_error(f"libcosim refused the scenario {scenario}")
+    index = {info.name.decode(): info.index for info in execution.slave_infos()}
+    refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for name, i in index.items()}
+    bond_ends = [str(end) for bond in system.power_bonds() for c in (bond.first, bond.second) for end in (c.a, c.b)]
+    observed = list(dict.fromkeys(list(names) + bond_ends))
+    for name in observed:
+        component, variable = _split(name)
+        if component not in refs or variable not in refs[component]:
+            raise ValueError(f"{name}: no such variable in {config.name}")
+        if not observer.start_time_series(index[component], refs[component][variable], CosimVariableType.REAL):
+            raise _libcosim_error(f"libcosim cannot observe {name}")
+    samples = {name: ([], []) for name in names}
+    next_step, target = 1, system.start_time
+    while True:
+        target = min(target + chunk, stop_time)
+        if not execution.simulate_until(round(target * 1e9)):
+            raise _libcosim_error(f"libcosim's ECCO run of {config.name} stopped at "
+                                  f"t = {execution.status().current_time / 1e9!r} s")
+        last = None
+        for name in names:
+            component, variable = _split(name)
+            times, steps, values = observer.time_series_real_samples(index[component], refs[component][variable],
+                                                                     next_step, buffer)
+            if steps and steps[0] != next_step:
+                raise RuntimeError(f"libcosim's observer lost samples {next_step}..{steps[0] - 1}: its buffer "
+                                   f"({buffer}) is smaller than the steps of one chunk; make `chunk` smaller")
+            samples[name][0].extend(times)
+            samples[name][1].extend(values)
+            last = steps[-1] if steps else next_step - 1
+        next_step = (last if last is not None else next_step - 1) + 1
+        current = execution.status().current_time / 1e9
+        if target >= stop_time or current >= stop_time:
+            break
+        target = max(target, current)
+    wall = time.perf_counter() - wall0
+    times = np.array(samples[names[0]][0]) / 1e9 if names else np.array([])
+    series = {name: np.array(values) for name, (_, values) in samples.items()}
+    return PeerRun(f"libcosim ECCO ({route})", _version("libcosimpy"), times, series, wall)
+
+
+def communication_steps(run: PeerRun, start_time: float = 0.0) -> np.ndarray:
+    """The communication steps [s] of a run whose rows are t_1 .. t_N (libcosim's)."""
+    return np.diff(np.concatenate([[start_time], run.times]))
 
 
 def fmucontainer_executable() -> Path:
