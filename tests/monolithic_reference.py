@@ -243,3 +243,30 @@ def cosim_positions(ssd: Path, step: float, stop_time: float, output: Path, algo
     header, data = read_csv(result.csv_path)
     columns = [header.index(c) for c in ("vehicle.x", "vehicle.y", "vehicle.z")]
     return data[:, 0], data[:, columns], result
+
+
+# ---------------------------------------------------------------------------------------------
+# The taut-cable snap (issue: coupling that stays right when the cable goes taut)
+# ---------------------------------------------------------------------------------------------
+#: The snap case: the standard system with a 40 N surge from rest (no ramp), 75 s; the 60 m tether
+#: runs out near 57.6 s and the end tension peaks.
+SNAP_TABLE = "surge_step.csv"
+SNAP_STOP = 75.0
+
+
+def snap_problem(models: Path) -> TetheredProblem:
+    """The snap as a monolithic problem, read from models/TetheredVehicle.ssd and the snap table."""
+    models = Path(models)
+    return problem_from_system(models / "TetheredVehicle.ssd", models / "manoeuvres" / SNAP_TABLE)
+
+
+def end_tension(run: ReferenceRun) -> np.ndarray:
+    """(n+1,) [N] |cable force on the vehicle| at the recorded states."""
+    return np.linalg.norm(run.cable_force, axis=1)
+
+
+def on_grid(t: np.ndarray, ref: ReferenceRun) -> np.ndarray:
+    """Indices into ref.t of the times t (the reference's grid must contain them)."""
+    key = lambda times: np.round(np.asarray(times) / TIME_MATCH).astype(np.int64)  # noqa: E731
+    index = {k: i for i, k in enumerate(key(ref.t))}
+    return np.array([index[k] for k in key(t)])
