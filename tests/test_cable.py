@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, assume, given, settings as hsettings, strategies as st
 
+from cable_equilibrium import equilibrium_residuals
 from cable_reference import moorpy_forces, reference_shooting
 from tethersim.cable import (
     INEXTENSIBLE_TAUT_MARGIN,
@@ -187,40 +188,41 @@ def test_inextensible_with_current_matches_reference(end, current):
     assert rel(sol.top_force, ref_top) <= 1e-5
 
 
-@pytest.mark.parametrize("end,current", CURRENT_CASES + [((20.0, 10.0, 40.0), (0.0, 0.0, 0.0))])
-def test_global_equilibrium_solver_integral(end, current):
-    """Equilibrium of the whole cable: the ends act on it with -end_force and -top_force, so
-    -F_end - F_top + W + D = 0, to 1e-9 relative, with D = the solver's own RK4 quadrature of the
-    drag (consistent with its discretisation: D = T(0) - T(L) - W by construction of the
-    integrator, so this checks that the reported forces are those of one and the same pass)."""
-    params = CableParams()
-    sol = CableSolver(params).solve(TOP, end, current)
-    W = np.array([0.0, 0.0, params.wet_weight * params.length])
-    total = -sol.end_force - sol.top_force + W + sol.total_drag
-    assert np.linalg.norm(total) <= 1e-9 * max(sol.top_tension, sol.end_tension)
+#: Solver settings fine enough that its discretisation error (RK4 steps, at most 10 m long by default)
+#: falls below the quadrature error of cable_equilibrium at 2001 points: with them the equilibrium
+#: residual measures the quadrature, with the defaults the solver's own discretisation.
+FINE = SolverSettings(max_step_length=0.5, turn_per_step=0.02, load_change_per_step=1e-4, max_steps=200_000,
+                      max_integrations=100_000)
+#: Error of the independent quadrature (cable_equilibrium: 4th-order differences of the shape and
+#: composite Simpson, O(h^4), 2001 points): its Richardson estimate (2001 vs 1001 points) is at most
+#: 2.5e-8 of the scale over the cases below (the heavy, soft cable's sharp bottom in (5, 3, 20) m).
+#: With FINE settings the residuals equal that estimate (max 2.4e-8 force, 9e-9 moment, 2.5e-8 length):
+#: the solver's own error is below it. Bound: 4x the measured.
+QUADRATURE_TOLERANCE = 1e-7
+EQUILIBRIUM_CABLES = [CableParams(), CableParams(EA=0.0), CableParams(wet_weight=2.0, EA=1.0e3)]
 
 
-@pytest.mark.parametrize("end,current", [CURRENT_CASES[0], CURRENT_CASES[1], CURRENT_CASES[6]])
-def test_global_equilibrium_independent_quadrature(end, current):
-    """Drag integrated independently (composite Simpson, 2001 points, along the solved tension
-    directions): equilibrium to 1e-5 relative (discretisation level)."""
-    params = CableParams()
-    sol = CableSolver(params).solve(TOP, end, current)
-    T = sol.tension_profile(2001)
-    t = T / np.linalg.norm(T, axis=1)[:, None]
-    V = np.asarray(current, float)
-    vt = t @ V
-    Vn = V - vt[:, None] * t
-    cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
-    ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
-    drag = cn * np.linalg.norm(Vn, axis=1)[:, None] * Vn + ct * (np.abs(vt) * vt)[:, None] * t
-    h = params.length / 2000
-    wts = np.ones(2001)
-    wts[1:-1:2], wts[2:-1:2] = 4.0, 2.0
-    D = (h / 3.0) * (wts[:, None] * drag).sum(axis=0)
-    W = np.array([0.0, 0.0, params.wet_weight * params.length])
-    total = -sol.end_force - sol.top_force + W + D
-    assert np.linalg.norm(total) <= 1e-5 * max(sol.top_tension, sol.end_tension)
+@pytest.mark.parametrize("settings,tolerance", [(SolverSettings(), "discretisation"), (FINE, "quadrature")])
+@pytest.mark.parametrize("params", EQUILIBRIUM_CABLES, ids=["default", "inextensible", "heavy-soft"])
+@pytest.mark.parametrize("end,current", CURRENT_CASES + [((20.0, 10.0, 40.0), (0.0, 0.0, 0.0)),
+                                                         ((35.0, 9.0, 25.0), (0.4, 0.1, 0.05))])
+def test_global_equilibrium_from_the_shape(end, current, params, settings, tolerance):
+    """Equilibrium of the whole cable, computed independently of the solver's forces: the load of
+    the docstring's model (weight + normal and tangential drag of the uniform current, per unit
+    unstretched length) integrated along the returned shape, tangent and length element taken from
+    the positions (tests/cable_equilibrium.py), balances the two end forces (force and moment about
+    the top), and the shape's unstretched length, int |dr| / (1 + |T|/EA), is L.
+
+    Tolerances: with the default settings the solver's discretisation (DISCRETISATION_TOLERANCE, as
+    against the scipy reference; measured max 2.7e-6 force, 2.3e-6 moment, 1.9e-7 length); with FINE
+    settings the quadrature's (QUADRATURE_TOLERANCE). The quadrature's own Richardson estimate must
+    stay below QUADRATURE_TOLERANCE / 2 so that a residual above it is the solver's. (The former
+    check, -F_end - F_top + W + total_drag, was an identity: total_drag is T(0) - T(L) - W.)"""
+    sol = CableSolver(params, settings).solve(TOP, end, current)
+    residuals, quadrature, _ = equilibrium_residuals(sol, params, current, n_points=2001)
+    bound = DISCRETISATION_TOLERANCE if tolerance == "discretisation" else QUADRATURE_TOLERANCE
+    assert max(quadrature.values()) <= 0.5 * QUADRATURE_TOLERANCE, quadrature
+    assert max(residuals.values()) <= bound, residuals
 
 
 @pytest.mark.parametrize("end,current", [((20.0, 10.0, 40.0), (0.0, 0.0, 0.0)), ((30.0, 0.0, -20.0), (0.0, 0.0, 0.0))])
@@ -255,8 +257,10 @@ def fd_stiffness(solver_factory, end, current, step=1e-4):
 
 @pytest.mark.parametrize("end,current", [
     ((20.0, 10.0, 40.0), (0.0, 0.0, 0.0)), ((55.0, 0.0, 10.0), (0.0, 0.0, 0.0)),
-    ((0.0, 0.0, 60.02), (0.0, 0.0, 0.0)),   # vertical, stretched (a slack vertical fold has a
-    ((20.0, 0.0, 40.0), (0.3, 0.0, 0.0)),   # non-differentiable transverse stiffness: not tested) ((40.0, 30.0, 10.0), (1.0, 0.5, 0.2)),
+    # vertical, stretched (a slack vertical fold has a non-differentiable transverse stiffness: not tested)
+    ((0.0, 0.0, 60.02), (0.0, 0.0, 0.0)),
+    ((20.0, 0.0, 40.0), (0.3, 0.0, 0.0)),
+    ((40.0, 30.0, 10.0), (1.0, 0.5, 0.2)),   # drag-dominated (normal drag ~ 47 w), 3-D
 ])
 def test_stiffness_matches_finite_differences(end, current):
     """Analytic (closed form) or shooting-Jacobian stiffness vs central differences (1e-4 m):
@@ -443,8 +447,9 @@ def test_cold_solve_is_not_cut_off_in_its_last_iterations():
     current = (0.5812862438003601, -0.4507144554491216, -0.09735917322503611)
     sol = CableSolver(params).solve(TOP, end, current)
     assert sol.residual <= SolverSettings().position_tolerance
-    W = np.array([0.0, 0.0, params.wet_weight * params.length])
-    assert np.linalg.norm(-sol.end_force - sol.top_force + W + sol.total_drag) <= 1e-9 * sol.top_tension
+    residuals, quadrature, _ = equilibrium_residuals(sol, params, current)   # measured: 7.1e-7 (force)
+    assert max(quadrature.values()) <= 0.5 * QUADRATURE_TOLERANCE
+    assert max(residuals.values()) <= DISCRETISATION_TOLERANCE
 
 
 def test_step_limit_raises_instead_of_hanging():
@@ -454,10 +459,39 @@ def test_step_limit_raises_instead_of_hanging():
 
 
 # --- property test over the admissible domain ------------------------------------------------
-SLACK_CURRENT_MIN_FRAC = 0.3
-ALONG_SPAN_SLACK_FRAC = 0.9
-ALONG_SPAN_EXCLUDED_DEG = 30.0
+#: The part of the domain excluded from the property test (the known gap, cable.py "Known gap"):
+#: cables that fold in the current, i.e. with current (|V| > 0)
+#:   - slack spans, span/L below FOLD_SPAN_FRACTION, where the normal drag on a length across the
+#:     current, c_n |V|^2, is at least FOLD_DRAG_TO_WEIGHT times the wet weight w (the drag folds
+#:     the slack into hairpins), and
+#:   - ends (nearly) together, span/L below TOGETHER_SPAN_FRACTION, in any current (the cable
+#:     hangs doubled, folded at its bottom).
+#: There a solve can end in CableConvergenceError. Measured without exclusion (2643 random cases of
+#: this test's distribution, speeds to 2 m/s): all 154 failures have span/L < 0.41 and c_n |V|^2
+#: >= 0.33 w (some at 0.15 m/s already for span/L < 0.1); none with span/L >= 0.5 whatever the
+#: direction of the current. Below 0.3 w (1500 cases with span/L in [0, 0.06]): failures only for
+#: span/L < 0.0032 (10 % of the solves with span/L <= 3e-3, including the ends exactly together).
+FOLD_SPAN_FRACTION = 0.5
+FOLD_DRAG_TO_WEIGHT = 0.3
+TOGETHER_SPAN_FRACTION = 0.02
+#: The fastest current of the domain [m/s] (the strongest of CURRENT_CASES).
+MAX_CURRENT_SPEED = 2.0
+#: The independent equilibrium (cable_equilibrium) is asserted to DISCRETISATION_TOLERANCE where the
+#: cable's tension minimum is wider than this [m]: T_min / (w + (c_n + c_t)|V|^2), the length over
+#: which the load turns the tangent at the sharpest bend. Below it the default step rule does not
+#: resolve the bend (see test_default_steps_resolve_a_sharp_bottom, a known gap): measured over the
+#: same cases, all 2303 with a wider minimum are within 5.2e-6, of the narrower ones 45 of 187 exceed
+#: 1e-5 (up to 3e-2 against the scipy reference).
+RESOLVED_BEND_LENGTH = 0.5
 finite = dict(allow_nan=False, allow_infinity=False)
+
+
+def folds_in_the_current(params, frac, current):
+    """The property test's exclusion (FOLD_SPAN_FRACTION, FOLD_DRAG_TO_WEIGHT, TOGETHER_SPAN_FRACTION)."""
+    cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
+    drag = cn * float(current @ current)
+    return drag > 0.0 and (frac < TOGETHER_SPAN_FRACTION or
+                           (frac < FOLD_SPAN_FRACTION and drag >= FOLD_DRAG_TO_WEIGHT * params.wet_weight))
 
 
 @hsettings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
@@ -470,31 +504,21 @@ finite = dict(allow_nan=False, allow_infinity=False)
     w=st.floats(0.01, 5.0, **finite),
     inextensible=st.booleans(),
     EA=st.floats(1.0e3, 1.0e8, **finite),
-    # Current up to 0.5 m/s (normal drag up to 12 N/m, 2.4x to 1200x the weight). Known gap:
-    # slack spans (span/L < 0.25) in currents above ~0.6 m/s can fail to converge
-    # (CableConvergenceError, never a wrong force); see the cable report.
-    speed=st.floats(0.0, 0.5, **finite),
+    # Normal drag c_n |V|^2 up to 18.7 N/m: 3.7x to 1870x the weight at 2 m/s.
+    speed=st.floats(0.0, MAX_CURRENT_SPEED, **finite),
     caz=st.floats(0.0, 2 * math.pi, **finite),
     cel=st.floats(-0.5, 0.5, **finite),
 )
 def test_property_converges_or_infeasible_exactly_when_no_solution(length, frac, az, el, w, inextensible,
                                                                     EA, speed, caz, cel):
-    """Converges (small residual, finite forces) or raises InfeasibleCableError exactly when
-    EA = 0 and L <= span (1 + INEXTENSIBLE_TAUT_MARGIN), the documented no-solution set."""
+    """Converges (small residual, finite forces, the equilibrium of cable_equilibrium) or raises
+    InfeasibleCableError exactly when EA = 0 and L <= span (1 + INEXTENSIBLE_TAUT_MARGIN), the
+    documented no-solution set, everywhere but folds_in_the_current."""
     params = CableParams(length=length, wet_weight=w, EA=0.0 if inextensible else EA)
     span = frac * length
     end = span * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     current = speed * np.array([math.cos(cel) * math.cos(caz), math.cos(cel) * math.sin(caz), math.sin(cel)])
-    if frac < SLACK_CURRENT_MIN_FRAC:
-        # Known gap: very slack spans (span/L < 0.3, e.g. both ends together) in a current can
-        # end in CableConvergenceError (a fold makes the shooting Jacobian near singular). The
-        # closed form covers them without current, which is what is tested here.
-        current = np.zeros(3)
-    # Known gap: a slack cable (span/L < 0.9) in a current within 30 deg of the span line folds
-    # downstream (hairpin); these may end in CableConvergenceError and are excluded here.
-    axis = end / max(float(np.linalg.norm(end)), 1e-300)
-    along = abs(float(axis @ current)) > math.cos(math.radians(ALONG_SPAN_EXCLUDED_DEG)) * speed
-    assume(not (speed > 0 and frac < ALONG_SPAN_SLACK_FRAC and along and frac >= SLACK_CURRENT_MIN_FRAC))
+    assume(not folds_in_the_current(params, frac, current))
     infeasible = inextensible and length <= float(np.linalg.norm(end)) * (1 + INEXTENSIBLE_TAUT_MARGIN)
     solver = CableSolver(params)
     if infeasible:
@@ -504,6 +528,10 @@ def test_property_converges_or_infeasible_exactly_when_no_solution(length, frac,
     sol = solver.solve(TOP, end, current)
     assert sol.residual <= SolverSettings().position_tolerance
     assert np.all(np.isfinite(sol.end_force)) and np.all(np.isfinite(sol.top_force))
-    W = np.array([0.0, 0.0, w * length])
-    assert np.linalg.norm(-sol.end_force - sol.top_force + W + sol.total_drag) <= \
-        1e-9 * max(sol.top_tension, sol.end_tension, w * length)
+    residuals, quadrature, profile = equilibrium_residuals(sol, params, current)
+    cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
+    ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
+    bend = profile["min_tension"] / (w + (cn + ct) * speed ** 2)
+    if bend >= RESOLVED_BEND_LENGTH:
+        assert max(quadrature.values()) <= 0.1 * DISCRETISATION_TOLERANCE, (quadrature, bend)
+        assert max(residuals.values()) <= DISCRETISATION_TOLERANCE, (residuals, quadrature, bend)
