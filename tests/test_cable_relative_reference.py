@@ -79,6 +79,11 @@ CASES = [
     Case("drifting_cancels_at_end", (25.0, 0.0, 35.0), (0.5, 0.0, 0.0), end_velocity=(0.5, 0.0, 0.0)),
     # vehicle slightly faster than the 0.4 m/s current: V(s) = 0 at s = (0.4/0.45) L = 53.3 m
     Case("cancels_near_end", (20.0, -5.0, 40.0), (0.4, 0.0, 0.0), end_velocity=(0.45, 0.0, 0.0)),
+    # the standard surge at t = 2.1 s with relative drag (h = 0.1 s): the slack cable streamed into a hairpin
+    # (minimum tension 0.1 N), where shooting from either end fails; the solver's collocation fallback
+    # finds it (shooting alone ended in CableConvergenceError here)
+    Case("surge_start_hairpin", (0.8781535353655556, 0.0, 29.823670245463013), (0.3, 0.0, 0.0),
+         end_velocity=(0.7699623602674759, 0.0, -0.11764579057561858)),
 ]
 IDS = [c.name for c in CASES]
 

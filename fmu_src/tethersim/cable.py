@@ -181,6 +181,11 @@ WARM_CONTINUATION_MIN_STEP = 1.0 / 64.0
 #: Newton iterations allowed per continuation stage to bring the miss within position_tolerance: a stage
 #: starts next to its solution, so one that needs more is a stage too long (halved) or a lost branch.
 STAGE_ITERATIONS = 12
+#: Collocation fallback (scipy solve_bvp on the whole profile, when every shooting path failed): its
+#: tolerance, largest mesh, and the mesh of an initial profile with too few integration nodes.
+COLLOCATION_TOLERANCE = 1.0e-6
+COLLOCATION_MAX_NODES = 2000
+COLLOCATION_NODES = 50
 #: Initial guess: if the chord load (weight + drag on the straight chord) is below this fraction
 #: of the weight, the weight alone is used for the guess catenary.
 GUESS_MIN_LOAD_FRACTION = 1.0e-3
@@ -1154,6 +1159,57 @@ class CableSolver:
             columns_T.append(tuple((a - b) / width for a, b in zip(TLp, TL0)))
         return _from_columns(*columns_r), _from_columns(*columns_T)
 
+    def _collocation_guess(self, prob, T0_start, reproducer):
+        """T(0) [N] (3 floats) of the collocation solution (scipy solve_bvp) of the problem ``prob``
+        (integrated from its start, s = 0), or None when collocation fails.
+
+        The fallback where shooting cannot converge: with folds (a slack cable streamed into a hairpin
+        whose tension nearly vanishes) the end miss is 1e4-1e5 m/N sensitive to T(0), while collocation
+        solves the whole profile at once. Its T(0), accurate to about COLLOCATION_TOLERANCE, is then
+        polished by the shooting Newton, so the returned force is still the shooting's. The initial
+        profile is the integration from ``T0_start``, its positions bent linearly onto the far end."""
+        from scipy.integrate import solve_bvp
+
+        record = []
+        try:
+            _integrate_python(prob, *T0_start, record)
+        except _StepLimit:
+            return None
+        nodes = np.array(record)
+        s_nodes, keep = np.unique(nodes[:, 0], return_index=True)
+        nodes = nodes[keep]
+        if len(s_nodes) < 4:
+            s_nodes = np.linspace(0.0, prob.L, COLLOCATION_NODES)
+            nodes = np.array([np.interp(s_nodes, nodes[:, 0], nodes[:, k]) for k in range(7)]).T
+        D = np.array(prob.D)
+        r = nodes[:, 4:7] + np.outer(s_nodes / prob.L, D - nodes[-1, 4:7])
+        y0 = np.vstack((nodes[:, 1:4].T, r.T))
+        V0, G = np.array(prob.V), np.array(prob.G)
+        w, cn, ct, iEA = prob.w, prob.cn, prob.ct, prob.iEA
+
+        def fun(s_, y):
+            T = y[0:3]
+            n = np.maximum(np.sqrt(np.sum(T * T, axis=0)), TENSION_FLOOR)
+            t = T / n
+            V = V0[:, None] + G[:, None] * s_[None, :]
+            vt = np.sum(V * t, axis=0)
+            Vn = V - vt * t
+            f = cn * np.sqrt(np.sum(Vn * Vn, axis=0)) * Vn + ct * np.abs(vt) * vt * t
+            f[2] += w
+            return np.vstack((-f, (1.0 / n + iEA) * T))
+
+        def bc(ya, yb):
+            return np.concatenate((ya[3:6], yb[3:6] - D))
+
+        try:
+            with np.errstate(all="ignore"):
+                sol = solve_bvp(fun, bc, s_nodes, y0, tol=COLLOCATION_TOLERANCE, max_nodes=COLLOCATION_MAX_NODES)
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        if not sol.success or not np.all(np.isfinite(sol.y[:, 0])):
+            return None
+        return tuple(float(v) for v in sol.y[0:3, 0])
+
     def _initial_guess(self, prob, reproducer):
         """T(0) of the catenary under the load the current would exert on the straight chord."""
         D = np.array(prob.D)
@@ -1190,11 +1246,14 @@ class CableSolver:
         and more along the cable), so the orientation is chosen by the size of the shooting
         Jacobian at the initial guesses. Warm: Newton/Broyden from the first-order prediction in
         the last solve's orientation; if that fails, continuation from the last solution to this
-        problem in that orientation and then in the other. Cold: Newton from the catenary guess in
-        each orientation (best first), then continuation in the water velocity from the exact
-        no-current catenary, in each orientation.
+        problem; then collocation of the whole profile from the last solution, polished by shooting
+        in either orientation (_from_collocation). Cold: Newton from the catenary guess in each
+        orientation (best first), then continuation in the water velocity from the exact no-current
+        catenary, in each orientation, then collocation from the catenary guess. Each of the three
+        stages (warm, cold, last collocation) has its own budget of max_integrations.
         """
         warm = self._warm
+        failure = None
         if warm is not None and warm["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
             oriented = self._oriented(prob, warm["flip"])
             try:
@@ -1203,13 +1262,18 @@ class CableSolver:
                 return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
             except CableConvergenceError:
                 pass
-            for flip in (warm["flip"], not warm["flip"]):
-                oriented = self._oriented(prob, flip)
-                try:
-                    result = self._warm_continuation(oriented, flip, reproducer)
-                    return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=False)
-                except CableConvergenceError:
-                    pass
+            try:
+                result = self._warm_continuation(oriented, warm["flip"], reproducer)
+                return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
+            except CableConvergenceError:
+                pass
+            self._budget = int(self.settings.max_integrations)
+            try:
+                return self._from_collocation(prob, _scale(-1.0, warm["TL"]) if warm["flip"] else warm["T0"],
+                                              top_v, end_v, reproducer)
+            except CableConvergenceError as exc:
+                failure = exc
+            self._budget = int(self.settings.max_integrations)
         candidates = sorted((self._sensitivity(self._oriented(prob, flip), reproducer), flip)
                             for flip in (False, True))
         for _, flip in candidates:
@@ -1220,15 +1284,43 @@ class CableSolver:
                 return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
             except CableConvergenceError:
                 continue
-        for rank, (_, flip) in enumerate(candidates):
+        for _, flip in candidates:
             oriented = self._oriented(prob, flip)
             try:
                 result = self._continuation(oriented, reproducer)
-            except CableConvergenceError:
-                if rank == len(candidates) - 1:
-                    raise
+            except CableConvergenceError as exc:
+                failure = exc
                 continue
             return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
+        # collocation from the catenary guess: also where the last solution's branch has ended (a fold, past
+        # which the quasi-static solution jumps to another branch)
+        self._budget = int(self.settings.max_integrations)
+        try:
+            return self._from_collocation(prob, self._initial_guess(prob, reproducer), top_v, end_v, reproducer)
+        except CableConvergenceError as exc:
+            raise CableConvergenceError(f"{failure} (then collocation of the whole profile: {exc})") from None
+
+    def _from_collocation(self, prob, start, top_v, end_v, reproducer):
+        """The solution polished by shooting (either orientation) from the collocation profile that
+        starts from T(0) = ``start`` (the unoriented problem); CableConvergenceError if neither works."""
+        T0 = self._collocation_guess(prob, start, reproducer)
+        if T0 is None:
+            raise CableConvergenceError("no collocation solution")
+        record = []
+        try:
+            _integrate_python(prob, *T0, record)   # its far-end tension starts the other orientation
+        except _StepLimit:
+            record = [(prob.L, -T0[0], -T0[1], -T0[2])]
+        failure = None
+        for flip, guess in ((False, T0), (True, _scale(-1.0, record[-1][1:4]))):
+            oriented = self._oriented(prob, flip)
+            try:
+                result = self._newton(oriented, guess, None, reproducer, approach_iterations=COLD_DIRECT_ITERATIONS)
+            except CableConvergenceError as exc:
+                failure = exc
+                continue
+            return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
+        raise failure
 
     @staticmethod
     def _oriented(prob, flip):
