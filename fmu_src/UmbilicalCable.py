@@ -167,6 +167,7 @@ class UmbilicalCable(support.TethersimSlave):
         self._reference_names = tuple(n for n, _, _ in REFERENCE_OUTPUTS)
         self._solve_inputs = SOLVE_INPUTS
         self._solution = None
+        self._validity_warned = False
 
     # -- hooks ---------------------------------------------------------------------------------------
     def _configure(self):
@@ -178,6 +179,7 @@ class UmbilicalCable(support.TethersimSlave):
         self._solution = None
         # without relative drag the velocities change nothing: they do not cause a new solve
         self._solve_inputs = SOLVE_INPUTS if params.relative_drag else POSITION_INPUTS
+        self._speed_limit = params.quasi_static_speed
 
     def _refresh_outputs(self):
         bad = self.first_non_finite(SOLVE_INPUTS)
@@ -206,10 +208,27 @@ class UmbilicalCable(support.TethersimSlave):
                      + [sol.end_tension, sol.top_tension, sol.residual, sol.iterations])
         self.publish(self._reference_names, end + velocities[3:6])
         self.lazy_outputs_stale()
+        self._check_validity(velocities)
         limit = self._solver.settings.max_iterations
         if sol.iterations > ITERATION_WARNING_FRACTION * limit:
             self.log_warning(f"cable solve needed {sol.iterations} of max_iterations = {limit} Newton iterations "
                              f"(top = {top}, end = {end}, current = {current}, length = {length})")
+
+    def _check_validity(self, velocities):
+        """One Warning per instance when the cable's own motion (end relative to top) is faster than the
+        quasi-static model covers (CableParams.quasi_static_speed)."""
+        if self._validity_warned:
+            return
+        dv = [a - b for a, b in zip(velocities[3:6], velocities[0:3])]
+        speed = math.sqrt(sum(c * c for c in dv))
+        if speed > self._speed_limit:
+            self._validity_warned = True
+            self.log_warning(
+                f"the vehicle end moves at {speed:.3g} m/s relative to the top, faster than the "
+                f"{self._speed_limit:.3g} m/s up to which the quasi-static cable holds (where the drag of its "
+                f"own motion equals its wet weight, sqrt(|w| / (0.5 rho d Cd_n))): its shape and force are "
+                f"those of a cable without inertia; the dynamic cable LumpedMassCable.fmu models this "
+                f"(warned once per run)")
 
     def _fill_lazy_outputs(self):
         """The stiffness and damping of the last solution (finite differences of the shooting map:

@@ -389,3 +389,18 @@ def test_vehicle_slave_answers_any_input_with_ok_or_a_discard_message(steps):
         if not ok:
             assert any(s == Fmi2Status.discard for s, _, _ in messages)
             assert after == before  # a refused step leaves the state as it was
+
+
+def test_one_warning_per_run_when_the_end_moves_faster_than_the_quasi_static_model_covers():
+    limit = cable.CableParams().quasi_static_speed
+    assert 0.14 < limit < 0.15                # sqrt(0.1 / (0.5 * 1025 * 0.0076 * 1.2)) = 0.146 m/s
+    d = Driver("UmbilicalCable")
+    d.init(end_vx=0.9 * limit)                 # slower: no warning
+    assert d.messages() == []
+    for k, speed in enumerate((1.5 * limit, 2.0 * limit, 1.6 * limit)):
+        d.set(end_vx=speed, end_x=30.0 + 0.01 * k)
+        d.slave.do_step(0.1 * k, 0.1)
+    warnings = [m for m in d.messages() if m[0] == Fmi2Status.warning]
+    ((status, category, msg),) = warnings      # once per run, with the speed, the limit and the alternative
+    assert category == "logStatusWarning" and f"{1.5 * limit:.3g} m/s" in msg and f"{limit:.3g} m/s" in msg
+    assert "LumpedMassCable" in msg

@@ -313,6 +313,19 @@ class CableParams:
         if self.relative_drag not in (0, 1):
             raise CableParameterError(f"relative_drag = {self.relative_drag!r} is not allowed (0 or 1)")
 
+    @property
+    def quasi_static_speed(self) -> float:
+        """[m/s] The speed of the cable's own motion (end relative to top) up to which the quasi-static
+        model holds: u* = sqrt(|w| / c_n), c_n = 0.5 rho d Cd_n, where the drag from that motion equals
+        the wet weight (inf without normal drag). Below it the weight and the current shape the cable and
+        its motion is a correction; above it the motion decides the shape, which a cable with inertia
+        reaches only after a transient, and the linear velocity profile of relative_drag = 1 streams a
+        slack cable into hairpins whose quasi-static branch ends (measured: the standard surge start at
+        0.77 m/s, the heave start at about 0.25 m/s; 0.146 m/s for the default cable). There the
+        lumped-mass cable (LumpedMassCable) is the model."""
+        cn = 0.5 * self.rho_water * self.diameter * self.cd_normal
+        return math.inf if cn == 0.0 else math.sqrt(abs(self.wet_weight) / cn)
+
 
 @dataclass(frozen=True)
 class SolverSettings:
