@@ -888,6 +888,7 @@ class CableSolution:
     stiffness    (3, 3) [N/m] d(end_force)/d(end position), top end fixed; computed on first
                              access (closed form: analytic; shooting: finite-difference
                              Jacobian of the shooting map at the converged T(0)) and cached
+    coupling     (K, C): stiffness and damping by one-sided differences (half the work; the FMU's outputs)
     damping      (3, 3) [N s/m] d(end_force)/d(end velocity), top end and its velocity fixed:
                              the drag relative to the cable's motion (zero when relative_drag
                              = 0); computed on first access (central differences in the end
@@ -899,13 +900,13 @@ class CableSolution:
 
     __slots__ = ("_end_force", "_top_force", "end_tension", "top_tension", "residual", "iterations",
                  "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn",
-                 "_damping", "_damping_fn")
+                 "_damping", "_damping_fn", "_coupling", "_coupling_fn")
 
     #: the lazily computed attributes, the only ones that may be filled in after construction
-    _LAZY = frozenset(("_stiffness", "_damping", "_nodes"))
+    _LAZY = frozenset(("_stiffness", "_damping", "_coupling", "_nodes"))
 
     def __init__(self, start, T0, TL, total_drag, residual, iterations, method, prob, nodes, stiffness_fn,
-                 flipped=False, damping_fn=None):
+                 flipped=False, damping_fn=None, coupling_fn=None):
         # start (3 floats) [m]: where the integration began (the top, or the vehicle end if
         # flipped); T0, TL (3 floats each): tension at the start and at the far end of the
         # integration; nodes: the step nodes (s, T, r) of that integration, or a function
@@ -931,6 +932,8 @@ class CableSolution:
         init(self, "_stiffness_fn", stiffness_fn)
         init(self, "_damping", None)
         init(self, "_damping_fn", damping_fn)
+        init(self, "_coupling", None)
+        init(self, "_coupling_fn", coupling_fn)
 
     def __setattr__(self, name, value):
         # immutable once built; only the lazily computed stiffness and nodes may be filled in
@@ -953,6 +956,20 @@ class CableSolution:
         if self._damping is None:
             self._damping = _read_only_array(np.zeros((3, 3)) if self._damping_fn is None else self._damping_fn())
         return self._damping
+
+    @property
+    def coupling(self):
+        """(K, C): the stiffness and the damping by one-sided differences (3 + 3 integrations instead of
+        6 + 6; within about 1e-6 of them, 1e-4 where the step rule switches near s = L), for a co-simulation
+        that applies them within its next step. Closed form: the analytic stiffness and zero damping."""
+        if self._coupling is None:
+            if self._coupling_fn is None:
+                value = (self.stiffness, self.damping)
+            else:
+                K, C = self._coupling_fn()
+                value = (_read_only_array(K), _read_only_array(C))
+            self._coupling = value
+        return self._coupling
 
     def _profile(self, n_points):
         n_points = int(n_points)
@@ -1541,12 +1558,13 @@ class CableSolver:
             Jr_inv = np.array(self._invert(Jr, T0, reproducer))
             return -Jr_inv if flip else -(np.array(JT) @ Jr_inv)
 
-        def damping():
+        def damping_from(Jr, JT, central):
             # The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from the
             # vehicle end, V by -dv and G by +dv/L. At fixed end position T(0) follows through
             # r(L) = D: dT(0)/dv = -(dr(L)/dT(0))^-1 dR/dv|T(0), and the end force is -T(L) (from the
             # top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0) (C = dT(0)/dv).
-            Jr, JT = jacobians()
+            if not self.params.relative_drag:
+                return np.zeros((3, 3))
             Jr_inv = np.array(self._invert(Jr, T0, reproducer))
             dR, dTL = np.empty((3, 3)), np.empty((3, 3))
             delta = VELOCITY_FD_STEP
@@ -1554,18 +1572,30 @@ class CableSolver:
                 e = [0.0, 0.0, 0.0]
                 e[j] = delta
                 moved = []
-                for sign in (1.0, -1.0):
+                for sign in ((1.0, -1.0) if central else (1.0,)):
                     dv = _scale(sign, e)
                     if flip:
                         varied = prob.replaced(V=_sub(prob.V, dv), G=_add_scaled(prob.G, 1.0 / prob.L, dv))
                     else:
                         varied = prob.replaced(G=_add_scaled(prob.G, -1.0 / prob.L, dv))
                     moved.append(self._evaluate(varied, T0, reproducer))
-                (TLp, Rp), (TLm, Rm) = moved
-                dTL[:, j] = [(a - b) / (2.0 * delta) for a, b in zip(TLp, TLm)]
-                dR[:, j] = [(a - b) / (2.0 * delta) for a, b in zip(Rp, Rm)]
+                (TLp, Rp), (TLm, Rm) = moved if central else (moved[0], (TL, R))
+                width = 2.0 * delta if central else delta
+                dTL[:, j] = [(a - b) / width for a, b in zip(TLp, TLm)]
+                dR[:, j] = [(a - b) / width for a, b in zip(Rp, Rm)]
             dT0 = -Jr_inv @ dR
             return dT0 if flip else -(np.array(JT) @ dT0 + dTL)
+
+        def damping():
+            return damping_from(*jacobians(), central=True)
+
+        def coupling():
+            # forward differences: 3 integrations for K, 3 more for C with relative drag
+            if cold:  # the central Jacobians exist already
+                Jr, JT = jacobians()
+                return stiffness(), damping_from(Jr, JT, central=False)
+            Jr, JT = self._fd_jacobian(prob, T0, TL, R, reproducer)
+            return stiffness_from(Jr, JT), damping_from(Jr, JT, central=False)
 
         if cold:
             Jr, JT = jacobians()
@@ -1584,4 +1614,4 @@ class CableSolver:
         self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL, "Jinv": Jinv}
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
                              "shooting", prob, nodes, stiffness, flipped=flip,
-                             damping_fn=damping if self.params.relative_drag else None)
+                             damping_fn=damping if self.params.relative_drag else None, coupling_fn=coupling)

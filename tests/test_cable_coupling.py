@@ -1,0 +1,81 @@
+"""The cable's derivatives for stiffness-aware coupling, and the vehicle's use of them.
+
+The damping C = d(end force)/d(end velocity) is checked against differences of whole solves (each
+solve converged to round-off, so the difference quotient is the derivative of the solver's answer,
+not of its internals); the one-sided `coupling` matrices against the central ones; the vehicle's
+linearised force against the wrench of the force it should apply.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tethersim import cable, vehicle
+
+TOP, CURRENT = (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)
+CASES = [((30.0, 0.0, 30.0), (0.3, 0.0, 0.0)), ((20.0, 5.0, 40.0), (0.5, -0.2, 0.1)), ((45.0, 0.0, 37.0), (0.3, 0.0, -0.3))]
+
+
+def solve(end, end_velocity, relative_drag=1):
+    return cable.CableSolver(cable.CableParams(relative_drag=relative_drag)).solve(TOP, end, CURRENT, 60.0,
+                                                                                 end_velocity=end_velocity)
+
+
+@pytest.mark.parametrize("end, v", CASES)
+def test_damping_is_the_derivative_of_the_solved_force_in_the_end_velocity(end, v):
+    sol = solve(end, v)
+    delta = 1e-5
+    fd = np.empty((3, 3))
+    for j in range(3):
+        dv = np.zeros(3)
+        dv[j] = delta
+        fd[:, j] = (solve(end, np.add(v, dv)).end_force - solve(end, np.subtract(v, dv)).end_force) / (2 * delta)
+    scale = np.abs(fd).max()
+    assert scale > 0.1                      # the drag of the moving end does matter (N s/m)
+    np.testing.assert_allclose(sol.damping, fd, atol=1e-4 * scale)
+
+
+@pytest.mark.parametrize("end, v", CASES)
+def test_one_sided_coupling_matrices_agree_with_the_central_ones(end, v):
+    sol = solve(end, v)
+    K, C = sol.coupling
+    np.testing.assert_allclose(K, sol.stiffness, atol=2e-3 * np.abs(sol.stiffness).max())
+    np.testing.assert_allclose(C, sol.damping, atol=5e-3 * np.abs(sol.damping).max())
+
+
+def test_without_relative_drag_the_damping_is_zero_and_the_velocities_change_nothing():
+    sol = solve(*CASES[0], relative_drag=0)
+    assert not sol.damping.any() and not sol.coupling[1].any()
+    np.testing.assert_array_equal(sol.end_force, solve(CASES[0][0], (0.0, 0.0, 0.0), relative_drag=0).end_force)
+
+
+def test_the_vehicle_applies_the_linearised_force_at_each_stage_tether_point():
+    params = vehicle.VehicleParams()
+    x = np.array([1.0, 2.0, 30.0, 0.1, -0.2, 0.3, 0.4, 0.1, -0.1, 0.05, 0.02, -0.03])
+    R = vehicle.rotation_matrix(*x[3:6])
+    p_t = x[0:3] + R @ params.r_t
+    omega = x[9:12]
+    v_t = R @ (x[6:9] + np.cross(omega, params.r_t))
+    rng = np.random.default_rng(7)
+    K, C = rng.normal(size=(3, 3)) * 50.0, rng.normal(size=(3, 3)) * 5.0
+    p_ref, v_ref = p_t - (0.1, -0.05, 0.2), v_t - (0.02, 0.01, -0.03)
+    F0 = np.array([1.0, -0.5, 2.0])
+    lin = vehicle.CableLinearisation(K.ravel(), C.ravel(), p_ref, v_ref)
+    expected_force = F0 + K @ (p_t - p_ref) + C @ (v_t - v_ref)
+    tau, current = np.zeros(6), np.array(CURRENT)
+    with_lin = vehicle.state_derivative(0.0, x, tau, F0, current, params, lin)
+    held = vehicle.state_derivative(0.0, x, tau, expected_force, current, params)
+    np.testing.assert_allclose(with_lin, held, rtol=1e-12, atol=1e-12)
+    # and with zero matrices the force is held exactly
+    zero = vehicle.CableLinearisation((0.0,) * 9, (0.0,) * 9, p_ref, v_ref)
+    assert zero.is_zero
+
+
+def test_a_stiff_linearisation_shortens_the_sub_step():
+    v = vehicle.Vehicle(vehicle.VehicleParams(), (0, 0, 30, 0, 0, 0))
+    md = v._model
+    soft = vehicle.CableLinearisation((1.0,) * 9, (0.0,) * 9, (0, 0, 30), (0, 0, 0))
+    taut = vehicle.CableLinearisation(np.diag([1.7e3, 1.0, 1.0]).ravel(), (0.0,) * 9, (0, 0, 30), (0, 0, 0))
+    assert soft.sub_step(md) > vehicle.DEFAULT_SUB_STEP          # no change for a slack cable
+    assert 0.02 < taut.sub_step(md) < vehicle.DEFAULT_SUB_STEP    # about 0.028 s on a taut 60 m cable
+    assert taut.sub_step(md) == pytest.approx(vehicle.COUPLING_RATE_DT / np.sqrt(md.mobility * 1.7e3), rel=1e-3)
