@@ -137,6 +137,26 @@ def main(argv=None):
                 samples.append(time.perf_counter_ns() - start)
             iterations = cable.getReal([cvr["solver_iterations"]])[0]
             results.append((f"UmbilicalCable doStep ({label}; {iterations:.0f} it.)", _median_us(samples)))
+        # The stiffness-aware coupling: the 18 derivative outputs read after each step (one-sided
+        # differences, computed only when read), without and with relative drag of a moving end.
+        coupling_vrs = [vr for name, vr in cvr.items() if name.startswith(("end_stiffness_", "end_damping_"))]
+        for label, end_vx in (("+ reading K, C; 0.1 m/s, end at rest", 0.0),
+                              ("relative drag, end at 0.3 m/s; + reading K, C", 0.3)):
+            cable.setReal([cvr["current_x"], cvr["end_vx"]], [0.1, end_vx])
+            cable.doStep(0.0, 0.05)
+            samples = []
+            for k in range(n):
+                cable.setReal([cvr["end_x"]], [30.0 + 1e-3 * (k % 2)])
+                start = time.perf_counter_ns()
+                cable.doStep(k * 0.05, 0.05)
+                cable.getReal(coupling_vrs)
+                samples.append(time.perf_counter_ns() - start)
+            results.append((f"UmbilicalCable doStep ({label})", _median_us(samples)))
+        cable.setReal([cvr["end_vx"]], [0.0])
+        # the vehicle with a taut cable's stiffness applied in its RK4 stages (sub-step 0.05 -> ~0.028 s)
+        vehicle.setReal([vvr["cable_stiffness_xx"], vvr["cable_stiffness_zz"]], [-1.7e3, -1.0])
+        results.append(("UnderwaterVehicle doStep (h 0.05 s, taut cable stiffness applied)",
+                        _median_us(_time_calls(lambda k: vehicle.doStep(k * 0.05, 0.05), n))))
 
         # The same work on the cores alone: the difference is the cost of FMI + pythonfmu + the wrapper.
         core_vehicle = vehicle_core.Vehicle()
