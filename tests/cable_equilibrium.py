@@ -19,17 +19,17 @@ From the shape r_i (``sol.shape(n)``, top -> end) only:
 
 A fold (the tension vanishes and the tangent reverses, e.g. a slack vertical span with the current
 along it) is a kink of r(s) that no difference stencil may straddle: where consecutive chords turn
-by more than 90 degrees the points are split into pieces, each differentiated on its own, and the
-gap of two intervals around the kink is integrated by the trapezoid rule on its nominal length
-2 L/(n - 1) (with the load at the pieces' end points). The drag law is even in t (f(-t) = f(t)), so
-the integrand stays continuous across the fold and the gap's error is O(h^2) of a jump in slope.
-Runs of fewer than 5 points between kinks (a bend the solver's steps do not resolve) join the gap,
-with the load of each of their intervals from its chord direction; there the check is only as good
-as that (its Richardson estimate says so).
+by more than 90 degrees the points are split into pieces, each differentiated on its own, and each
+interval of the gap around the kink (two intervals) by the trapezoid rule on its nominal length
+L/(n - 1), with the load at a piece's end point taken from the piece and elsewhere from the
+interval's chord direction. The drag law is even in t (f(-t) = f(t)), so the integrand stays
+continuous across the fold. Runs of fewer than 5 points between kinks (a bend the solver's steps do
+not resolve) join the gap; there the check is only as good as that (its Richardson estimate says so).
 
 Checked (:func:`equilibrium_residuals`), all three exact for the continuous model:
 
-* force balance of the cable:  -end_force - top_force + int f ds = 0  (weight w L e_z + drag);
+* force balance of the cable:  -end_force - top_force + int f ds = 0  (int w e_z ds, = w L e_z by the
+  length check below, plus the drag);
 * moment balance about the top: r_L x (-end_force) + int r x f ds = 0 (the top force acts at r_0);
 * unstretched length of the shape: int ds = L.
 
@@ -175,3 +175,56 @@ def equilibrium_residuals(sol, params, current, n_points=2001):
     errors = {k: float(np.linalg.norm(np.asarray(c) - np.asarray(f))) / 15.0 / s
               for k, f, c, s in zip(keys, fine, coarse, norms)}
     return residuals, errors, {"min_tension": float(T.min())}
+
+
+# ---------------------------------------------------------------------------------------------
+# Energy: a cable between a fixed top and a moving end, in still water, is passive
+# ---------------------------------------------------------------------------------------------
+def end_work_and_potential(time, positions, velocities, end_forces, top=(0.0, 0.0, 0.0), params=None):
+    """Work done by the vehicle on a cable and the least potential energy the cable can have.
+
+    Without current and with the top end fixed, nothing but the vehicle puts energy into the cable
+    (weight and elasticity are conservative, drag and internal damping dissipate, the fixed top does no
+    work). Its potential energy with the end at r is at least E_min(r), that of the static equilibrium
+    (a stable equilibrium of a tension-only cable minimises gravity + strain energy for fixed ends),
+    which the quasi-static core gives through its end force: E_min(b) - E_min(a) = -int_a^b F_qs(r) . dr.
+    A cable that starts at rest in its equilibrium therefore obeys, for every t,
+
+        W(t) = -int_0^t F_end . v_end dt  >=  dE_min(t) = -int_{r(0)}^{r(t)} F_qs . dr
+
+    (W - dE_min = kinetic energy + energy dissipated + strain/potential energy above the minimum), with
+    equality for the quasi-static cable without drag. From samples (trapezoid on both sides) the two
+    quadratures differ even for a conservative cable; that difference is bounded by the returned
+    ``quadrature`` allowance sum_k |F_k+1/2| |dr_k - h_k v_k+1/2| + h_k |dF_k| |dv_k| / 4.
+
+    time (n,) [s]; positions, velocities (n, 3) [m, m/s] of the vehicle end (NED); end_forces (n, 3) [N]
+    force of the cable ON the vehicle; top [m]; params: CableParams of the quasi-static core (default
+    CableParams()). Returns (W, dE_min, path, quadrature), each (n,): path(t) = int |F_qs| |dr| [J], the
+    scale of an error of the static force (a discretised cable whose static force is off by a fraction
+    e of F_qs has its E_min off by at most e path(t)).
+    """
+    from tethersim.cable import CableParams, CableSolver
+
+    t = np.asarray(time, float)
+    r = np.asarray(positions, float)
+    v = np.asarray(velocities, float)
+    F = np.asarray(end_forces, float)
+    solver = CableSolver(CableParams() if params is None else params)
+    Fq = np.array([solver.solve(top, ri).end_force for ri in r])
+    h = np.diff(t)
+    dr = np.diff(r, axis=0)
+    power = -np.einsum("ij,ij->i", F, v)
+    Fq_mid = 0.5 * (Fq[1:] + Fq[:-1])
+    F_mid = 0.5 * (F[1:] + F[:-1])
+    v_mid = 0.5 * (v[1:] + v[:-1])
+
+    def cumulative(x):
+        return np.concatenate([[0.0], np.cumsum(x)])
+
+    W = cumulative(0.5 * h * (power[1:] + power[:-1]))
+    dE = cumulative(-np.einsum("ij,ij->i", Fq_mid, dr))
+    path = cumulative(np.linalg.norm(Fq_mid, axis=1) * np.linalg.norm(dr, axis=1))
+    quadrature = cumulative(np.linalg.norm(F_mid, axis=1) * np.linalg.norm(dr - h[:, None] * v_mid, axis=1)
+                            + 0.25 * h * np.linalg.norm(np.diff(F, axis=0), axis=1)
+                            * np.linalg.norm(np.diff(v, axis=0), axis=1))
+    return W, dE, path, quadrature

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cable_equilibrium import end_work_and_potential
 from tethersim.cable import CableSolver
 from test_master_system import systems_with_built_fmus
 from tethersim.master import RunSettings, Simulation, read_system
@@ -37,7 +38,13 @@ def with_cable(system, fmu: Path):
 
 #: Communication step of these runs [s] (fixed here, not the system default): 100 steps in 5 s.
 STEP = 0.05
-RECORD = ("vehicle.x", "vehicle.z", "cable.end_force_x", "cable.end_force_z", "cable.end_tension")
+#: What the energy check needs: the vehicle end's path and the force on it.
+ENERGY_RECORD = ("vehicle.tether_x", "vehicle.tether_y", "vehicle.tether_z", "vehicle.tether_vx", "vehicle.tether_vy",
+                 "vehicle.tether_vz", "cable.end_force_x", "cable.end_force_y", "cable.end_force_z")
+RECORD = ("vehicle.x", "vehicle.z", "cable.end_tension") + ENERGY_RECORD
+#: Relative error of the lumped-mass cable's static end force at 50 segments (issue 7; measured 0.26 % for
+#: the standard geometry, tests/test_lumped.py's convergence table).
+STATIC_TOLERANCE = 0.01
 
 
 def run(system, out: Path, **overrides):
@@ -49,7 +56,27 @@ def run(system, out: Path, **overrides):
     return {n: data[:, i] for i, n in enumerate(header)}
 
 
+def passivity_margin(run, static_error):
+    """min over the run of W(t) - dE_min(t) + static_error path(t) + quadrature(t) (see
+    cable_equilibrium.end_work_and_potential): >= 0 for a passive cable. static_error: the relative error
+    of the cable's static force against the quasi-static core (its E_min is off by at most that times
+    path). Returns (margin [J], W(end) [J], dE_min(end) [J])."""
+    vec = lambda name: np.stack([run[f"{name}_{c}"] for c in "xyz"], axis=1)  # noqa: E731
+    W, dE, path, quadrature = end_work_and_potential(run["time"], vec("vehicle.tether"),
+                                                     np.stack([run[f"vehicle.tether_v{c}"] for c in "xyz"], axis=1),
+                                                     vec("cable.end_force"))
+    return float(np.min(W - dE + static_error * path + quadrature)), float(W[-1]), float(dE[-1])
+
+
 def test_lumped_cable_stands_in_for_the_quasi_static_cable_in_the_master(models, tmp_path, monkeypatch, capfd):
+    """The surge manoeuvre (5 s, no current) with either cable. Checked against physics: at rest both
+    give the static force (within the lumped model's discretisation, STATIC_TOLERANCE), and both are
+    passive: the work the vehicle does on the cable is at least the rise of its least potential energy
+    (cable_equilibrium.end_work_and_potential; measured: lumped W = 3.07 J against dE_min = 1.00 J, the
+    2.07 J of drag and kinetic energy; quasi-static W = dE_min = 0.61 J to 7e-5 J). A dynamic cable whose
+    force had the wrong sign in x and y, or whose end moved in the wrong frame, gives back energy it
+    never got (replayed through tethersim.lumped: margins -1.3 J and -5.3 J). The figures of the
+    comparison (position and tension differences) are benchmarks/bench_lumped.py's: no bound holds them."""
     monkeypatch.chdir(tmp_path)   # design.md section 5: nothing may come from the source folder
     system = read_system(models / "TetheredVehicle.ssd")
     qs = run(system, tmp_path / "qs.csv")
@@ -59,16 +86,16 @@ def test_lumped_cable_stands_in_for_the_quasi_static_cable_in_the_master(models,
     # static start: the same force at t0. The standard geometry (vehicle right below the top, 60 m of
     # cable over a 30 m drop) hangs in a U; measured with the core: 8.9 % off at 20 segments, 0.26 % at
     # the default 50.
-    f_qs = np.array([qs["cable.end_force_x"][0], qs["cable.end_force_z"][0]])
-    f_dyn = np.array([dyn["cable.end_force_x"][0], dyn["cable.end_force_z"][0]])
-    assert np.linalg.norm(f_dyn - f_qs) <= 0.01 * np.linalg.norm(f_qs)
-    dx = np.max(np.abs(dyn["vehicle.x"] - qs["vehicle.x"]))
-    peak = dyn["cable.end_tension"].max(), qs["cable.end_tension"].max()
+    f_qs = np.array([qs[f"cable.end_force_{c}"][0] for c in "xyz"])
+    f_dyn = np.array([dyn[f"cable.end_force_{c}"][0] for c in "xyz"])
+    assert np.linalg.norm(f_dyn - f_qs) <= STATIC_TOLERANCE * np.linalg.norm(f_qs)
     assert np.all(np.isfinite(dyn["cable.end_tension"]))
+    margin_qs, *energy_qs = passivity_margin(qs, 0.0)
+    margin_dyn, *energy_dyn = passivity_margin(dyn, STATIC_TOLERANCE)
+    assert margin_qs >= 0.0, (margin_qs, energy_qs)
+    assert margin_dyn >= 0.0, (margin_dyn, energy_dyn)
     out, err = capfd.readouterr()
     assert "MoorDyn" not in out and "MoorDyn" not in err   # its console output goes to the FMI logger
-    print(f"\nsurge 5 s, no current: max |x_lumped - x_quasi-static| = {dx:.2e} m; peak end tension "
-          f"lumped {peak[0]:.3f} N vs quasi-static {peak[1]:.3f} N")   # shown when the test fails
 
 
 def test_fmu_state_gives_identical_continuation(models, tmp_path, monkeypatch):
@@ -119,11 +146,13 @@ def test_fmu_state_gives_identical_continuation(models, tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_heave_manoeuvre_quasi_static_against_lumped_mass(models, tmp_path, monkeypatch):
     """The study's comparison: the heave manoeuvre (models/manoeuvres/heave.csv, 30 N down), 60 s, no
-    current, the same system with the quasi-static and with the lumped-mass cable (50 segments).
-    Reported, not asserted beyond sanity: the numbers go into issue 7."""
+    current, the same system with the quasi-static and with the lumped-mass cable (50 segments). Both
+    passive (see the surge test; measured: the vehicle sinks from 30 m to 48 m, quasi-static W = dE_min =
+    -18.71 J, lumped W = -12.41 J against dE_min = -18.96 J: 6.55 J dissipated). The figures for issue 7
+    are benchmarks/bench_lumped.py's."""
     monkeypatch.chdir(tmp_path)
     system = read_system(models / "TetheredVehicle.ssd")
-    record = ("vehicle.z", "vehicle.w", "cable.end_tension", "cable.top_tension")
+    record = ("vehicle.z", "vehicle.w", "cable.end_tension", "cable.top_tension") + ENERGY_RECORD
     out = {}
     for name, sys_ in (("quasi-static", system), ("lumped", with_cable(system, models / "LumpedMassCable.fmu"))):
         settings = RunSettings(stop_time=60.0, output=tmp_path / f"{name}.csv", record=record,
@@ -133,13 +162,11 @@ def test_heave_manoeuvre_quasi_static_against_lumped_mass(models, tmp_path, monk
         header, data = read_csv(result.csv_path)
         out[name] = {n: data[:, i] for i, n in enumerate(header)}
     qs, lm = out["quasi-static"], out["lumped"]
-    dz = np.abs(lm["vehicle.z"] - qs["vehicle.z"])
-    summary = (f"\nheave 60 s: vehicle z at 60 s quasi-static {qs['vehicle.z'][-1]:.3f} m, lumped "
-               f"{lm['vehicle.z'][-1]:.3f} m, max |dz| {dz.max():.3f} m; peak end tension quasi-static "
-               f"{qs['cable.end_tension'].max():.3f} N, lumped {lm['cable.end_tension'].max():.3f} N; peak top "
-               f"tension {qs['cable.top_tension'].max():.3f} vs {lm['cable.top_tension'].max():.3f} N")
-    print(summary)
     assert np.all(np.isfinite(lm["cable.end_tension"]))
+    margin_qs, *energy_qs = passivity_margin(qs, 0.0)
+    margin_lm, *energy_lm = passivity_margin(lm, STATIC_TOLERANCE)
+    assert margin_qs >= 0.0, (margin_qs, energy_qs)
+    assert margin_lm >= 0.0, (margin_lm, energy_lm)
 
 
 class Instance:
