@@ -86,11 +86,13 @@ Cost of a warm solve after a 1 cm move (benchmarks/bench_cable.py): the predicti
 steps costs ~17 us; the iteration itself runs on plain float tuples (numpy's ~1 us per call on
 3-vectors would be most of the time), so the Python part is a few tens of microseconds.
 
-Known gap: cables that fold in the current, where shooting is badly conditioned or the static
-branch ends (a vehicle moving downstream until its end tension nears zero), can end in
-``CableConvergenceError`` (never in a force): very slack spans (span/L below about 0.25) in
-currents above about 0.6 m/s, and slack cables (span/L below about 0.5) in a current within
-about 30 degrees of the span line, which streams the slack into a downstream hairpin.
+Known gaps (README, tests/test_cable.py): cables that fold in the current, where shooting is badly
+conditioned or the static branch ends, can end in ``CableConvergenceError`` even after the
+collocation fallback: with normal drag c_n |V|^2 >= 0.3 w, slack spans (span/L < 0.5) and spans up
+to 0.9 L with the current within 50 degrees of the span line; in any current ends (nearly) together
+(span/L < 0.02). With relative drag the linear velocity profile streams slack cables into hairpins
+whose branch ends (the standard surge start past t = 2.9 s). Heavy slack cables with a tension
+minimum narrower than about 0.5 m are 6e-4 to 2e-3 off at the default step settings.
 
 Optional compiled kernel: the shooting integration (:func:`_integrate` without recording, which
 is nearly all the time of a solve with current) can run in a C port, ``tethersim/cable_kernel.c``,
