@@ -280,6 +280,10 @@ def test_an_internal_error_is_logged_with_traceback_and_refuses_later_steps(monk
 @pytest.mark.parametrize("script, inputs", [
     ("UnderwaterVehicle", {"tau_X": 5.0, "tau_N": 0.3, "current_y": 0.2}),
     ("UmbilicalCable", {"current_x": 0.05, "end_x": 30.5}),
+    # relative drag with both ends moving, and the stiffness-aware coupling's inputs and lazy outputs
+    ("UmbilicalCable", {"current_x": 0.3, "end_x": 30.5, "end_vx": 0.4, "end_vz": 0.1, "top_vx": 0.1}),
+    ("UnderwaterVehicle", {"tau_X": 5.0, "cable_force_x": 1.0, "cable_stiffness_xx": -50.0,
+                           "cable_stiffness_zx": 3.0, "cable_damping_zz": -2.0, "cable_ref_z": 29.0}),
 ])
 def test_state_round_trip_through_bytes_is_bitwise_and_can_be_reused(script, inputs):
     d = Driver(script)
