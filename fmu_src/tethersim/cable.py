@@ -321,10 +321,13 @@ class CableParams:
         model holds: u* = sqrt(|w| / c_n), c_n = 0.5 rho d Cd_n, where the drag from that motion equals
         the wet weight (inf without normal drag). Below it the weight and the current shape the cable and
         its motion is a correction; above it the motion decides the shape, which a cable with inertia
-        reaches only after a transient, and the linear velocity profile of relative_drag = 1 streams a
-        slack cable into hairpins whose quasi-static branch ends (measured: the standard surge start at
-        0.77 m/s, the heave start at about 0.25 m/s; 0.146 m/s for the default cable). There the
-        lumped-mass cable (LumpedMassCable) is the model."""
+        reaches only after a transient (0.146 m/s for the default cable). It is a scale, not a cliff
+        (benchmarks/bench_relative_vs_lumped.py, end moving with the top fixed, against the lumped-mass
+        cable): at v = u* the end force is 5-10 % off along the current and 11-25 % across or down with
+        relative drag (20-67 % without), growing about as v / u*; the linear profile of relative_drag =
+        1 streams a slack cable into hairpins whose quasi-static branch ends near 3-5 u* (the standard
+        surge stops at t = 2.9 s, end at 0.80 m/s; the heave at 1.4 s, 0.35 m/s). There the lumped-mass
+        cable (LumpedMassCable) is the model."""
         cn = 0.5 * self.rho_water * self.diameter * self.cd_normal
         return math.inf if cn == 0.0 else math.sqrt(abs(self.wet_weight) / cn)
 
