@@ -231,15 +231,14 @@ class UmbilicalCable(support.TethersimSlave):
                 f"(warned once per run)")
 
     def _fill_lazy_outputs(self):
-        """The stiffness and damping of the last solution (one-sided differences of the shooting map:
-        3 integrations, 6 with relative drag, so only when a host reads them)."""
+        """The stiffness and damping of the last solution (central differences of the shooting map:
+        6 integrations, 12 with relative drag, so only when a host reads them)."""
         sol = self._solution
         if sol is None:
             values = [math.nan] * len(self._coupling_names)
         else:
             try:
-                K, C = sol.coupling
-                values = K.ravel().tolist() + C.ravel().tolist()
+                values = sol.stiffness.ravel().tolist() + sol.damping.ravel().tolist()
             except core.CableError as exc:
                 values = [0.0] * len(self._coupling_names)
                 self.log_warning(f"end stiffness and damping not available ({exc}); published as 0: the force "

@@ -2,7 +2,7 @@
 
 The damping C = d(end force)/d(end velocity) is checked against differences of whole solves (each
 solve converged to round-off, so the difference quotient is the derivative of the solver's answer,
-not of its internals); the one-sided `coupling` matrices against the central ones; the vehicle's
+not of its internals); both matrices for independence of the warm-start history; the vehicle's
 linearised force against the wrench of the force it should apply.
 """
 from __future__ import annotations
@@ -35,17 +35,32 @@ def test_damping_is_the_derivative_of_the_solved_force_in_the_end_velocity(end, 
     np.testing.assert_allclose(sol.damping, fd, atol=1e-4 * scale)
 
 
-@pytest.mark.parametrize("end, v", CASES)
-def test_one_sided_coupling_matrices_agree_with_the_central_ones(end, v):
-    sol = solve(end, v)
-    K, C = sol.coupling
-    np.testing.assert_allclose(K, sol.stiffness, atol=2e-3 * np.abs(sol.stiffness).max())
-    np.testing.assert_allclose(C, sol.damping, atol=5e-3 * np.abs(sol.damping).max())
+@pytest.mark.parametrize("relative_drag", [0, 1])
+@pytest.mark.parametrize("case", [0, 2])
+def test_stiffness_and_damping_do_not_depend_on_the_warm_start_history(relative_drag, case):
+    # Two masters solve the same inputs after other histories; the forces agree to round-off (6e-14),
+    # and so must the derivatives they apply within a step. Measured: at most 2.7e-9 of the largest
+    # entry (STIFFNESS_FD_RELATIVE_STEP 1e-6; at the Newton Jacobian's 1e-7 it was 3.5e-9 where now
+    # 1.3e-10). Within one orientation: a history ending in the other one integrates another discrete
+    # map (forces 1e-6 apart, see cable.py).
+    end, v = np.array(CASES[case][0]), CASES[case][1]
+    first = cable.CableSolver(cable.CableParams(relative_drag=relative_drag))
+    cold = first.solve(TOP, end, CURRENT, 60.0, end_velocity=v)
+    solver = cable.CableSolver(cable.CableParams(relative_drag=relative_drag))
+    for moved in (end + (0.05, 0.0, 0.02), end - (0.03, 0.01, 0.0)):
+        solver.solve(TOP, moved, CURRENT, 60.0, end_velocity=v)
+    warm = solver.solve(TOP, end, CURRENT, 60.0, end_velocity=v)
+    assert warm.iterations < cold.iterations      # really another path to the same answer
+    assert first._warm["flip"] == solver._warm["flip"]
+    assert np.abs(cold.end_force - warm.end_force).max() < 1e-12
+    for a, b in ((cold.stiffness, warm.stiffness), (cold.damping, warm.damping)):
+        scale = max(np.abs(a).max(), 1e-300)
+        assert np.abs(a - b).max() <= 1e-8 * scale
 
 
 def test_without_relative_drag_the_damping_is_zero_and_the_velocities_change_nothing():
     sol = solve(*CASES[0], relative_drag=0)
-    assert not sol.damping.any() and not sol.coupling[1].any()
+    assert not sol.damping.any()
     np.testing.assert_array_equal(sol.end_force, solve(CASES[0][0], (0.0, 0.0, 0.0), relative_drag=0).end_force)
 
 

@@ -148,6 +148,15 @@ INEXTENSIBLE_TAUT_MARGIN = 1.0e-6
 PARALLEL_SPAN_FRACTION = 1.0e-12
 #: Forward finite-difference step of the shooting Jacobian, relative to |T(0)|.
 FD_RELATIVE_STEP = 1.0e-7
+#: Central finite-difference step of the Jacobians behind the stiffness and damping, relative to |T(0)|.
+#: The stiffness must not depend on the warm-start history beyond round-off (a co-simulation applies it
+#: within each step, and two masters that solve in another order must agree): the same inputs after
+#: another history give a T(0) that differs in the last bits, and the difference quotient amplifies the
+#: integration's round-off by 1/step. Measured: K after two histories 3.5e-9 apart at 1e-7, 1.3e-10 at
+#: 1e-6, while the truncation error stays below 1e-7 up to 1e-6 (against differences of whole solves).
+#: A history that ends in the other orientation gives another discrete map: forces then differ at the
+#: discretisation error (1e-6) and, with relative drag, K by up to 2e-3.
+STIFFNESS_FD_RELATIVE_STEP = 1.0e-6
 #: Tension floor [N] used only to keep divisions finite when |T| is exactly zero.
 TENSION_FLOOR = 1.0e-300
 #: Armijo constant and number of halvings of the backtracking line search.
@@ -204,7 +213,14 @@ CATENARY_MAX_LOG_STEP = 2.0
 CATENARY_MAX_ANGLE_STEP = 1.0
 #: The part of CableSolver._key that a warm start needs unchanged (parameters and settings).
 KEY_MODEL = slice(3, None)
+#: The stiffness and damping are taken at T(0) rounded to a power-of-two grid of about this fraction of
+#: |T(0)|: far below their own accuracy, far above the last bits in which two warm-start histories differ
+#: (their T(0) 6e-14 apart), so such histories give the same matrices to the bit; only a T(0) within
+#: those bits of a grid boundary (about 1 in 200 solves) differs, by the quotient's noise.
+LINEARISATION_QUANTUM = 1.0e-11
 #: Central finite-difference step [m/s] of the end velocity for the damping d(end_force)/d(end velocity).
+#: Not larger: with relative drag the step sequence moves with the velocity (the step that ends where |V|
+#: is smallest), and at 1e-5 m/s the damping is 2e-3 off differences of whole solves (1e-4 at 1e-6).
 VELOCITY_FD_STEP = 1.0e-6
 #: Step rule with a water velocity that varies along the cable (relative drag): over a step |V + s G| may
 #: change by this fraction of itself (h <= this |V| / |G|, but not below VELOCITY_STEP_FLOOR L), and a
@@ -893,7 +909,6 @@ class CableSolution:
     stiffness    (3, 3) [N/m] d(end_force)/d(end position), top end fixed; computed on first
                              access (closed form: analytic; shooting: finite-difference
                              Jacobian of the shooting map at the converged T(0)) and cached
-    coupling     (K, C): stiffness and damping by one-sided differences (half the work; the FMU's outputs)
     damping      (3, 3) [N s/m] d(end_force)/d(end velocity), top end and its velocity fixed:
                              the drag relative to the cable's motion (zero when relative_drag
                              = 0); computed on first access (central differences in the end
@@ -905,13 +920,13 @@ class CableSolution:
 
     __slots__ = ("_end_force", "_top_force", "end_tension", "top_tension", "residual", "iterations",
                  "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn",
-                 "_damping", "_damping_fn", "_coupling", "_coupling_fn")
+                 "_damping", "_damping_fn")
 
     #: the lazily computed attributes, the only ones that may be filled in after construction
-    _LAZY = frozenset(("_stiffness", "_damping", "_coupling", "_nodes"))
+    _LAZY = frozenset(("_stiffness", "_damping", "_nodes"))
 
     def __init__(self, start, T0, TL, total_drag, residual, iterations, method, prob, nodes, stiffness_fn,
-                 flipped=False, damping_fn=None, coupling_fn=None):
+                 flipped=False, damping_fn=None):
         # start (3 floats) [m]: where the integration began (the top, or the vehicle end if
         # flipped); T0, TL (3 floats each): tension at the start and at the far end of the
         # integration; nodes: the step nodes (s, T, r) of that integration, or a function
@@ -937,8 +952,6 @@ class CableSolution:
         init(self, "_stiffness_fn", stiffness_fn)
         init(self, "_damping", None)
         init(self, "_damping_fn", damping_fn)
-        init(self, "_coupling", None)
-        init(self, "_coupling_fn", coupling_fn)
 
     def __setattr__(self, name, value):
         # immutable once built; only the lazily computed stiffness and nodes may be filled in
@@ -961,20 +974,6 @@ class CableSolution:
         if self._damping is None:
             self._damping = _read_only_array(np.zeros((3, 3)) if self._damping_fn is None else self._damping_fn())
         return self._damping
-
-    @property
-    def coupling(self):
-        """(K, C): the stiffness and the damping by one-sided differences (3 + 3 integrations instead of
-        6 + 6; within about 1e-6 of them, 1e-4 where the step rule switches near s = L), for a co-simulation
-        that applies them within its next step. Closed form: the analytic stiffness and zero damping."""
-        if self._coupling is None:
-            if self._coupling_fn is None:
-                value = (self.stiffness, self.damping)
-            else:
-                K, C = self._coupling_fn()
-                value = (_read_only_array(K), _read_only_array(C))
-            self._coupling = value
-        return self._coupling
 
     def _profile(self, n_points):
         n_points = int(n_points)
@@ -1169,7 +1168,7 @@ class CableSolver:
         Dx, Dy, Dz = prob.D
         return (Tx, Ty, Tz), (rx - Dx, ry - Dy, rz - Dz)
 
-    def _fd_jacobian(self, prob, T0, TL, R, reproducer, central=False):
+    def _fd_jacobian(self, prob, T0, TL, R, reproducer, central=False, relative_step=None):
         """Finite-difference Jacobians d r(L)/d T(0) and d T(L)/d T(0) (3x3, rows).
 
         Forward differences (3 integrations) drive the Newton iteration. The stiffness uses
@@ -1177,7 +1176,8 @@ class CableSolver:
         turning-based step lengths switch rules near s = L), and a one-sided difference can pick
         up a one-sided derivative that differs by ~1e-4 relative.
         """
-        delta = FD_RELATIVE_STEP * max(_norm(T0), abs(prob.w) * prob.L)
+        step = FD_RELATIVE_STEP if relative_step is None else relative_step
+        delta = step * max(_norm(T0), abs(prob.w) * prob.L)
         columns_r, columns_T = [], []
         for j in range(3):
             Tp = list(T0)
@@ -1550,10 +1550,17 @@ class CableSolver:
             return record
 
         cache = {}
+        # the derivatives are taken at T(0) rounded to LINEARISATION_QUANTUM (a power-of-two grid): two
+        # histories that converged to the same T(0) but for the last bits then difference the very same
+        # integrations, and the stiffness is the same to the bit, not only to the quotient's noise
+        scale = max(_norm(T0), abs(prob.w) * prob.L)
+        quantum = 2.0 ** math.floor(math.log2(LINEARISATION_QUANTUM * scale))
+        T0q = tuple(round(c / quantum) * quantum for c in T0)
 
         def jacobians():
             if "J" not in cache:
-                cache["J"] = self._fd_jacobian(prob, T0, TL, R, reproducer, central=True)
+                cache["J"] = self._fd_jacobian(prob, T0q, TL, R, reproducer, central=True,
+                                               relative_step=STIFFNESS_FD_RELATIVE_STEP)
             return cache["J"]
 
         def stiffness_from(Jr, JT):
@@ -1563,7 +1570,7 @@ class CableSolver:
             Jr_inv = np.array(self._invert(Jr, T0, reproducer))
             return -Jr_inv if flip else -(np.array(JT) @ Jr_inv)
 
-        def damping_from(Jr, JT, central):
+        def damping_from(Jr, JT):
             # The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from the
             # vehicle end, V by -dv and G by +dv/L. At fixed end position T(0) follows through
             # r(L) = D: dT(0)/dv = -(dr(L)/dT(0))^-1 dR/dv|T(0), and the end force is -T(L) (from the
@@ -1577,30 +1584,22 @@ class CableSolver:
                 e = [0.0, 0.0, 0.0]
                 e[j] = delta
                 moved = []
-                for sign in ((1.0, -1.0) if central else (1.0,)):
+                for sign in (1.0, -1.0):
                     dv = _scale(sign, e)
                     if flip:
                         varied = prob.replaced(V=_sub(prob.V, dv), G=_add_scaled(prob.G, 1.0 / prob.L, dv))
                     else:
                         varied = prob.replaced(G=_add_scaled(prob.G, -1.0 / prob.L, dv))
-                    moved.append(self._evaluate(varied, T0, reproducer))
-                (TLp, Rp), (TLm, Rm) = moved if central else (moved[0], (TL, R))
-                width = 2.0 * delta if central else delta
+                    moved.append(self._evaluate(varied, T0q, reproducer))
+                (TLp, Rp), (TLm, Rm) = moved
+                width = 2.0 * delta
                 dTL[:, j] = [(a - b) / width for a, b in zip(TLp, TLm)]
                 dR[:, j] = [(a - b) / width for a, b in zip(Rp, Rm)]
             dT0 = -Jr_inv @ dR
             return dT0 if flip else -(np.array(JT) @ dT0 + dTL)
 
         def damping():
-            return damping_from(*jacobians(), central=True)
-
-        def coupling():
-            # forward differences: 3 integrations for K, 3 more for C with relative drag
-            if cold:  # the central Jacobians exist already
-                Jr, JT = jacobians()
-                return stiffness(), damping_from(Jr, JT, central=False)
-            Jr, JT = self._fd_jacobian(prob, T0, TL, R, reproducer)
-            return stiffness_from(Jr, JT), damping_from(Jr, JT, central=False)
+            return damping_from(*jacobians())
 
         if cold:
             Jr, JT = jacobians()
@@ -1619,4 +1618,4 @@ class CableSolver:
         self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL, "Jinv": Jinv}
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
                              "shooting", prob, nodes, stiffness, flipped=flip,
-                             damping_fn=damping if self.params.relative_drag else None, coupling_fn=coupling)
+                             damping_fn=damping if self.params.relative_drag else None)
