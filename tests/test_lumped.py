@@ -6,6 +6,7 @@ and under very slow motion the lumped-mass line must reproduce it (issue 7: <= 1
 under fast motion it must differ (the point of a dynamic cable).
 """
 
+import gc
 import math
 import pickle
 import sys
@@ -533,11 +534,18 @@ def test_moordyn_calls_give_back_the_references_to_none_they_lose():
     try:
         cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), length=59.99)   # every call used once (first use probes)
         cable.set_state(cable.get_state())
-        before = sys.getrefcount(None)
-        for k in range(200):
-            cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), length=59.99 - 0.001 * k)
-            cable.set_state(cable.get_state())
-        after = sys.getrefcount(None)
+        # the collector must not run inside the count: freeing unrelated garbage that holds None
+        # lowers the count too (seen: 59 fewer after 200 steps with nothing lost by moordyn)
+        gc.collect()
+        gc.disable()
+        try:
+            before = sys.getrefcount(None)
+            for k in range(200):
+                cable.step(0.05, TOP, END, (0.0, 0.0, 0.0), length=59.99 - 0.001 * k)
+                cable.set_state(cable.get_state())
+            after = sys.getrefcount(None)
+        finally:
+            gc.enable()
     finally:
         cable.close()
     assert after >= before
