@@ -214,10 +214,12 @@ CATENARY_MAX_ANGLE_STEP = 1.0
 #: The part of CableSolver._key that a warm start needs unchanged (parameters and settings).
 KEY_MODEL = slice(3, None)
 #: The stiffness and damping are taken at T(0) rounded to a power-of-two grid of about this fraction of
-#: |T(0)|: far below their own accuracy, far above the last bits in which two warm-start histories differ
-#: (their T(0) 6e-14 apart), so such histories give the same matrices to the bit; only a T(0) within
-#: those bits of a grid boundary (about 1 in 200 solves) differs, by the quotient's noise.
-LINEARISATION_QUANTUM = 1.0e-11
+#: |T(0)|: far below their own accuracy (7e-9 to 9e-8 against differences of whole solves), far above
+#: the last bits in which two warm-start histories differ (their T(0) 6e-14 apart), so such histories
+#: give the same matrices to the bit; only a T(0) within those bits of a grid boundary differs, by the
+#: quotient's noise (1e-10 of K). At 1e-11 that happened about once in 200 solves and left libcosim's
+#: run of the 60 s surge 2.1e-9 from ours; at 1e-9 (once in 2e4 solves) 2.9e-13.
+LINEARISATION_QUANTUM = 1.0e-9
 #: Central finite-difference step [m/s] of the end velocity for the damping d(end_force)/d(end velocity).
 #: Not larger: with relative drag the step sequence moves with the velocity (the step that ends where |V|
 #: is smallest), and at 1e-5 m/s the damping is 2e-3 off differences of whole solves (1e-4 at 1e-6).
