@@ -3,7 +3,9 @@
 A thin wrapper: it registers the interface of design.md section 2, every vehicle parameter under its
 flat name (core defaults as start values), the initial state x0 .. r0 and sub_step, and calls the core
 (tethersim/vehicle.py). doStep advances the vehicle over the communication step with the inputs held
-(RK4 sub-steps inside the core). Its outputs do not depend directly on any input.
+(RK4 sub-steps inside the core). Its outputs do not depend directly on any input. With the optional
+coupling inputs (cable_stiffness_<ij>, cable_damping_<ij>, cable_ref_*: the cable's derivatives and the
+point they belong to) the cable force follows the tether point within the step instead of being held.
 
 Bundling: the build (tethersim/fmubuild.py) stores this script as `<unique name>.py` in the FMU's
 resources and the core and the shared FMI plumbing (tethersim/fmuslave.py) beside it as

@@ -26,6 +26,11 @@ numbers refer to that edition):
               (W = m g, B = rho g V; equal to Fossen's eq. for g(eta) in ch. 4, written with vectors)
     tau_cable = [ R^T F^n ; r_t x (R^T F^n) ]                F^n = force of the cable ON the vehicle, NED
 
+Stiffness-aware coupling (CableLinearisation): instead of a force held over the communication step, F^n may
+be given with its derivatives, F^n(p_t, v_t) = F + K (p_t - p_ref) + C (v_t - v_ref), evaluated at every RK4
+stage's tether point p_t = p + R r_t and velocity v_t = R (v + omega x r_t); the sub-step is then shortened to
+what K and C demand (COUPLING_RATE_DT).
+
 State. The integrated state is x = [eta, nu] (absolute nu, as the contract and the FMU outputs need). Its
 derivative follows from the relative equations because v_c is constant in {n}:
 
