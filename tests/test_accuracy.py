@@ -4,7 +4,7 @@ The surge-with-cable manoeuvre of models/TetheredVehicle.ssd, run by the master 
 communication steps h, against tests/monolithic_reference.py (the same cores as one ODE system, RK4
 with the cable solved in every stage). The master holds the thrust table over a step (first order in
 h); the cable force follows the tether point within the step through the cable's stiffness and damping
-(stiffness-aware coupling, second order), or is held (first order) in the system without those
+(stiffness-aware coupling, third order), or is held (first order) in the system without those
 connections. Measured (benchmarks/bench_accuracy.py, 60 s,
 reference dt = 0.01 s): max error 5.4e-2, 2.7e-2, 1.3e-2, 5.3e-3, 2.6e-3 m for h = 0.2, 0.1, 0.05, 0.02,
 0.01 s over 42.8 m travelled; observed order 1.00 +- 0.01. Two first-order parts (bench_accuracy.py
@@ -29,8 +29,9 @@ pytestmark = pytest.mark.integration
 ERROR_BUDGET = 0.01
 #: "Roughly first order": the observed order between consecutive steps within these bounds.
 ORDER_RANGE = (0.8, 1.25)
-#: The same for second order (the coupling error with the cable's stiffness applied within the step).
-SECOND_ORDER_RANGE = (1.7, 2.4)
+#: The same for third order (the coupling error with the cable's stiffness and its secant applied within
+#: the step).
+THIRD_ORDER_RANGE = (2.6, 3.5)
 #: RK4 step of the reference [s]: at dt = 0.05 s it is within 1.1e-6 m of dt = 0.01 s after the 60 s
 #: manoeuvre (measured), three orders of magnitude below the co-simulation errors tested here.
 REFERENCE_STEP = 0.05
@@ -93,13 +94,14 @@ def test_default_step_error_below_one_percent_and_first_order(models, tmp_path):
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-def test_coupling_error_alone_first_order_held_second_order_with_stiffness(models, tmp_path, algorithm):
+def test_coupling_error_alone_first_order_held_third_order_with_stiffness(models, tmp_path, algorithm):
     # Against a reference whose thrust is held over each step as the master holds the table input, what
     # is left is the coupling error. Holding the cable force over the step (the system without the
     # stiffness-aware connections) is first order: measured over 10 s, Gauss-Seidel 1.36e-3, 6.9e-4,
     # 3.4e-4 m and Jacobi 4.1e-3, 2.1e-3, 1.0e-3 m for h = 0.2, 0.1, 0.05 s. With the cable's stiffness
-    # and damping applied in every RK4 stage (the standard system) it is second order: Gauss-Seidel
-    # 1.5e-5, 3.7e-6, 9.3e-7 m; Jacobi 1.0e-4, 2.6e-5, 6.5e-6 m.
+    # and damping applied in every RK4 stage (the standard system) it was second order (Gauss-Seidel
+    # 1.5e-5, 3.7e-6, 9.3e-7 m); with the stiffness's secant along the path it is third order:
+    # Gauss-Seidel 3.5e-7, 4.1e-8, 5.1e-9 m; Jacobi 3.6e-6, 4.2e-7, 5.2e-8 m.
     ssd = models / "TetheredVehicle.ssd"
     problem = mono.problem_from_system(ssd, Simulation(read_system(ssd)).tables[0].source)
     held_force = mono.held_force_system(ssd, models)
@@ -114,7 +116,7 @@ def test_coupling_error_alone_first_order_held_second_order_with_stiffness(model
     check_orders(held_errors)
     steps = (0.2, 0.1, 0.05)
     orders = mono.observed_orders(steps, [coupled_errors[h].max_error for h in steps])
-    assert all(SECOND_ORDER_RANGE[0] < q < SECOND_ORDER_RANGE[1] for q in orders), orders
+    assert all(THIRD_ORDER_RANGE[0] < q < THIRD_ORDER_RANGE[1] for q in orders), orders
     for h in steps:   # and far smaller at every step
         assert coupled_errors[h].max_error < 0.05 * held_errors[h].max_error, (h, coupled_errors[h], held_errors[h])
 

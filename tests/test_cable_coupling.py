@@ -94,3 +94,49 @@ def test_a_stiff_linearisation_shortens_the_sub_step():
     assert soft.sub_step(md) > vehicle.DEFAULT_SUB_STEP          # no change for a slack cable
     assert 0.02 < taut.sub_step(md) < vehicle.DEFAULT_SUB_STEP    # about 0.028 s on a taut 60 m cable
     assert taut.sub_step(md) == pytest.approx(vehicle.COUPLING_RATE_DT / np.sqrt(md.mobility * 1.7e3), rel=1e-3)
+
+
+def test_the_secant_of_two_linearisations_gives_a_quadratic_force_field_exactly():
+    # F(p) = F0 + K0 d + 1/2 a d_x^2 e_x (d = p - p0): K(p) = K0 + a d_x e_x e_x^T, so the secant of K between
+    # two references along x is exact, and so is the model force anywhere on that line.
+    params = vehicle.VehicleParams()
+    a, F0 = 300.0, np.array([0.5, 0.0, 1.0])
+    K0 = np.array([[-40.0, 0.0, 5.0], [0.0, -10.0, 0.0], [2.0, 0.0, -30.0]])
+    p0 = np.array([10.0, 0.0, 30.0])
+
+    def force(p):
+        d = p - p0
+        return F0 + K0 @ d + 0.5 * a * d[0] ** 2 * np.array([1.0, 0.0, 0.0])
+
+    def stiffness(p):
+        return K0 + a * (p - p0)[0] * np.outer([1.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+
+    previous_ref, ref = p0 + (0.02, 0.0, 0.0), p0 + (0.05, 0.0, 0.0)
+    n = np.linalg.norm(ref - previous_ref)
+    secant = (tuple(((stiffness(ref) - stiffness(previous_ref)) / n).ravel()), tuple((ref - previous_ref) / n))
+    lin = vehicle.CableLinearisation(stiffness(ref).ravel(), (0.0,) * 9, ref, (0.0, 0.0, 0.0), secant)
+    x = np.zeros(12)
+    x[0:3] = p0 + (0.11, 0.0, 0.0) - params.r_t          # level attitude: tether point p0 + 0.11 e_x, at rest
+    with_model = vehicle.state_derivative(0.0, x, np.zeros(6), force(ref), np.zeros(3), params, lin)
+    exact = vehicle.state_derivative(0.0, x, np.zeros(6), force(x[0:3] + params.r_t), np.zeros(3), params)
+    np.testing.assert_allclose(with_model, exact, rtol=1e-12, atol=1e-12)
+
+
+def test_the_vehicle_takes_the_secant_from_its_last_step_and_keeps_it_in_its_state():
+    def lin(k):
+        K = np.diag([-100.0 - 50.0 * k, -1.0, -20.0]).ravel()
+        return vehicle.CableLinearisation(K, (0.0,) * 9, (0.01 * k, 0.0, 30.0), (0.0, 0.0, 0.0))
+
+    v = vehicle.Vehicle(vehicle.VehicleParams(), (0.0, 0.0, 30.0, 0.0, 0.0, 0.0))
+    v.step(0.0, 0.1, (10, 0, 0, 0, 0, 0), (1.0, 0.0, 0.5), (0.3, 0.0, 0.0), lin(0))
+    saved = v.get_state()
+    v.step(0.1, 0.1, (10, 0, 0, 0, 0, 0), (1.0, 0.0, 0.5), (0.3, 0.0, 0.0), lin(1))
+    after_secant = v.x
+    restored = vehicle.Vehicle()
+    restored.set_state(saved)
+    restored.step(0.1, 0.1, (10, 0, 0, 0, 0, 0), (1.0, 0.0, 0.5), (0.3, 0.0, 0.0), lin(1))
+    np.testing.assert_array_equal(restored.x, after_secant)     # the secant came back with the state
+    fresh = vehicle.Vehicle()
+    fresh.set_state({**saved, "previous_linearisation": None})
+    fresh.step(0.1, 0.1, (10, 0, 0, 0, 0, 0), (1.0, 0.0, 0.5), (0.3, 0.0, 0.0), lin(1))
+    assert np.abs(fresh.x - after_secant).max() > 0.0             # and it made a difference

@@ -5,8 +5,9 @@ The case is tests/monolithic_reference.py's snap (40 N surge from rest, 60 m cab
 coupling: the expectations come from it, not from a co-simulation. Measured
 (benchmarks/bench_snap.py; reference peak 60.070 N at 57.61 s at dt = 0.01 s, 60.065 N on the 0.1 s
 grid): held force, Gauss-Seidel +5.70 % (h = 0.1 s) and +12.8 % (0.2 s), Jacobi +24 % and +261 %
-(diverging); stiffness-aware, Gauss-Seidel +0.33 % and +1.33 %, path within 0.8 mm and 2.9 mm;
-Jacobi +2.4 % and +10.4 % (path 5.2 mm, 1.9 cm).
+(diverging); stiffness-aware with the secant, Gauss-Seidel +0.040 % and +0.34 %, path within 0.12 mm
+and 0.81 mm; Jacobi +0.40 % and +3.4 % (path 1.0 mm, 6.5 mm). Without the secant (linear model only)
+it was +0.33 % / +1.33 % and +2.4 % / +10.4 %.
 """
 from __future__ import annotations
 
@@ -49,7 +50,7 @@ def test_the_reference_sees_the_snap(reference):
     assert 55.0 < reference.t[tension.argmax()] < 60.0
 
 
-@pytest.mark.parametrize("h, peak_bound, path_bound", [(0.1, 0.005, 0.01), (0.2, 0.02, 0.01)])
+@pytest.mark.parametrize("h, peak_bound, path_bound", [(0.1, 0.001, 0.001), (0.2, 0.005, 0.002)])
 def test_stiffness_aware_gauss_seidel_keeps_the_peak(models, reference, tmp_path, h, peak_bound, path_bound):
     peak, path = errors(reference, *run(models / "TetheredVehicle.ssd", h, "gauss-seidel", tmp_path / "r.csv"))
     assert abs(peak) < peak_bound and path < path_bound, (peak, path)
@@ -61,9 +62,10 @@ def test_the_held_force_loses_the_peak_that_the_coupling_keeps(models, reference
     assert peak > 0.03, peak                          # measured +5.7 %: this check can fail
 
 
-def test_stiffness_aware_jacobi_stays_bounded(models, reference, tmp_path):
-    # Jacobi's cable force is one step late (taken at the previous tether position) and the linear
-    # model carries it over two steps: second order, but +2.4 % at h = 0.1 s, above the 0.5 % that
-    # Gauss-Seidel meets; without the coupling it was +24 % (and diverged at 0.2 s).
-    peak, path = errors(reference, *run(models / "TetheredVehicle.ssd", 0.1, "jacobi", tmp_path / "j.csv"))
-    assert abs(peak) < 0.03 and path < 0.01, (peak, path)
+@pytest.mark.parametrize("h, peak_bound", [(0.1, 0.005), (0.2, 0.05)])
+def test_stiffness_aware_jacobi_keeps_the_peak(models, reference, tmp_path, h, peak_bound):
+    # Jacobi's cable force is one step late (taken at the previous tether position) and the model
+    # carries it over two steps: +0.40 % at h = 0.1 s (within the issue's 0.5 %), +3.4 % at 0.2 s (the
+    # issue asked for 2 %: not met); without the coupling +24 % and a divergence.
+    peak, path = errors(reference, *run(models / "TetheredVehicle.ssd", h, "jacobi", tmp_path / "j.csv"))
+    assert abs(peak) < peak_bound and path < 0.01, (peak, path)

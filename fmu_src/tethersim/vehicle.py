@@ -28,8 +28,9 @@ numbers refer to that edition):
 
 Stiffness-aware coupling (CableLinearisation): instead of a force held over the communication step, F^n may
 be given with its derivatives, F^n(p_t, v_t) = F + K (p_t - p_ref) + C (v_t - v_ref), evaluated at every RK4
-stage's tether point p_t = p + R r_t and velocity v_t = R (v + omega x r_t); the sub-step is then shortened to
-what K and C demand (COUPLING_RATE_DT).
+stage's tether point p_t = p + R r_t and velocity v_t = R (v + omega x r_t), plus the change of K along the
+references' path, from the secant of this and the last step's K (SECANT_MIN_MOVE); the sub-step is then
+shortened to what K and C demand (COUPLING_RATE_DT).
 
 State. The integrated state is x = [eta, nu] (absolute nu, as the contract and the FMU outputs need). Its
 derivative follows from the relative equations because v_c is constant in {n}:
@@ -135,6 +136,13 @@ _SUB_STEP_COUNT_RTOL = 1e-9
 #: amplitude and phase errors per sub-step are then below 1e-4 (stability would allow 2.8): a taut 60 m
 #: cable of EA = 1e5 N (K ~ 1.7e3 N/m) on the BlueROV2 shortens 0.05 s to about 0.028 s.
 COUPLING_RATE_DT = 0.5
+
+#: The secant term of the coupling (CableLinearisation.secant) is taken only when the reference moved by
+#: more than this [m] since the last step: over shorter moves the difference of the two stiffnesses is
+#: the finite differences' noise, not the stiffness's change. Why a secant: where the tether runs out the
+#: stiffness rises tenfold within a few steps, and the linear model's error is the change of K over the
+#: step; with the secant the snap's peak error is third order in h (benchmarks/bench_snap.py).
+SECANT_MIN_MOVE = 1.0e-6
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -641,6 +649,13 @@ def _xdot(md: _Model, x, tau, fn, vc, lin=None) -> list:
         fx += K[0] * dpx + K[1] * dpy + K[2] * dpz + C[0] * dvx + C[1] * dvy + C[2] * dvz
         fy += K[3] * dpx + K[4] * dpy + K[5] * dpz + C[3] * dvx + C[4] * dvy + C[5] * dvz
         fz += K[6] * dpx + K[7] * dpy + K[8] * dpz + C[6] * dvx + C[7] * dvy + C[8] * dvz
+        if lin.secant is not None:
+            # 1/2 (u . dp) (dK/du) dp: the stiffness's change along the path the references took
+            Kd, (ux, uy, uz) = lin.secant
+            half = 0.5 * (ux * dpx + uy * dpy + uz * dpz)
+            fx += half * (Kd[0] * dpx + Kd[1] * dpy + Kd[2] * dpz)
+            fy += half * (Kd[3] * dpx + Kd[4] * dpy + Kd[5] * dpz)
+            fz += half * (Kd[6] * dpx + Kd[7] * dpy + Kd[8] * dpz)
     fbx = r11 * fx + r21 * fy + r31 * fz
     fby = r12 * fx + r22 * fy + r32 * fz
     fbz = r13 * fx + r23 * fy + r33 * fz
@@ -688,17 +703,20 @@ def state_derivative(t: float, x, tau, cable_force_ned, current_ned, params: Veh
 
 @dataclass(frozen=True)
 class CableLinearisation:
-    """The cable force's first-order model for stiffness-aware coupling: at a tether point p_t [m] moving
-    at v_t [m/s] (NED) the force on the vehicle is F + K (p_t - p_ref) + C (v_t - v_ref), F the force given
-    with it (the cable's end_force at p_ref, v_ref).
+    """The cable force's model for stiffness-aware coupling: at a tether point p_t [m] moving at v_t [m/s]
+    (NED) the force on the vehicle is F + K dp + C (v_t - v_ref) + 1/2 (u . dp) K' dp, dp = p_t - p_ref,
+    F the force given with it (the cable's end_force at p_ref, v_ref).
 
     K (9,) [N/m] row major, K_ij = dF_i / dp_j (the cable's end stiffness); C (9,) [N s/m] row major,
-    C_ij = dF_i / dv_j (its damping from relative drag); p_ref (3,) [m], v_ref (3,) [m/s], NED."""
+    C_ij = dF_i / dv_j (its damping from relative drag); p_ref (3,) [m], v_ref (3,) [m/s], NED;
+    secant: None, or (K' (9,) [N/m2], u (3,)): the change of K per metre along the unit direction u in
+    which the reference moved since the last step (Vehicle.step fills it in from that step's input)."""
 
     K: tuple
     C: tuple
     p_ref: tuple
     v_ref: tuple
+    secant: tuple | None = None
 
     def __post_init__(self) -> None:
         for name, n in (("K", 9), ("C", 9), ("p_ref", 3), ("v_ref", 3)):
@@ -777,6 +795,7 @@ class Vehicle:
         nu = (0.0,) * 6 if nu0 is None else _floats("nu0", nu0, 6)
         _check_pitch(eta[4])
         self._x = list(eta + nu)
+        self._previous_lin = None  # the last step's CableLinearisation (for the secant), or None
 
     # -- state ---------------------------------------------------------------------------------------------
     @property
@@ -826,8 +845,10 @@ class Vehicle:
         return self._rotate((u + q * rz - r * ry, v + r * rx - p * rz, w + p * ry - q * rx))
 
     def get_state(self) -> dict:
-        """Picklable deep copy of everything that affects later results."""
-        return {"x": list(self._x), "params": self._params, "sub_step": self._sub_step}
+        """Picklable deep copy of everything that affects later results (the state and the last step's
+        cable linearisation, from which the next step takes its secant)."""
+        return {"x": list(self._x), "params": self._params, "sub_step": self._sub_step,
+                "previous_linearisation": self._previous_lin}
 
     def set_state(self, state: Mapping) -> None:
         """Restore a state from get_state()."""
@@ -839,7 +860,12 @@ class Vehicle:
             raise VehicleParameterError(f"state['params'] = {params!r}: expected a VehicleParams")
         x = _floats("state['x']", x, 12)
         _check_pitch(x[4])
+        previous = state.get("previous_linearisation")
+        if previous is not None and not isinstance(previous, CableLinearisation):
+            raise VehicleParameterError(f"state['previous_linearisation'] = {previous!r}: expected a "
+                                        f"CableLinearisation or None")
         self.__init__(params, x[ETA], x[NU], sub_step)
+        self._previous_lin = previous
 
     # -- stepping ------------------------------------------------------------------------------------------
     def step(self, t: float, h: float, tau, cable_force_ned, current_ned,
@@ -856,6 +882,15 @@ class Vehicle:
         vc = _floats("current_ned", current_ned, 3)
         md = self._model
         lin = None if cable_linearisation is None or cable_linearisation.is_zero else cable_linearisation
+        previous = self._previous_lin
+        if lin is not None and previous is not None:
+            # the stiffness's change along the path of the references, from this step's and the last
+            # step's linearisation (a secant, so third order in h: see SECANT_MIN_MOVE)
+            d = [a - b for a, b in zip(lin.p_ref, previous.p_ref)]
+            n = math.sqrt(sum(c * c for c in d))
+            if n > SECANT_MIN_MOVE:
+                lin = dataclasses.replace(lin, secant=(tuple((a - b) / n for a, b in zip(lin.K, previous.K)),
+                                                       tuple(c / n for c in d)))
         sub_step = self._sub_step if lin is None else min(self._sub_step, lin.sub_step(md))
 
         def f(_t, x):
@@ -866,3 +901,5 @@ class Vehicle:
             raise VehicleError(f"state became non-finite in the step from t = {t!r} s over h = {h!r} s: {x_new}")
         _check_pitch(x_new[4])
         self._x = x_new
+        self._previous_lin = None if cable_linearisation is None or cable_linearisation.is_zero else \
+            dataclasses.replace(cable_linearisation, secant=None)
