@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import shutil
 import sys
 import tempfile
 import time
@@ -28,21 +27,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the monolithic reference lives with the tests
 
 import monolithic_reference as mono  # noqa: E402
+from _support import prepare_models  # noqa: E402
 
 STEPS = (0.2, 0.1, 0.05, 0.02, 0.01)
 #: The criterion of issue 5: position error below this fraction of the distance travelled.
 ERROR_BUDGET = 0.01
 
-
-def prepare_models(folder: Path) -> Path:
-    """Copy the systems, parameter sets and manoeuvres of models/ into folder and build the FMUs there."""
-    from tethersim import fmubuild
-
-    for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
-    fmubuild.build_all(folder)
-    return folder
 
 
 def main(argv=None) -> int:

@@ -22,17 +22,14 @@ only the pure-Python figures are printed, with a note.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import os
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-CABLE_PY = Path(__file__).resolve().parents[1] / "fmu_src" / "tethersim" / "cable.py"
+from _support import load_cable_core  # noqa: E402
+
 
 TOP = (0.0, 0.0, 0.0)
 #: No-current cases (vehicle end [m, NED], top at the origin, default 60 m cable): slack,
@@ -67,22 +64,7 @@ def moorpy_time(params):
 
 
 def load_core(kernel):
-    """The in-tree cable.py under its own module name, with the kernel switch set as asked while it
-    loads (TETHERSIM_CABLE_KERNEL=0 gives the pure-Python core)."""
-    name = f"bench_cable_core_{'kernel' if kernel else 'python'}"
-    saved = os.environ.get("TETHERSIM_CABLE_KERNEL")
-    os.environ["TETHERSIM_CABLE_KERNEL"] = "1" if kernel else "0"
-    try:
-        spec = importlib.util.spec_from_file_location(name, CABLE_PY)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    finally:
-        if saved is None:
-            del os.environ["TETHERSIM_CABLE_KERNEL"]
-        else:
-            os.environ["TETHERSIM_CABLE_KERNEL"] = saved
-    return module
+    return load_cable_core(kernel, "bench_cable_core")
 
 
 def ours_no_current(core, params):

@@ -24,7 +24,7 @@ temporary folder from the working tree (never into models/).
 Printed per run: peak of cable.end_tension and its time, vehicle x, y, z at that row, number of
 steps with the smallest and largest, wall time (FMU loading and initialisation included), and the
 peak's error against the monolithic reference: --reference-peak, else
-tests/monolithic_reference.py's snap_reference() when it exists, else "n/a".
+tests/monolithic_reference.py's snap_reference() (RK4 at 0.01 s, about 5 s).
 
 Rows: libcosim samples right after the FMUs stepped, before the exchange (t_1 .. t_N), so its
 end_tension at t_k is the cable's solution for the end position of t_(k-1), one step behind the
@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import shutil
 import sys
 import tempfile
 import time
@@ -45,21 +44,14 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the monolithic reference lives with the tests
 
+import monolithic_reference as mono  # noqa: E402
+from _support import prepare_models  # noqa: E402
+
 NAMES = ("cable.end_tension", "vehicle.x", "vehicle.y", "vehicle.z")
 MANOEUVRE = "surge_step.csv"
 TOLERANCES = (1e-2, 1e-3, 1e-4)
 FIXED_STEPS = (0.1, 0.2)
 
-
-def prepare_models(folder: Path) -> Path:
-    """Copy the systems, parameter sets and manoeuvres of models/ into folder and build the FMUs there."""
-    from tethersim import fmubuild
-
-    for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
-    fmubuild.build_all(folder)
-    return folder
 
 
 def snap_system(folder: Path, stop: float):
@@ -72,36 +64,12 @@ def snap_system(folder: Path, stop: float):
     return dataclasses.replace(system, experiment=experiment)
 
 
-def _interpret_reference(value) -> float:
-    """A peak [N] from what snap_reference() returns: a number, (peak, ...), or an object/dict with
-    a peak-like field."""
-    if isinstance(value, (int, float)):
-        return float(value)
-    if isinstance(value, dict):
-        for key in ("peak_tension", "peak_end_tension", "peak", "end_tension_peak"):
-            if key in value:
-                return float(value[key])
-    for key in ("peak_tension", "peak_end_tension", "peak", "end_tension_peak"):
-        if hasattr(value, key):
-            return float(getattr(value, key))
-    if isinstance(value, (tuple, list)) and value and isinstance(value[0], (int, float)):
-        return float(value[0])
-    raise TypeError(f"cannot read a peak tension from snap_reference()'s {type(value).__name__}")
-
-
 def reference_peak(given: float | None) -> tuple[float | None, str]:
     """(peak [N] or None, where it comes from)."""
     if given is not None:
         return given, "--reference-peak"
-    try:
-        import monolithic_reference as mono
-    except ImportError as exc:
-        return None, f"tests/monolithic_reference.py not importable ({exc})"
-    function = getattr(mono, "snap_reference", None)
-    if function is None:
-        return None, "tests/monolithic_reference.py has no snap_reference() yet"
     t0 = time.perf_counter()
-    peak = _interpret_reference(function())
+    peak = mono.snap_reference()
     return peak, f"monolithic_reference.snap_reference() ({time.perf_counter() - t0:.1f} s)"
 
 

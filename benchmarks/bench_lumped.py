@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -32,27 +31,13 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the energy balance lives with the tests
 
 from cable_equilibrium import end_work_and_potential  # noqa: E402
+from _support import prepare_models  # noqa: E402
 
 RECORD = ("vehicle.x", "vehicle.z", "cable.end_tension", "cable.top_tension",
           "vehicle.tether_x", "vehicle.tether_y", "vehicle.tether_z", "vehicle.tether_vx", "vehicle.tether_vy",
           "vehicle.tether_vz", "cable.end_force_x", "cable.end_force_y", "cable.end_force_z")
 #: name: (input table or None for the system's default, stop time [s], step [s] or None for the system's)
 MANOEUVRES = {"surge": (None, 5.0, 0.05), "heave": ("heave.csv", 60.0, None)}
-
-
-def prepare_models(folder: Path) -> Path:
-    """The project's systems, parameter sets and manoeuvres copied into folder, with the two FMUs and
-    LumpedMassCable built there (as tests/test_lumped_fmu.py's fixture does)."""
-    from tethersim import fmubuild
-
-    folder.mkdir(parents=True, exist_ok=True)
-    for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
-    fmubuild.build_all(folder)
-    spec = next(s for s in fmubuild.OPTIONAL_SPECS if s.model_identifier == "LumpedMassCable")
-    fmubuild.build_fmu(spec, folder)
-    return folder
 
 
 def run(system, out: Path, table, stop, step):
@@ -86,7 +71,7 @@ def main(argv=None) -> int:
     from tethersim.master import read_system
 
     with tempfile.TemporaryDirectory(prefix="tethersim_bench_lumped_") as tmp:
-        models = prepare_models(Path(tmp) / "models")
+        models = prepare_models(Path(tmp) / "models", lumped=True)
         os.chdir(tmp)   # nothing may come from the source folder
         system = read_system(models / "TetheredVehicle.ssd")
         lumped = replace_component(system, "cable", models / "LumpedMassCable.fmu")

@@ -19,8 +19,6 @@ kernel switch set (as benchmarks/bench_cable.py does); the kernel is the library
 
 from __future__ import annotations
 
-import importlib.util
-import os
 import statistics
 import sys
 import time
@@ -28,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from _support import load_cable_core  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
-CABLE_PY = ROOT / "fmu_src" / "tethersim" / "cable.py"
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
@@ -41,22 +40,7 @@ REFERENCE_REPEATS = 3
 
 
 def load_core(kernel):
-    """The in-tree cable.py under its own module name, with the kernel switch set as asked while it
-    loads (TETHERSIM_CABLE_KERNEL=0 gives the pure-Python core)."""
-    name = f"bench_relative_drag_core_{'kernel' if kernel else 'python'}"
-    saved = os.environ.get("TETHERSIM_CABLE_KERNEL")
-    os.environ["TETHERSIM_CABLE_KERNEL"] = "1" if kernel else "0"
-    try:
-        spec = importlib.util.spec_from_file_location(name, CABLE_PY)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    finally:
-        if saved is None:
-            del os.environ["TETHERSIM_CABLE_KERNEL"]
-        else:
-            os.environ["TETHERSIM_CABLE_KERNEL"] = saved
-    return module
+    return load_cable_core(kernel, "bench_relative_drag_core")
 
 
 def scaled_error(a, b, params):

@@ -45,7 +45,6 @@ import argparse
 import math
 import os
 import re
-import shutil
 import sys
 import tempfile
 import time
@@ -59,6 +58,7 @@ sys.path.insert(0, str(REPO / "tests"))
 from test_relative_vs_lumped import CURRENT, relative_difference, steady_tow  # noqa: E402
 
 from tethersim.cable import CableConvergenceError, CableError, CableParams, CableSolver  # noqa: E402
+from _support import prepare_models  # noqa: E402
 
 U_STAR = CableParams().quasi_static_speed
 
@@ -203,21 +203,6 @@ def part_moving():
 # ---------------------------------------------------------------------------------------------------------------
 # 2
 # ---------------------------------------------------------------------------------------------------------------
-def prepare_models(folder: Path) -> Path:
-    """The project's systems, parameter sets and manoeuvres copied into folder, the FMUs built there
-    (build_all builds UnderwaterVehicle and UmbilicalCable only; LumpedMassCable is an optional spec)."""
-    from tethersim import fmubuild
-
-    folder.mkdir(parents=True, exist_ok=True)
-    for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
-    fmubuild.build_all(folder)
-    spec = next(s for s in fmubuild.OPTIONAL_SPECS if s.model_identifier == "LumpedMassCable")
-    fmubuild.build_fmu(spec, folder)
-    return folder
-
-
 def _vector(text, name):
     m = re.search(rf"\b{name}=\[([^\]]*)\]", text)
     return None if m is None else np.array([float(x) for x in m.group(1).split(",")])
@@ -262,7 +247,7 @@ def part_system():
     print("## 2. System level: models/TetheredVehicle.ssd, the study's manoeuvres, 60 s, step 0.1 s, current "
           "0.3 m/s north, vehicle at rest 30 m below the top\n")
     with tempfile.TemporaryDirectory(prefix="tethersim_bench_rvl_") as tmp:
-        models = prepare_models(Path(tmp) / "models")
+        models = prepare_models(Path(tmp) / "models", lumped=True)
         cwd = os.getcwd()
         os.chdir(tmp)   # nothing may come from the source folder
         try:

@@ -22,7 +22,6 @@ error between consecutive h.
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import tempfile
 import time
@@ -34,19 +33,11 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the monolithic reference lives with the tests
 
 import monolithic_reference as mono  # noqa: E402
+from _support import prepare_models  # noqa: E402
 
 STEPS = (0.2, 0.1, 0.05)
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
-
-def prepare_models(folder: Path) -> Path:
-    from tethersim import fmubuild
-
-    for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
-    fmubuild.build_all(folder)
-    return folder
 
 
 def cosim(ssd: Path, h: float, algorithm: str, out: Path):

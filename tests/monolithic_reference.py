@@ -270,3 +270,9 @@ def on_grid(t: np.ndarray, ref: ReferenceRun) -> np.ndarray:
     key = lambda times: np.round(np.asarray(times) / TIME_MATCH).astype(np.int64)  # noqa: E731
     index = {k: i for i, k in enumerate(key(ref.t))}
     return np.array([index[k] for k in key(t)])
+
+
+def snap_reference(models: Path | None = None, dt: float = 0.01) -> float:
+    """The snap's peak end tension [N] in the reference at RK4 step dt (60.0696 N at dt = 0.01 s, 57.61 s)."""
+    models = Path(__file__).resolve().parents[1] / "models" if models is None else Path(models)
+    return float(end_tension(simulate(snap_problem(models), SNAP_STOP, dt)).max())
