@@ -155,6 +155,7 @@ class LumpedMassCable(support.TethersimSlave):
             unit, text, (minimum, maximum) = PARAMETERS[name]
             self.add_parameter(name, unit, text, getattr(_DEFAULTS, name), minimum=minimum, maximum=maximum,
                                integer=unit is None)
+        self.add_tension_rating()
         self._output_names = tuple(n for n, _, _ in OUTPUTS)
 
     def _vector(self, group):
@@ -223,8 +224,10 @@ class LumpedMassCable(support.TethersimSlave):
     def _publish(self):
         cable = self._cable
         end, top = cable.end_force, cable.top_force
+        end_tension, top_tension = float((end @ end) ** 0.5), float((top @ top) ** 0.5)
         self.publish(self._output_names, end.tolist() + top.tolist()
-                     + [float((end @ end) ** 0.5), float((top @ top) ** 0.5), 0.0, float(cable.internal_steps)])
+                     + [end_tension, top_tension, 0.0, float(cable.internal_steps)])
+        self.rate_tension(max(end_tension, top_tension), self._params.EA, geometry=("end_x", "end_y", "end_z"))
 
     def _forward_messages(self):
         cable = self._cable

@@ -162,6 +162,7 @@ class UmbilicalCable(support.TethersimSlave):
             unit, text, (minimum, maximum) = PARAMETERS[f.name]
             self.add_parameter(f.name, unit, text, defaults[f.name], minimum=minimum, maximum=maximum,
                                integer=unit is None)
+        self.add_tension_rating()
         self._output_names = tuple(n for n, _, _ in OUTPUTS)
         self._coupling_names = tuple(n for n, _, _ in COUPLING_OUTPUTS)
         self._reference_names = tuple(n for n, _, _ in REFERENCE_OUTPUTS)
@@ -209,6 +210,8 @@ class UmbilicalCable(support.TethersimSlave):
         self.publish(self._reference_names, end + velocities[3:6])
         self.lazy_outputs_stale()
         self._check_validity(velocities)
+        self.rate_tension(max(sol.end_tension, sol.top_tension), self._solver.params.EA,
+                          f" (top = {list(top)}, end = {list(end)}, length = {length!r} m)", ("end_x", "end_y", "end_z"))
         limit = self._solver.settings.max_iterations
         if sol.iterations > ITERATION_WARNING_FRACTION * limit:
             self.log_warning(f"cable solve needed {sol.iterations} of max_iterations = {limit} Newton iterations "

@@ -488,7 +488,7 @@ RESTORE_SCRIPT = textwrap.dedent("""
 
 
 @pytest.mark.parametrize("model, drive", [("UnderwaterVehicle", {"tau_X": 3.0, "tau_M": 0.05}),
-                                          ("UmbilicalCable", {"end_x": 10.0, "current_x": 0.02})])
+                                          ("UmbilicalCable", {"end_x": 5.0, "current_x": 0.02})])
 def test_a_serialized_state_continues_identically_in_another_process(fmus, unzipped, tmp_path, model, drive):
     inst = Instance(unzipped, model, f"serialize_{model}", [])
     inst.init()

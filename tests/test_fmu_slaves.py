@@ -110,7 +110,8 @@ def test_cable_parameters_are_the_core_fields_with_core_defaults():
     params, settings = cable.CableParams(), cable.SolverSettings()
     expected = {**{k: getattr(params, k) for k in ("diameter", "wet_weight", "EA", "cd_normal", "cd_tangential",
                                                     "rho_water", "relative_drag")},
-                **{f: getattr(settings, f) for f in settings.__dataclass_fields__}}
+                **{f: getattr(settings, f) for f in settings.__dataclass_fields__},
+                "breaking_load": 1557.0, "working_load_fraction": 0.2}   # the tether's rating (fmuslave)
     assert set(d.slave.parameter_names) == set(expected)
     for name, value in expected.items():
         assert d.slave.value(name) == value
@@ -360,15 +361,19 @@ _value = st.one_of(st.floats(-200.0, 200.0), st.sampled_from([math.nan, math.inf
        steps=st.lists(st.tuples(_value, _value, _value, st.floats(-1.5, 1.5), st.floats(-10.0, 200.0)),
                       min_size=1, max_size=4))
 def test_cable_slave_answers_any_input_with_ok_or_a_discard_message(ea, wet_weight, steps):
+    # or, for a tension beyond the breaking load, an Error that names it and Discards that repeat it
     d = Driver("UmbilicalCable")
     d.init(EA=ea, wet_weight=wet_weight)
-    d.messages()
+    parted = any("would part" in m for _, _, m in d.messages())
     for k, (x, y, z, current, length) in enumerate(steps):
         d.set(end_x=x, end_y=y, end_z=z, current_x=current, length=length)
         ok = d.slave.do_step(0.1 * k, 0.1)
         messages = d.messages()
         assert not any("internal error" in m for _, _, m in messages), messages
-        if ok:
+        if parted:
+            assert not ok and "would part" in messages[0][2]
+        elif ok:
+            parted = any(s == Fmi2Status.error and "would part" in m for s, _, m in messages)
             assert all(math.isfinite(v) for v in d.get(*CABLE_OUTPUTS))
         else:
             assert any(s == Fmi2Status.discard for s, _, _ in messages)
@@ -408,3 +413,41 @@ def test_one_warning_per_run_when_the_end_moves_faster_than_the_quasi_static_mod
     ((status, category, msg),) = warnings      # once per run, with the speed, the limit and the alternative
     assert category == "logStatusWarning" and f"{1.5 * limit:.3g} m/s" in msg and f"{limit:.3g} m/s" in msg
     assert "LumpedMassCable" in msg
+
+
+def test_a_cable_beyond_its_breaking_load_is_an_error_naming_the_tension_and_the_load():
+    # 10 m of the default cable (EA 1e5 N) to an end 30 m away: strain about 200 %, 2e5 N
+    d = Driver("UmbilicalCable")
+    d.init(length=10.0, end_x=0.0, end_y=0.0, end_z=30.0)
+    errors = [m for m in d.messages() if m[0] == Fmi2Status.error]
+    ((_, category, msg),) = errors
+    assert category == "logStatusError" and "inst: tension" in msg and "breaking load 1557 N" in msg
+    assert "strain" in msg and "would part" in msg
+    assert d.slave.do_step(0.0, 0.1) is False                      # and the instance refuses to go on
+    assert "would part" in d.messages()[0][2]
+
+
+def test_the_working_load_warns_once_per_crossing():
+    d = Driver("UmbilicalCable")
+    d.init(breaking_load=30.0, current_x=0.3, end_z=30.0)           # working load 6 N; starts at 4.7 N
+    tensions = []
+    for k, end_x in enumerate((30.0, 51.9, 51.95, 30.0, 51.9)):      # 4.7 N, about 9 N, more, 4.7 N, 9 N
+        d.set(end_x=end_x, end_z=30.0)
+        assert d.slave.do_step(0.1 * k, 0.1)
+        tensions.append(max(d.get("end_tension", "top_tension")))
+    warnings = [m[2] for m in d.messages() if m[0] == Fmi2Status.warning and "working load" in m[2]]
+    assert tensions[0] < 6.0 < min(tensions[1], tensions[2], tensions[4]) and tensions[3] < 6.0, tensions
+    assert len(warnings) == 2 and "above the working load 6 N" in warnings[0]     # rising twice: two warnings
+
+
+def test_an_overload_at_start_values_the_host_never_set_is_only_a_warning():
+    # fmpy.ssp leaves the connected inputs at their start values until after initialisation: the cable
+    # then solves its top (set) against the end's start value (never set) and may find it overloaded
+    d = Driver("UmbilicalCable")
+    d.init(top_x=0.2, top_z=-29.9)                        # 76 m from the end's start (30, 0, 40)
+    messages = d.messages()
+    assert not [m for m in messages if m[0] == Fmi2Status.error]
+    ((_, _, msg),) = [m for m in messages if m[0] == Fmi2Status.warning and "would part" in m[2]]
+    assert "start values of end_x, end_y, end_z" in msg
+    d.set(end_x=0.0, end_y=0.0, end_z=0.0)                # the true end: 30 m below the top, slack
+    assert d.slave.do_step(0.0, 0.1) and not [m for m in d.messages() if m[0] == Fmi2Status.error]

@@ -81,3 +81,23 @@ def test_a_current_change_between_steps_is_taken_by_the_next_step(slave):
     assert slave.do_step(0.05, 0.05)
     assert slave.get_real([vr["end_force_y"]])[0] > before + 0.01
     assert not [m for m in slave.log_queue if m.status.value >= 1]
+
+
+def test_the_lumped_cable_rates_its_tension_as_the_quasi_static_one_does(slave):
+    vr = _vr(slave)
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
+    slave.set_real([vr["breaking_load"]], [30.0])            # working load 6 N; 5.3 N at the top at rest
+    slave.exit_initialization_mode()
+    assert slave.do_step(0.0, 0.05)
+    assert not [m for m in slave.log_queue if m.status.value >= 1]
+    errors, k = [], 0
+    while not errors and k < 200:                            # pull the end away at 1 m/s until it parts
+        k += 1
+        slave.set_real([vr["end_x"], vr["end_vx"]], [30.0 + 0.05 * k, 1.0])
+        assert slave.do_step(0.05 * k, 0.05)                  # True, with the Error logged: fmi2Error via the shim
+        errors = [m.msg for m in slave.log_queue if m.status.value == 3]
+    # (the working-load Warning, shared with the quasi-static cable in fmuslave, is tested there)
+    assert errors and "exceeds its breaking load 30 N" in errors[-1]
+    assert "strain" in errors[-1] and k < 200
+    assert not slave.do_step(0.05 * (k + 1), 0.05)           # and it refuses to go on

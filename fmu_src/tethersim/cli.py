@@ -340,7 +340,9 @@ def cmd_run(args, parser) -> int:
         result = sim.run()
     except FMUStatusError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
-        print(f"rows computed before the failure: {e.csv_path}\nrun metadata: {e.json_path}", file=sys.stderr)
+        rows = (f"rows computed before the failure: {e.csv_path}" if e.csv_path is not None and Path(e.csv_path).is_file()
+                else "no rows: the run failed before its first one")
+        print(f"{rows}\nrun metadata: {e.json_path}", file=sys.stderr)
         return EXIT_FMU
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; rows so far in {sim.csv_path}", file=sys.stderr)

@@ -35,12 +35,29 @@ from typing import Callable, Iterable, Sequence
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["TethersimSlave", "STATE_FORMAT"]
+__all__ = ["TethersimSlave", "STATE_FORMAT", "LoadLimitError", "BREAKING_LOAD", "WORKING_LOAD_FRACTION",
+           "MAX_PHYSICAL_STRAIN"]
 
 #: Version of the layout of the FMU state dict; a serialized state of another format is refused.
-STATE_FORMAT = 1
+STATE_FORMAT = 2
 
 _NAN = float("nan")
+
+#: Default breaking load of a tether [N]: the 7.6 mm Blue Robotics Fathom ROV tether, breaking strength
+#: "350+ lbf" per its documentation (350 lbf = 1557 N).
+BREAKING_LOAD = 1557.0
+#: Default working load as a fraction of the breaking load: a design factor of 5, the lowest the Cordage
+#: Institute's guidelines give for the working load of ropes (5 to 12 by use).
+WORKING_LOAD_FRACTION = 0.2
+#: A strain that no physical tether reaches: ropes and tethers break far below it (aramid strength
+#: members at 2-4 %, polyester about 15 %, nylon about 30 %), and the linear elastic law means nothing
+#: there; a cable solution beyond it is refused whatever breaking load is set.
+MAX_PHYSICAL_STRAIN = 1.0
+
+
+class LoadLimitError(Exception):
+    """A cable's tension beyond its breaking load (or its strain beyond MAX_PHYSICAL_STRAIN): reported as
+    fmi2Error by the call that found it; the instance refuses further steps."""
 
 # FMI modes (FMI 2.0 co-simulation state machine, as far as the slave needs it).
 _INSTANTIATED, _INITIALIZATION, _STEP, _TERMINATED = "instantiated", "initialization", "step", "terminated"
@@ -113,6 +130,9 @@ class TethersimSlave(Fmi2Slave):
         self._start_time = 0.0
         self._lazy_vrs: set[int] = set()
         self._lazy_stale = False
+        self._over_working_load = False
+        self._load_failure: str | None = None
+        self._inputs_set: set[str] = set()   # the inputs the host has set (to tell start values from facts)
 
     # ---------------------------------------------------------------------------------------------------
     # Declaration
@@ -156,6 +176,44 @@ class TethersimSlave(Fmi2Slave):
                   info={"unit": unit, "min": minimum, "max": maximum})
         self._settable[name] = "parameter"
         self.parameter_names.append(name)
+
+    def add_tension_rating(self) -> None:
+        """The parameters breaking_load [N] and working_load_fraction [1] of a cable slave (rate_tension)."""
+        self.add_parameter("breaking_load", "N", "breaking load of the tether, > 0; default: Blue Robotics Fathom "
+                           "ROV tether, 350+ lbf", BREAKING_LOAD, minimum=0.0)
+        self.add_parameter("working_load_fraction", "1", "working load as a fraction of the breaking load, in "
+                           "(0, 1]; default: design factor 5 (Cordage Institute, ropes)", WORKING_LOAD_FRACTION,
+                           minimum=0.0, maximum=1.0)
+
+    def rate_tension(self, tension: float, EA: float, where: str = "", geometry: Sequence[str] = ()) -> None:
+        """The largest tension of the cable [N] against its rating: one Warning each time it rises above the
+        working load; LoadLimitError above the breaking load, or at a strain tension / EA above
+        MAX_PHYSICAL_STRAIN (EA [N]; 0 = inextensible; ``where``: the geometry, for the message).
+        Before step mode, with one of the ``geometry`` inputs never set by the host, an overload is only a
+        Warning: it comes from start values (a master such as fmpy.ssp sets its connections only after
+        initialisation), not from the run."""
+        breaking = float(self.value("breaking_load"))
+        working = float(self.value("working_load_fraction")) * breaking
+        strain = tension / EA if EA > 0.0 else 0.0
+        stretch = f"strain {100.0 * strain:.3g} %" if EA > 0.0 else "inextensible"
+        if tension > breaking or strain > MAX_PHYSICAL_STRAIN:
+            why = (f"exceeds its breaking load {breaking:.6g} N" if tension > breaking else
+                   f"is beyond any physical tether (strain above {100 * MAX_PHYSICAL_STRAIN:g} %)")
+            message = f"{self.instance_name}: tension {tension:.6g} N ({stretch}) {why}; the tether would part{where}"
+            unset = [n for n in geometry if n not in self._inputs_set]
+            if self._mode != _STEP and unset:
+                self.log_warning(f"{message}, at the start values of {', '.join(unset)} (never set by the host): "
+                                 f"checked again once stepping")
+                return
+            raise LoadLimitError(message)
+        if tension > working:
+            if not self._over_working_load:
+                self.log_warning(f"{self.instance_name}: tension {tension:.6g} N ({stretch}) above the working load "
+                                 f"{working:.6g} N ({self.value('working_load_fraction'):g} of the breaking load "
+                                 f"{breaking:.6g} N)")
+            self._over_working_load = True
+        else:
+            self._over_working_load = False
 
     def value(self, name: str):
         """Current value of a variable."""
@@ -227,6 +285,13 @@ class TethersimSlave(Fmi2Slave):
         except Exception:  # noqa: BLE001
             self._broken = f"internal error in {where}"
 
+    def _refuse_for_load(self, message: str) -> None:
+        """Log the load limit as an Error (the status shim makes the call return fmi2Error) and refuse every
+        later step with it (without the shim pythonfmu could only log it)."""
+        if message != self._load_failure:
+            self.log_error(message)
+        self._load_failure = message
+
     def _nan_outputs(self) -> None:
         for n in self.output_names:
             self._v[n] = _NAN
@@ -263,6 +328,8 @@ class TethersimSlave(Fmi2Slave):
         except self.core_errors as exc:
             self._nan_outputs()
             self.log_error(f"{self.instance_name}: outputs set to NaN: {exc}")
+        except LoadLimitError as exc:
+            self._refuse_for_load(str(exc))
 
     # ---------------------------------------------------------------------------------------------------
     # FMI entry points (called by pythonfmu's C++ layer)
@@ -297,6 +364,8 @@ class TethersimSlave(Fmi2Slave):
             return self._discard(f"{where} refused: {self._config_error}")
         if not (math.isfinite(step_size) and step_size > 0.0):
             return self._discard(f"{where} refused: the step size must be finite and > 0")
+        if self._load_failure is not None:
+            return self._discard(f"{where} refused: {self._load_failure}")
         bad = self.first_non_finite(self.input_names)
         if bad is not None:
             return self._discard(f"{where} refused: input {bad} is not finite; state kept, retry with "
@@ -306,6 +375,9 @@ class TethersimSlave(Fmi2Slave):
         except self.core_errors as exc:
             return self._discard(f"{where} failed: {exc}; state kept, the step may be retried with other "
                                  f"inputs")
+        except LoadLimitError as exc:
+            self._refuse_for_load(f"{where}: {exc}")
+            return True  # with the Error logged, the status shim returns fmi2Error
         self._dirty = False  # _advance leaves the outputs consistent with the current inputs
         return True
 
@@ -330,6 +402,8 @@ class TethersimSlave(Fmi2Slave):
                                f"{name} = {value!r} ignored (it stays {v[name]!r})")
                 continue
             value = convert(value)
+            if causality == "input":
+                self._inputs_set.add(name)
             if v[name] != value or value != value:  # also NaN: always re-evaluate
                 v[name] = value
                 self._dirty = True
@@ -405,6 +479,9 @@ class TethersimSlave(Fmi2Slave):
             "broken": self._broken,
             "dirty": self._dirty,
             "start_time": self._start_time,
+            "over_working_load": self._over_working_load,
+            "load_failure": self._load_failure,
+            "inputs_set": sorted(self._inputs_set),
             "core": self._core_state() if self._configured else None,
         })
 
@@ -421,6 +498,9 @@ class TethersimSlave(Fmi2Slave):
         self._broken = state["broken"]
         self._dirty = state["dirty"]
         self._start_time = state["start_time"]
+        self._over_working_load = state["over_working_load"]
+        self._load_failure = state["load_failure"]
+        self._inputs_set = set(state["inputs_set"])
         self._lazy_stale = False  # a saved state is complete (see _get_fmu_state)
         self._configured = False
         if state["configured"]:
