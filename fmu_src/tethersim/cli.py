@@ -416,10 +416,16 @@ def cmd_compare(args) -> int:
     """Exit 0 when every variable is within the tolerance, 1 when one is not (or a file is wrong)."""
     from .compare import CompareError, compare_files
 
+    from .master.results import cut_note
+
     try:
         report = compare_files(args.reference, args.other, args.variables, args.tolerance)
     except CompareError as e:
         return _error(str(e))
+    for path in (args.reference, args.other):
+        note = cut_note(path)
+        if note is not None:
+            print(note, file=sys.stderr)
     print("\n".join(report.lines()))
     return EXIT_OK if report.ok else EXIT_ERROR
 
@@ -496,8 +502,12 @@ def cmd_validate(args) -> int:
 
 def cmd_plot(args) -> int:
     from .master.plot import plot_results
+    from .master.results import cut_note
 
     print(plot_results(args.csv, args.output, args.variables))
+    note = cut_note(args.csv)
+    if note is not None:
+        print(note, file=sys.stderr)
     return EXIT_OK
 
 

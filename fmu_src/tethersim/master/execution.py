@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import logging
 import math
+import os
 import platform
 import time as _time
 from dataclasses import dataclass, field
@@ -287,7 +288,8 @@ class Simulation:
         """Run; on FMUStatusError or KeyboardInterrupt the CSV keeps the rows computed so far and
         the JSON says what happened (the exception gets `csv_path` and `json_path`)."""
         meta = self.metadata()
-        meta.update(status="running", started=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+        meta.update(status="running", started=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                    pid=os.getpid(), host=os.uname().nodename, last_flushed_time=None)
         self.csv_path.parent.mkdir(parents=True, exist_ok=True)
         write_metadata(self.json_path, meta)
         slaves: dict[str, Slave] = {}
@@ -304,7 +306,11 @@ class Simulation:
             claim_fmu_logger()
             meta["effective_parameters"] = self._effective_parameters(slaves)
             write_metadata(self.json_path, meta)
-            recorder = CsvRecorder(self.csv_path, [f"{c}.{v}" for c, v in self.record])
+            def heartbeat(t_row, rows):   # after each flush: the JSON knows how far the CSV on disk goes
+                meta.update(last_flushed_time=t_row, rows_flushed=rows)
+                write_metadata(self.json_path, meta)
+
+            recorder = CsvRecorder(self.csv_path, [f"{c}.{v}" for c, v in self.record], on_flush=heartbeat)
             progress = Progress(self.start_time, self.stop_time, self.settings.progress)
             self._record(recorder, record, t)
 

@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 from .errors import ConfigurationError, SystemFileError
-from .results import read_csv
+from .results import cut_note, read_csv_rows
 
 
 def plot_results(csv_path: Path, png_path: Path | None = None, variables: list[str] | None = None) -> Path:
@@ -19,7 +19,7 @@ def plot_results(csv_path: Path, png_path: Path | None = None, variables: list[s
     if not csv_path.is_file():
         raise SystemFileError(f"results file not found: {csv_path}")
     try:
-        header, data = read_csv(csv_path)
+        header, data, _ = read_csv_rows(csv_path)
     except ValueError as e:
         raise SystemFileError(f"{csv_path}: not a results CSV ({e})") from None
     if not header or header[0] != "time" or data.shape[0] == 0:
@@ -42,6 +42,9 @@ def plot_results(csv_path: Path, png_path: Path | None = None, variables: list[s
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
+    note = cut_note(csv_path)
+    if note is not None:   # the figure says so too, not only the console
+        fig.suptitle(f"cut run: up to t = {t[-1]:g} s", fontsize=9, color="darkred")
     fig.tight_layout()
     png_path = csv_path.with_suffix(".png") if png_path is None else Path(png_path)
     png_path.parent.mkdir(parents=True, exist_ok=True)
