@@ -364,7 +364,7 @@ def cmd_run(args, parser) -> int:
     print(f"metadata: {result.json_path}")
     if args.plot:
         from .master.plot import plot_results
-        print(f"plot: {plot_results(result.csv_path)}")
+        print(f"plot: {plot_results(result.csv_path)[0]}")
     return EXIT_OK
 
 
@@ -416,16 +416,12 @@ def cmd_compare(args) -> int:
     """Exit 0 when every variable is within the tolerance, 1 when one is not (or a file is wrong)."""
     from .compare import CompareError, compare_files
 
-    from .master.results import cut_note
-
     try:
         report = compare_files(args.reference, args.other, args.variables, args.tolerance)
     except CompareError as e:
         return _error(str(e))
-    for path in (args.reference, args.other):
-        note = cut_note(path)
-        if note is not None:
-            print(note, file=sys.stderr)
+    for note in report.notes:
+        print(note, file=sys.stderr)
     print("\n".join(report.lines()))
     return EXIT_OK if report.ok else EXIT_ERROR
 
@@ -502,10 +498,9 @@ def cmd_validate(args) -> int:
 
 def cmd_plot(args) -> int:
     from .master.plot import plot_results
-    from .master.results import cut_note
 
-    print(plot_results(args.csv, args.output, args.variables))
-    note = cut_note(args.csv)
+    png, note = plot_results(args.csv, args.output, args.variables)
+    print(png)
     if note is not None:
         print(note, file=sys.stderr)
     return EXIT_OK

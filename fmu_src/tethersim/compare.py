@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,6 +51,7 @@ class Comparison:
     rows: int                   # rows paired by time
     tolerance: float
     missing: tuple[str, ...]    # requested variables absent from the other table
+    notes: tuple[str, ...] = ()  # a table that holds a cut run (compare_files: master.results.cut_note)
 
     @property
     def ok(self) -> bool:
@@ -131,18 +133,22 @@ def compare_files(reference: Path, other: Path, variables: Sequence[str] | None 
                   tolerance: float = 1e-9) -> Comparison:
     """compare_tables of two CSV files (header line, then numbers; CompareError for a file that is
     missing or not such a table)."""
-    from tethersim.master.results import read_csv
+    from tethersim.master.results import cut_note, read_csv_rows
 
-    tables = []
+    tables, notes = [], []
     for path in (Path(reference), Path(other)):
         if not path.is_file():
             raise CompareError(f"results file not found: {path}")
         try:
-            header, rows = read_csv(path)
+            header, rows, cut = read_csv_rows(path)
         except ValueError as exc:
             raise CompareError(f"{path}: not a table of numbers after the header ({exc})") from None
         if rows.size == 0 or rows.shape[1] != len(header):
             raise CompareError(f"{path}: {rows.shape[1] if rows.size else 0} values per row, the header has "
                                f"{len(header)} columns")
         tables.append((header, rows))
-    return compare_tables(tables[0][0], tables[0][1], tables[1][0], tables[1][1], variables, tolerance)
+        note = cut_note(path, rows, cut)
+        if note is not None:
+            notes.append(note)
+    comparison = compare_tables(tables[0][0], tables[0][1], tables[1][0], tables[1][1], variables, tolerance)
+    return dataclasses.replace(comparison, notes=tuple(notes))

@@ -8,8 +8,10 @@ from .errors import ConfigurationError, SystemFileError
 from .results import cut_note, read_csv_rows
 
 
-def plot_results(csv_path: Path, png_path: Path | None = None, variables: list[str] | None = None) -> Path:
-    """One subplot per variable over time; returns the PNG path (default: beside the CSV)."""
+def plot_results(csv_path: Path, png_path: Path | None = None,
+                 variables: list[str] | None = None) -> tuple[Path, str | None]:
+    """One subplot per variable over time; returns the PNG path (default: beside the CSV) and the note that
+    the run was cut (results.cut_note), or None."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -19,7 +21,7 @@ def plot_results(csv_path: Path, png_path: Path | None = None, variables: list[s
     if not csv_path.is_file():
         raise SystemFileError(f"results file not found: {csv_path}")
     try:
-        header, data, _ = read_csv_rows(csv_path)
+        header, data, cut = read_csv_rows(csv_path)
     except ValueError as e:
         raise SystemFileError(f"{csv_path}: not a results CSV ({e})") from None
     if not header or header[0] != "time" or data.shape[0] == 0:
@@ -42,7 +44,7 @@ def plot_results(csv_path: Path, png_path: Path | None = None, variables: list[s
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    note = cut_note(csv_path)
+    note = cut_note(csv_path, data, cut)
     if note is not None:   # the figure says so too, not only the console
         fig.suptitle(f"cut run: up to t = {t[-1]:g} s", fontsize=9, color="darkred")
     fig.tight_layout()
@@ -50,4 +52,4 @@ def plot_results(csv_path: Path, png_path: Path | None = None, variables: list[s
     png_path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png_path, dpi=100)
     plt.close(fig)
-    return png_path
+    return png_path, note

@@ -130,14 +130,10 @@ def _alive(pid, host) -> bool:
     return True
 
 
-def cut_note(csv_path: Path) -> str | None:
+def cut_note(csv_path: Path, data, cut: bool) -> str | None:
     """One line saying that csv_path holds a cut run (killed, failed, interrupted, or a last row cut short),
     up to which time it goes; None for a completed run (or a file without a JSON beside it that ends
-    with a complete row)."""
-    try:
-        _, data, cut = read_csv_rows(csv_path)
-    except (OSError, ValueError):
-        return None
+    with a complete row). data, cut: what read_csv_rows(csv_path) gave (the file is not read again)."""
     state = run_state(csv_path)
     last = float(data[-1, 0]) if data.size else None
     if state is not None and state.status not in ("completed", "running"):
