@@ -66,6 +66,25 @@ def _split(name: str) -> tuple[str, str]:
     return component, variable
 
 
+def _observe(execution, buffer_size: int, scenario: Path | None):
+    """A time-series observer (buffer_size samples) added to a libcosim execution, the scenario file loaded
+    into a scenario manager if given; returns (observer, simulator index by name, value references by
+    simulator and variable name)."""
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+
+    observer = CosimObserver.create_time_series(buffer_size=buffer_size)
+    execution.add_observer(observer)
+    if scenario is not None:
+        manager = CosimManipulator.create_scenario_manager()
+        execution.add_manipulator(manager)
+        if not execution.load_scenario(manager, str(scenario)):
+            raise _libcosim_error(f"libcosim refused the scenario {scenario}")
+    index = {info.name.decode(): info.index for info in execution.slave_infos()}
+    refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for name, i in index.items()}
+    return observer, index, refs
+
+
 def run_libcosim(config: Path, names: Sequence[str], step_size: float, n_steps: int,
                  scenario: Path | None = None) -> PeerRun:
     """libcosim's fixed-step (Jacobi) run of an OspSystemStructure.xml, or of a flat .ssd/.ssp (then
@@ -75,8 +94,6 @@ def run_libcosim(config: Path, names: Sequence[str], step_size: float, n_steps: 
         from libcosimpy.CosimEnums import CosimVariableType
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-        from libcosimpy.CosimManipulator import CosimManipulator
-        from libcosimpy.CosimObserver import CosimObserver
     except ImportError:
         raise PeerUnavailable("libcosimpy is not installed (pip install libcosimpy)") from None
     log_output_level(CosimLogLevel.WARNING)
@@ -87,15 +104,7 @@ def run_libcosim(config: Path, names: Sequence[str], step_size: float, n_steps: 
         execution = CosimExecution.from_ssp_file(str(config), step_size=step_ns)
     else:
         execution = CosimExecution.from_osp_config_file(str(config))
-    observer = CosimObserver.create_time_series(buffer_size=2 * n_steps)
-    execution.add_observer(observer)
-    if scenario is not None:
-        manager = CosimManipulator.create_scenario_manager()
-        execution.add_manipulator(manager)
-        if not execution.load_scenario(manager, str(scenario)):
-            raise RuntimeError(f"libcosim refused the scenario {scenario}")
-    index = {info.name.decode(): info.index for info in execution.slave_infos()}
-    refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for name, i in index.items()}
+    observer, index, refs = _observe(execution, 2 * n_steps, scenario)
     for name in names:
         component, variable = _split(name)
         observer.start_time_series(index[component], refs[component][variable], CosimVariableType.REAL)
@@ -214,8 +223,6 @@ def run_libcosim_ecco(config: Path, names: Sequence[str], stop_time: float, scen
         from libcosimpy.CosimEnums import CosimVariableType
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-        from libcosimpy.CosimManipulator import CosimManipulator
-        from libcosimpy.CosimObserver import CosimObserver
         from libcosimpy.CosimAlgorithm import CosimAlgorithm  # noqa: F401  (libcosimpy >= 0.0.6: ECCO)
     except ImportError:
         raise PeerUnavailable("libcosimpy with ECCO is not installed (pip install 'libcosimpy>=0.0.6')") from None
@@ -248,15 +255,7 @@ def run_libcosim_ecco(config: Path, names: Sequence[str], stop_time: float, scen
     span = stop_time - system.start_time
     chunk = min(float(chunk), span)
     buffer = math.ceil(chunk / system.ecco.min_step_size) + 16
-    observer = CosimObserver.create_time_series(buffer_size=buffer)
-    execution.add_observer(observer)
-    if scenario is not None:
-        manager = CosimManipulator.create_scenario_manager()
-        execution.add_manipulator(manager)
-        if not execution.load_scenario(manager, str(scenario)):
-            raise _libcosim_error(f"libcosim refused the scenario {scenario}")
-    index = {info.name.decode(): info.index for info in execution.slave_infos()}
-    refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)} for name, i in index.items()}
+    observer, index, refs = _observe(execution, buffer, scenario)
     bond_ends = [str(end) for bond in system.power_bonds() for c in (bond.first, bond.second) for end in (c.a, c.b)]
     observed = list(dict.fromkeys(list(names) + bond_ends))
     for name in observed:
