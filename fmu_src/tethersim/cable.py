@@ -1560,26 +1560,27 @@ class CableSolver:
         T0q = tuple(round(c / quantum) * quantum for c in T0)
 
         def jacobians():
+            # (dT(L)/dT(0), the inverse of dr(L)/dT(0)), computed once for the stiffness, the damping and
+            # (after a cold solve) the warm start
             if "J" not in cache:
-                cache["J"] = self._fd_jacobian(prob, T0q, TL, R, reproducer, central=True,
-                                               relative_step=STIFFNESS_FD_RELATIVE_STEP)
+                Jr, JT = self._fd_jacobian(prob, T0q, TL, R, reproducer, central=True,
+                                           relative_step=STIFFNESS_FD_RELATIVE_STEP)
+                cache["J"] = JT, self._invert(Jr, T0, reproducer)
             return cache["J"]
 
-        def stiffness_from(Jr, JT):
+        def stiffness_from(JT, Jr_inv):
             # From the top: end_force = -T(L), T(0) follows the end through r(L) = D,
             #   K = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1.
             # From the vehicle end: end_force = T(0) and D = top - end, so K = -(dr(L)/dT(0))^-1.
-            Jr_inv = np.array(self._invert(Jr, T0, reproducer))
+            Jr_inv = np.array(Jr_inv)
             return -Jr_inv if flip else -(np.array(JT) @ Jr_inv)
 
-        def damping_from(Jr, JT):
+        def damping():
             # The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from the
             # vehicle end, V by -dv and G by +dv/L. At fixed end position T(0) follows through
             # r(L) = D: dT(0)/dv = -(dr(L)/dT(0))^-1 dR/dv|T(0), and the end force is -T(L) (from the
             # top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0) (C = dT(0)/dv).
-            if not self.params.relative_drag:
-                return np.zeros((3, 3))
-            Jr_inv = np.array(self._invert(Jr, T0, reproducer))
+            JT, Jr_inv = jacobians()
             dR, dTL = np.empty((3, 3)), np.empty((3, 3))
             delta = VELOCITY_FD_STEP
             for j in range(3):
@@ -1597,16 +1598,12 @@ class CableSolver:
                 width = 2.0 * delta
                 dTL[:, j] = [(a - b) / width for a, b in zip(TLp, TLm)]
                 dR[:, j] = [(a - b) / width for a, b in zip(Rp, Rm)]
-            dT0 = -Jr_inv @ dR
+            dT0 = -np.array(Jr_inv) @ dR
             return dT0 if flip else -(np.array(JT) @ dT0 + dTL)
 
-        def damping():
-            return damping_from(*jacobians())
-
         if cold:
-            Jr, JT = jacobians()
-            Jinv = self._invert(Jr, T0, reproducer)
-            K = stiffness_from(Jr, JT)
+            JT, Jinv = jacobians()
+            K = stiffness_from(JT, Jinv)
             stiffness = lambda: K  # noqa: E731
         else:
             stiffness = lambda: stiffness_from(*jacobians())  # noqa: E731
