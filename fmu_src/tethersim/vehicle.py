@@ -881,8 +881,8 @@ class Vehicle:
         fn = _floats("cable_force_ned", cable_force_ned, 3)
         vc = _floats("current_ned", current_ned, 3)
         md = self._model
-        lin = None if cable_linearisation is None or cable_linearisation.is_zero else cable_linearisation
-        previous = self._previous_lin
+        given = None if cable_linearisation is None or cable_linearisation.is_zero else cable_linearisation
+        lin, previous = given, self._previous_lin
         if lin is not None and previous is not None:
             # the stiffness's change along the path of the references, from this step's and the last
             # step's linearisation (a secant, so third order in h: see SECANT_MIN_MOVE)
@@ -901,5 +901,4 @@ class Vehicle:
             raise VehicleError(f"state became non-finite in the step from t = {t!r} s over h = {h!r} s: {x_new}")
         _check_pitch(x_new[4])
         self._x = x_new
-        self._previous_lin = None if cable_linearisation is None or cable_linearisation.is_zero else \
-            dataclasses.replace(cable_linearisation, secant=None)
+        self._previous_lin = given   # the next step's secant uses only its K and p_ref
