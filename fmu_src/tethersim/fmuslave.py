@@ -138,7 +138,8 @@ class TethersimSlave(Fmi2Slave):
     # Declaration
     # ---------------------------------------------------------------------------------------------------
     def _add(self, name: str, causality: Fmi2Causality, description: str, start, *, integer: bool,
-             info: dict) -> None:
+             info: dict) -> int:
+        """Register the variable; returns its value reference."""
         if name in self._v:
             raise ValueError(f"variable {name!r} declared twice")
         self._v[name] = start
@@ -149,6 +150,7 @@ class TethersimSlave(Fmi2Slave):
         self.register_variable(var)
         (self._integer_vr if integer else self._real_vr)[var.value_reference] = name
         self.fmu_variable_info[name] = info
+        return var.value_reference
 
     def add_input(self, name: str, unit: str, description: str, start: float) -> None:
         """Continuous Real input [unit] with its start value."""
@@ -161,12 +163,12 @@ class TethersimSlave(Fmi2Slave):
         """Continuous Real output [unit]; depends_on: the inputs it depends on directly (ModelStructure/
         Outputs), initial_depends_on: the inputs and parameters its initial value depends on; lazy: filled
         by _fill_lazy_outputs() only when read (see the class docstring)."""
-        self._add(name, Fmi2Causality.output, description, _NAN, integer=False,
-                  info={"unit": unit, "depends_on": tuple(depends_on),
-                        "initial_depends_on": tuple(initial_depends_on)})
+        vr = self._add(name, Fmi2Causality.output, description, _NAN, integer=False,
+                       info={"unit": unit, "depends_on": tuple(depends_on),
+                             "initial_depends_on": tuple(initial_depends_on)})
         self.output_names.append(name)
         if lazy:
-            self._lazy_vrs.add(next(vr for vr, n in self._real_vr.items() if n == name))
+            self._lazy_vrs.add(vr)
 
     def add_parameter(self, name: str, unit: str | None, description: str, start, *, minimum=None,
                       maximum=None, integer: bool = False) -> None:
