@@ -15,9 +15,7 @@ them for getting (run_libcosim_ecco observes them).
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,7 +24,6 @@ from tethersim.interop import osp, tether
 from tethersim.interop.osp import (Connection, EccoConfiguration, Endpoint, FmuInterface, FmuVariable, Model,
                                    OspFormatError, OspSystem)
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
 AXES = ("x", "y", "z")
 CONFIG = EccoConfiguration(step_size=0.05, min_step_size=1e-3, max_step_size=0.5, abs_tolerance=1e-3,
                            rel_tolerance=1e-3)
@@ -218,15 +215,12 @@ def exported(tmp_path_factory):
     """The standard system exported by `tethersim export` (fixed step 0.1 s, surge manoeuvre as a
     scenario), with freshly built FMUs, and its ECCO variant beside it: (files, ecco path)."""
     _require_ecco()
-    from tethersim.fmubuild import build_all
+    from test_master_system import systems_with_built_fmus
+
     from tethersim.interop.bundle import export_system
     from tethersim.master import read_system
 
-    folder = tmp_path_factory.mktemp("ecco")
-    build_all(folder)
-    for path in [MODELS / "TetheredVehicle.ssd", *MODELS.glob("*.ssv")]:
-        shutil.copy(path, folder / path.name)
-    shutil.copytree(MODELS / "manoeuvres", folder / "manoeuvres")
+    folder = systems_with_built_fmus(tmp_path_factory.mktemp("ecco"))
     files = export_system(read_system(folder / "TetheredVehicle.ssd"), folder / "export", 0.1)
     fixed = osp.read_system_structure(files.osp_system)
     models = osp.system_models(fixed, files.folder)
