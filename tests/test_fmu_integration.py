@@ -25,7 +25,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu as fmpy_validate
 
-from tethersim import cable, fmubuild, vehicle
+from tethersim import cable, controller, fmubuild, vehicle
 
 pytestmark = pytest.mark.integration
 
@@ -152,7 +152,7 @@ class Instance:
 # ---------------------------------------------------------------------------------------------------
 # Validation and modelDescription.xml
 # ---------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("model", ["UnderwaterVehicle", "UmbilicalCable"])
+@pytest.mark.parametrize("model", ["UnderwaterVehicle", "UmbilicalCable", "HoverController"])
 def test_fmpy_and_fmutool_find_no_problem(fmus, model):
     assert fmpy_validate(str(fmus[model])) == []
     proc = subprocess.run([sys.executable, "-m", "fmu_manipulation_toolbox.cli.fmutool", "-input",
@@ -181,15 +181,15 @@ def test_build_script_builds_validated_fmus_from_any_folder(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     built = sorted(p.name for p in (tmp_path / "out").iterdir())
-    assert built == ["UmbilicalCable.fmu", "UmbilicalCable_OspModelDescription.xml", "UnderwaterVehicle.fmu",
-                     "UnderwaterVehicle_OspModelDescription.xml"]  # and no partial file left
+    assert built == ["HoverController.fmu", "UmbilicalCable.fmu", "UmbilicalCable_OspModelDescription.xml",
+                     "UnderwaterVehicle.fmu", "UnderwaterVehicle_OspModelDescription.xml"]  # and no partial file left
     from tethersim.interop import osp
 
     for model in ("UmbilicalCable", "UnderwaterVehicle"):   # the OSP descriptions fit the FMUs beside them
         description = osp.read_model_description(tmp_path / "out" / f"{model}_OspModelDescription.xml")
         fmu = osp.FmuInterface.from_fmu(tmp_path / "out" / f"{model}.fmu")
         assert osp.check_model_description(description, fmu) == []
-    assert len(proc.stdout.splitlines()) == 2 and "KiB" in proc.stdout
+    assert len(proc.stdout.splitlines()) == 3 and "KiB" in proc.stdout
 
 
 @pytest.mark.parametrize("model, interface", [("UnderwaterVehicle", VEHICLE_INTERFACE),
@@ -368,17 +368,52 @@ def test_cable_outputs_follow_inputs_set_in_initialisation_mode(unzipped):
     inst.free()
 
 
+def test_the_controller_fmu_computes_what_its_core_does_and_restores_its_state(unzipped):
+    """Through fmpy: the delivered wrench and thrusts equal the controller core's for the same inputs,
+    step after step, and an FMU state taken mid-run reproduces the rest of it bitwise."""
+    log = []
+    inst = Instance(unzipped, "HoverController", "ctl", log)
+    inst.init(z=30.0, z_ref=30.0, x_ref=1.0)
+    ref = controller.HoverController(controller.ControllerParams())
+    ref.output([0, 0, 30, 0, 0, 0], [0] * 6, (1.0, 0, 30, 0), (0,) * 6)   # latched where the FMU latched
+    outputs = [f"tau_{a}" for a in "XYZKMN"] + [f"thrust_{i}" for i in range(1, 9)]
+    eta, nu = [0.0, 0.0, 30.0, 0.0, 0.0, 0.0], [0.0] * 6
+    rows, state = [], None
+    for k in range(8):
+        eta[0], nu[0] = 0.01 * k, 0.05
+        inst.set(x=eta[0], u=nu[0])
+        res = ref.output(eta, nu, (1.0, 0, 30, 0), (0,) * 6)
+        got = inst.get(*outputs)
+        assert got == res.wrench.tolist() + res.thrusts.tolist()
+        if k == 3:
+            state = inst.fmu.getFMUstate()
+        inst.fmu.doStep(0.1 * k, 0.1)
+        ref.advance(0.1, eta, nu, (1.0, 0, 30, 0), (0,) * 6)
+        rows.append(got)
+    inst.fmu.setFMUstate(state)
+    again = []
+    for k in range(3, 8):
+        eta[0], nu[0] = 0.01 * k, 0.05
+        inst.set(x=eta[0], u=nu[0])
+        again.append(inst.get(*outputs))
+        inst.fmu.doStep(0.1 * k, 0.1)
+    assert again == rows[3:]
+    inst.fmu.freeFMUstate(state)
+    assert not [m for m in log if m[1] != 0], log
+    inst.free()
+
+
 def test_two_instances_of_each_and_both_types_interleaved_do_not_interfere(unzipped):
     log = []
     v1, v2 = (Instance(unzipped, "UnderwaterVehicle", f"v{i}", log) for i in (1, 2))
     c1, c2 = (Instance(unzipped, "UmbilicalCable", f"c{i}", log) for i in (1, 2))
     v1.init(mass=12.0, x0=1.0)
     v2.init(mass=16.0, x0=-1.0)
-    c1.init(EA=1.0e5)
-    c2.init(EA=0.0, wet_weight=0.3)
+    c1.init(EA=1.0e5, wet_weight=0.10)   # sinking: in 0.05 m/s the buoyant default would (rightly) warn that
+    c2.init(EA=0.0, wet_weight=0.3)      # it rises above its top
     rv1 = vehicle.Vehicle(vehicle.VehicleParams(mass=12.0), [1.0, 0, 0, 0, 0, 0])
     rv2 = vehicle.Vehicle(vehicle.VehicleParams(mass=16.0), [-1.0, 0, 0, 0, 0, 0])
-    rc1 = cable.CableSolver(cable.CableParams(EA=1.0e5))
+    rc1 = cable.CableSolver(cable.CableParams(EA=1.0e5, wet_weight=0.10))
     rc2 = cable.CableSolver(cable.CableParams(EA=0.0, wet_weight=0.3))
     for k in range(10):
         t = k * H

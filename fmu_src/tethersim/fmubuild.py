@@ -90,6 +90,9 @@ UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
     "N.m": {"kg": 1, "m": 2, "s": -2},
     "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1},
+    "N/(m.s)": {"kg": 1, "s": -3},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "N.m/(rad.s)": {"kg": 1, "m": 2, "s": -3, "rad": -1},
     "N.s2/m2": {"kg": 1, "m": -1},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "N.m.s2/rad2": {"kg": 1, "m": 2, "rad": -2},
@@ -134,6 +137,8 @@ SPECS: tuple[FmuSpec, ...] = (
             "tethersim_underwatervehicle"),
     FmuSpec("UmbilicalCable", SRC / "UmbilicalCable.py", SRC / "tethersim" / "cable.py",
             "tethersim_umbilicalcable"),
+    FmuSpec("HoverController", SRC / "HoverController.py", SRC / "tethersim" / "controller.py",
+            "tethersim_hovercontroller"),
 )
 
 #: FMUs built besides SPECS when their host package is installed (tethersim build, build_fmu.py --all):
