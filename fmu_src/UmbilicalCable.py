@@ -169,6 +169,7 @@ class UmbilicalCable(support.TethersimSlave):
         self._solve_inputs = SOLVE_INPUTS
         self._solution = None
         self._validity_warned = False
+        self._top_lift_warned = False
 
     # -- hooks ---------------------------------------------------------------------------------------
     def _configure(self):
@@ -210,12 +211,29 @@ class UmbilicalCable(support.TethersimSlave):
         self.publish(self._reference_names, end + velocities[3:6])
         self.lazy_outputs_stale()
         self._check_validity(velocities)
+        self._check_top_lifted(sol, top)
         self.rate_tension(max(sol.end_tension, sol.top_tension), self._solver.params.EA,
                           f" (top = {list(top)}, end = {list(end)}, length = {length!r} m)", ("end_x", "end_y", "end_z"))
         limit = self._solver.settings.max_iterations
         if sol.iterations > ITERATION_WARNING_FRACTION * limit:
             self.log_warning(f"cable solve needed {sol.iterations} of max_iterations = {limit} Newton iterations "
                              f"(top = {top}, end = {end}, current = {current}, length = {length})")
+
+    def _check_top_lifted(self, sol, top):
+        """One Warning per instance when the cable leaves its top end upwards (top_force_z < 0: it lifts
+        the top): part of it is then above the top, which for a top at the water surface means a buoyant
+        tether floating there, out of the water, and this model has no surface. With the default,
+        slightly buoyant tether this happens where the current is too weak to hold the cable down."""
+        if self._top_lift_warned or sol.top_force[2] >= 0.0:
+            return
+        if not {"end_x", "end_y", "end_z"} <= self._inputs_set:
+            return  # start values, not the run's geometry
+        self._top_lift_warned = True
+        self.log_warning(
+            f"the cable rises above its top end (it pulls the top up with {-sol.top_force[2]:.3g} N; top at "
+            f"z = {top[2]:g} m): with the top at the water surface the solution lies partly above it, where "
+            f"a buoyant tether (wet_weight = {self._solver.params.wet_weight:g} N/m) would float on the "
+            f"surface instead; this cable model has no surface (warned once per run)")
 
     def _check_validity(self, velocities):
         """One Warning per instance when the cable's own motion (end relative to top) is faster than the

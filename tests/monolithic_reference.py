@@ -71,15 +71,16 @@ def thrust_from_table(path: Path) -> Callable[[float], np.ndarray]:
     return thrust
 
 
-def problem_from_system(ssd: Path, table: Path) -> TetheredProblem:
-    """The problem a system file describes: its bound parameter values over the cores' defaults.
+def problem_from_system(ssd: Path, table: Path, overrides=None) -> TetheredProblem:
+    """The problem a system file describes: its bound parameter values over the cores' defaults, and
+    over those the `overrides` {"component.name": value} (what RunSettings.overrides gives a run).
 
     Vehicle parameters are bound as `vehicle.<flat name>`, the initial state as `vehicle.x0` ..
     `vehicle.r0`, the cable as `cable.<CableParams field>` / `cable.length` / `cable.top_*`, the
     current as the system connectors `current_*` (or `vehicle.current_*`). A system without a
     `cable` component gives with_cable=False."""
     system = read_system(Path(ssd))
-    values = system.parameters
+    values = {**system.parameters, **(overrides or {})}
 
     def bound(comp: str, names) -> dict:
         return {n: float(values[f"{comp}.{n}"]) for n in names if f"{comp}.{n}" in values}
@@ -252,12 +253,17 @@ def cosim_positions(ssd: Path, step: float, stop_time: float, output: Path, algo
 #: runs out near 57.6 s and the end tension peaks.
 SNAP_TABLE = "surge_step.csv"
 SNAP_STOP = 75.0
+#: The snap case keeps the vehicle and tether it was measured with (issue 11): Table A1's 13.5 kg without
+#: trim ballast and a sinking 0.10 N/m tether. Flown open loop with the product defaults (the slightly
+#: buoyant Fathom tether, the trimmed vehicle) the vehicle pitches over at 27 s, before the tether is
+#: taut: a piloted vehicle is the answer to that (tethersim study), this case is about the coupling.
+SNAP_OVERRIDES = {"cable.wet_weight": 0.10, "vehicle.mass": 13.5}
 
 
 def snap_problem(models: Path) -> TetheredProblem:
     """The snap as a monolithic problem, read from models/TetheredVehicle.ssd and the snap table."""
     models = Path(models)
-    return problem_from_system(models / "TetheredVehicle.ssd", models / "manoeuvres" / SNAP_TABLE)
+    return problem_from_system(models / "TetheredVehicle.ssd", models / "manoeuvres" / SNAP_TABLE, SNAP_OVERRIDES)
 
 
 def end_tension(run: ReferenceRun) -> np.ndarray:

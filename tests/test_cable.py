@@ -56,7 +56,9 @@ GRID_CABLES = [
 def test_params_defaults_match_issue():
     p = CableParams()
     assert (p.length, p.diameter, p.wet_weight, p.EA, p.cd_normal, p.cd_tangential, p.rho_water) == \
-        (60.0, 0.0076, 0.10, 1.0e5, 1.2, 0.015, 1025.0)
+        (60.0, 0.0076, -0.034, 1.0e5, 1.2, 0.015, 1025.0)
+    # the Fathom slim tether's datasheet: 43 g/m in air, 7.6 mm OD, in sea water
+    assert p.wet_weight == pytest.approx((0.043 - 1025.0 * math.pi * 0.0076 ** 2 / 4) * 9.81, abs=5e-4)
 
 
 @pytest.mark.parametrize("field,value", [
@@ -142,15 +144,19 @@ def test_shooting_matches_closed_form_without_current(params, end, length):
     assert rel(shot.top_force, closed.top_force) <= 1e-8
 
 
-def test_vertical_slack_closed_form_is_folded_line():
-    # Vertical span d = 30 m, L = 60 m, inextensible: the cable hangs 45 m down from the top,
-    # folds (T = 0 at the fold) and rises 15 m to the vehicle. Statics of the two straight legs:
-    # force on the top = w (L + d)/2 downward, on the vehicle = w (L - d)/2 downward (the lower
-    # leg hangs from the vehicle).
-    p = CableParams(EA=0.0)
+@pytest.mark.parametrize("w", [0.10, -0.034])
+def test_vertical_slack_closed_form_is_folded_line(w):
+    # Vertical span d = 30 m, L = 60 m, inextensible. Sinking (w > 0): the cable hangs 45 m down from
+    # the top, folds (T = 0 at the fold) and rises 15 m to the vehicle; the statics of the two straight
+    # legs give the force on the top w (L + d)/2 downward and on the vehicle w (L - d)/2 downward (the
+    # lower leg hangs from the vehicle). Buoyant (w < 0, the default tether): mirrored, the cable rises
+    # 15 m above the top and folds down 45 m to the vehicle: |w| (L - d)/2 up on the top, |w| (L + d)/2
+    # up on the vehicle.
+    p = CableParams(EA=0.0, wet_weight=w)
     sol = CableSolver(p).solve(TOP, (0.0, 0.0, 30.0))
-    assert sol.top_force == pytest.approx([0.0, 0.0, 0.1 * 90.0 / 2], abs=1e-12)
-    assert sol.end_force == pytest.approx([0.0, 0.0, 0.1 * 30.0 / 2], abs=1e-12)
+    top_leg, end_leg = ((90.0, 30.0) if w > 0 else (30.0, 90.0))
+    assert sol.top_force == pytest.approx([0.0, 0.0, w * top_leg / 2], abs=1e-12)
+    assert sol.end_force == pytest.approx([0.0, 0.0, w * end_leg / 2], abs=1e-12)
 
 
 # --- with current ----------------------------------------------------------------------------
@@ -359,16 +365,21 @@ def test_warm_solve_needs_few_iterations(end, current):
     assert max(iterations) <= 4
 
 
+@pytest.mark.parametrize("w, agreement", [(0.10, 1e-8), (-0.034, 2e-7)])
 @pytest.mark.parametrize("length,current", [(60.02, (0.3, 0.0, 0.0)), (61.0, (0.3, 0.0, 0.0)),
                                             (60.0, (0.31, 0.01, 0.0))])
-def test_warm_start_after_length_or_current_change(length, current):
-    """A winch (length) or current change restarts from the last solution: same answer as a
-    cold solve (<= 1e-8 relative) in fewer iterations."""
-    solver = CableSolver()
+def test_warm_start_after_length_or_current_change(length, current, w, agreement):
+    """A winch (length) or current change restarts from the last solution: same answer as a cold solve in
+    fewer iterations. Same to 1e-8 relative for a sinking tether; for the slightly buoyant default, whose
+    shape the current alone sets, the two converge (miss 1e-13 m) to discretised solutions up to 8e-8
+    apart: the adaptive steps make the discrete shooting map non-smooth at that level, far below the
+    solver's 1.6e-6 accuracy against the references (README, "Umbilical cable")."""
+    p = CableParams(wet_weight=w)
+    solver = CableSolver(p)
     solver.solve(TOP, (20.0, 0.0, 40.0), (0.3, 0.0, 0.0), length=60.0)
     warm = solver.solve(TOP, (20.0, 0.0, 40.0), current, length=length)
-    cold = CableSolver().solve(TOP, (20.0, 0.0, 40.0), current, length=length)
-    assert rel(warm.end_force, cold.end_force) <= 1e-8
+    cold = CableSolver(p).solve(TOP, (20.0, 0.0, 40.0), current, length=length)
+    assert rel(warm.end_force, cold.end_force) <= agreement
     assert warm.iterations < cold.iterations
 
 

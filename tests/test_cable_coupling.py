@@ -17,8 +17,11 @@ CASES = [((30.0, 0.0, 30.0), (0.3, 0.0, 0.0)), ((20.0, 5.0, 40.0), (0.5, -0.2, 0
 
 
 def solve(end, end_velocity, relative_drag=1):
-    return cable.CableSolver(cable.CableParams(relative_drag=relative_drag)).solve(TOP, end, CURRENT, 60.0,
-                                                                                 end_velocity=end_velocity)
+    # a sinking 0.10 N/m tether: the finite-difference reference at 1e-5 m/s needs a discrete map smooth to
+    # 1e-10, which the default buoyant tether's is not (its forces scatter by up to 8e-8 relative between
+    # nearby inputs: tests/test_cable.py, warm start)
+    params = cable.CableParams(relative_drag=relative_drag, wet_weight=0.10)
+    return cable.CableSolver(params).solve(TOP, end, CURRENT, 60.0, end_velocity=end_velocity)
 
 
 @pytest.mark.parametrize("end, v", CASES)

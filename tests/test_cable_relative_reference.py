@@ -9,7 +9,10 @@ cases is about 1e-12 of the compared scale (rtol 1e-13, shooting from the vehicl
 starting point and solve_bvp at tol 1e-10 all agree with it to <= 7.6e-13;
 ``python tests/relative_drag_reference.py`` prints the table).
 
-Tolerance: 1e-6 of max(|F_ref|, w L) on each end force, default SolverSettings.
+Tolerance: 1e-6 of max(|F_ref|, |w| L) on each end force, default SolverSettings, for the sinking 0.10 N/m
+tether the cases were designed with. The default, slightly buoyant tether (-0.034 N/m) is checked on the same
+cases at 2e-6: the floor |w| L of the error scale is three times smaller there, so about the same absolute
+error (at most 3.2e-6 N, surge_with_current's top force) reads 1.44e-6.
 
 Origin of the speeds: the system study of README.md ("System files and the master"): 0.3 m/s
 current towards north, vehicle speed through the water 0.43-0.50 m/s in surge and turning,
@@ -19,6 +22,7 @@ support vessel under way at 1-2 knots (0.5-1 m/s) with the vehicle holding stati
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 
@@ -30,6 +34,9 @@ from relative_drag_reference import catenary_forces, reference_relative
 from tethersim.cable import CableParams, CableSolver
 
 TOLERANCE = 1.0e-6
+#: the tolerance for the default buoyant tether (see the module docstring)
+BUOYANT_TOLERANCE = 2.0e-6
+SINKING = 0.10
 ROUNDOFF = 1.0e-12
 ORIGIN = (0.0, 0.0, 0.0)
 REST = (0.0, 0.0, 0.0)
@@ -46,10 +53,11 @@ class Case:
     top_velocity: tuple = REST
     top: tuple = ORIGIN
     EA: float = 1.0e5
+    wet_weight: float = SINKING
     params: CableParams = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "params", CableParams(EA=self.EA))
+        object.__setattr__(self, "params", CableParams(EA=self.EA, wet_weight=self.wet_weight))
 
 
 CASES = [
@@ -100,20 +108,23 @@ def reference(case):
 
 
 def relative_params(case, relative_drag):
-    return CableParams(EA=case.EA, relative_drag=relative_drag)
+    return CableParams(EA=case.EA, wet_weight=case.wet_weight, relative_drag=relative_drag)
 
 
+@pytest.mark.parametrize("wet_weight, tolerance", [(SINKING, TOLERANCE), (CableParams().wet_weight, BUOYANT_TOLERANCE)],
+                         ids=["sinking", "default_buoyant"])
 @pytest.mark.parametrize("case", CASES, ids=IDS)
-def test_relative_drag_matches_independent_reference(case):
-    """Cold solve with relative_drag = 1 vs the reference: both end forces within 1e-6."""
+def test_relative_drag_matches_independent_reference(case, wet_weight, tolerance):
+    """Cold solve with relative_drag = 1 vs the reference: both end forces within the tolerance."""
+    case = dataclasses.replace(case, wet_weight=wet_weight)
     sol = CableSolver(relative_params(case, 1)).solve(case.top, case.end, case.current,
                                                       top_velocity=case.top_velocity,
                                                       end_velocity=case.end_velocity)
     ref_end, ref_top = reference(case)
     e_end = scaled_error(sol.end_force, ref_end, case.params)
     e_top = scaled_error(sol.top_force, ref_top, case.params)
-    assert e_end <= TOLERANCE, f"end force {sol.end_force} vs reference {ref_end}: {e_end:.2e}"
-    assert e_top <= TOLERANCE, f"top force {sol.top_force} vs reference {ref_top}: {e_top:.2e}"
+    assert e_end <= tolerance, f"end force {sol.end_force} vs reference {ref_end}: {e_end:.2e}"
+    assert e_top <= tolerance, f"top force {sol.top_force} vs reference {ref_top}: {e_top:.2e}"
 
 
 @pytest.mark.parametrize("case", [CASES[1], CASES[5], CASES[7]], ids=[CASES[i].name for i in (1, 5, 7)])
@@ -130,8 +141,9 @@ def test_relative_drag_off_ignores_velocities(case):
 
 # --- the reference itself (needs no relative-drag API) ---------------------------------------
 @pytest.mark.parametrize("params,end", [
-    (CableParams(), (20.0, 10.0, 40.0)),       # moderate 3-D span (GRID_GEOMETRY of test_cable.py)
-    (CableParams(EA=0.0), (47.9, 0.0, 36.0)),  # nearly taut, inextensible
+    (CableParams(wet_weight=SINKING), (20.0, 10.0, 40.0)),       # moderate 3-D span (GRID_GEOMETRY of test_cable.py)
+    (CableParams(EA=0.0, wet_weight=SINKING), (47.9, 0.0, 36.0)),  # nearly taut, inextensible
+    (CableParams(), (20.0, 10.0, 40.0)),                         # the default, buoyant tether
 ])
 def test_reference_without_any_velocity_is_the_closed_form_catenary(params, end):
     """V(s) = 0 everywhere (no current, ends at rest): the reference's shooting equals its own
@@ -145,7 +157,7 @@ def test_reference_without_any_velocity_is_the_closed_form_catenary(params, end)
 def test_reference_with_ends_at_rest_is_the_uniform_current_reference():
     """Ends at rest: the same problem as tests/cable_reference.reference_shooting (a separate
     scipy implementation, accepted there at a miss of 1e-10 L): agreement to 1e-9."""
-    params = CableParams()
+    params = CableParams(wet_weight=SINKING)
     end, current = (40.0, 30.0, 10.0), (1.0, 0.5, 0.2)   # drag >> weight (CURRENT_CASES of test_cable.py)
     ref_end, ref_top = reference_relative(params, ORIGIN, end, current)
     old_end, old_top = reference_shooting(params, ORIGIN, end, current, ref_top)

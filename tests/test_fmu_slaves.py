@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pythonfmu.enums import Fmi2Status
 
-from tethersim import cable, fmuslave, vehicle
+from tethersim import cable, controller, fmuslave, vehicle
 from tethersim.fmubuild import UNIT_DEFINITIONS
 
 SRC = Path(__file__).resolve().parents[1] / "fmu_src"
@@ -33,7 +33,8 @@ def _load(script: str):
     if name not in sys.modules:
         # The slave finds its core and support as <name>_core / <name>_support in sys.modules: give it the
         # very modules this test compares with (a core file may be edited while the tests run).
-        sys.modules[f"{name}_core"] = vehicle if script == "UnderwaterVehicle" else cable
+        sys.modules[f"{name}_core"] = {"UnderwaterVehicle": vehicle, "UmbilicalCable": cable,
+                                        "HoverController": controller}[script]
         sys.modules[f"{name}_support"] = fmuslave
         spec = importlib.util.spec_from_file_location(name, SRC / f"{script}.py")
         module = importlib.util.module_from_spec(spec)
@@ -402,14 +403,14 @@ def test_vehicle_slave_answers_any_input_with_ok_or_a_discard_message(steps):
 
 def test_one_warning_per_run_when_the_end_moves_faster_than_the_quasi_static_model_covers():
     limit = cable.CableParams().quasi_static_speed
-    assert 0.14 < limit < 0.15                # sqrt(0.1 / (0.5 * 1025 * 0.0076 * 1.2)) = 0.146 m/s
+    assert 0.085 < limit < 0.086              # sqrt(0.034 / (0.5 * 1025 * 0.0076 * 1.2)) = 0.0853 m/s
     d = Driver("UmbilicalCable")
     d.init(end_vx=0.9 * limit)                 # slower: no warning
     assert d.messages() == []
     for k, speed in enumerate((1.5 * limit, 2.0 * limit, 1.6 * limit)):
         d.set(end_vx=speed, end_x=30.0 + 0.01 * k)
         d.slave.do_step(0.1 * k, 0.1)
-    warnings = [m for m in d.messages() if m[0] == Fmi2Status.warning]
+    warnings = [m for m in d.messages() if m[0] == Fmi2Status.warning and "relative to the top" in m[2]]
     ((status, category, msg),) = warnings      # once per run, with the speed, the limit and the alternative
     assert category == "logStatusWarning" and f"{1.5 * limit:.3g} m/s" in msg and f"{limit:.3g} m/s" in msg
     assert "LumpedMassCable" in msg
@@ -429,7 +430,8 @@ def test_a_cable_beyond_its_breaking_load_is_an_error_naming_the_tension_and_the
 
 def test_the_working_load_warns_once_per_crossing():
     d = Driver("UmbilicalCable")
-    d.init(breaking_load=30.0, current_x=0.3, end_z=30.0)           # working load 6 N; starts at 4.7 N
+    # a sinking 0.10 N/m tether (the default buoyant one is far tauter near the taut span)
+    d.init(breaking_load=30.0, current_x=0.3, end_z=30.0, wet_weight=0.10)  # working load 6 N; starts at 4.7 N
     tensions = []
     for k, end_x in enumerate((30.0, 51.9, 51.95, 30.0, 51.9)):      # 4.7 N, about 9 N, more, 4.7 N, 9 N
         d.set(end_x=end_x, end_z=30.0)
@@ -451,3 +453,23 @@ def test_an_overload_at_start_values_the_host_never_set_is_only_a_warning():
     assert "start values of end_x, end_y, end_z" in msg
     d.set(end_x=0.0, end_y=0.0, end_z=0.0)                # the true end: 30 m below the top, slack
     assert d.slave.do_step(0.0, 0.1) and not [m for m in d.messages() if m[0] == Fmi2Status.error]
+
+
+def test_one_warning_per_run_when_the_buoyant_tether_rises_above_its_top():
+    """The default tether is slightly buoyant: in a weak current the solution rises above the top end
+    (a top at the surface: out of the water, where the model has no surface). Measured against the
+    shape: top_force_z < 0 exactly where the shape's highest point is above the top."""
+    d = Driver("UmbilicalCable")
+    d.init(current_x=0.3, end_x=-0.2, end_y=0.0, end_z=29.9)     # held down by the current: no warning
+    assert d.slave.do_step(0.0, 0.1)
+    assert d.get("top_force_z")[0] > 0.0
+    assert not [m for m in d.messages() if "rises above its top" in m[2]]
+    for k, current in enumerate((0.1, 0.05, 0.1)):
+        d.set(current_x=current)
+        assert d.slave.do_step(0.1 * (k + 1), 0.1)
+    assert d.get("top_force_z")[0] < 0.0
+    warnings = [m for m in d.messages() if "rises above its top" in m[2]]
+    assert len(warnings) == 1 and warnings[0][0] == Fmi2Status.warning
+    solver = cable.CableSolver()
+    shape = solver.solve((0, 0, 0), (-0.2, 0, 29.9), (0.1, 0, 0)).shape(200)
+    assert min(p[2] for p in shape) < -1.0                     # metres above the top

@@ -41,6 +41,18 @@ FORCES = [f"vehicle.cable_force_{a}" for a in ("x", "y", "z")]
 # history within its old force_tolerance (1e-9 of |T(0)|), and the two masters' call histories part
 # at initialisation: the forces were 2.3e-9 N apart and vehicle.q 2e-9 of its range, above 1e-9.
 STATE_TOLERANCE = 1e-9
+# The peers run the system with a sinking 0.10 N/m tether (pin_sinking_tether). With the default, slightly
+# buoyant tether the two masters' histories end some solves in different shooting orientations, whose
+# discrete maps give forces about 1e-7 apart (README, "Umbilical cable"): the states then part by 1.6e-8
+# of their range in 10 s, which says how well the cable is solved, not how the peers run the FMUs.
+SINKING = 0.10
+
+
+def pin_sinking_tether(ssv: Path) -> None:
+    """Add wet_weight = SINKING to the copied parameter set Cable.ssv."""
+    text = ssv.read_text()
+    line = f'    <ssv:Parameter name="wet_weight"><ssv:Real value="{SINKING}" unit="N/m"/></ssv:Parameter>\n'
+    ssv.write_text(text.replace("  </ssv:Parameters>", line + "  </ssv:Parameters>", 1))
 
 #: The stiffness-aware coupling's plain connections in the standard system: K (9), C (9), p_ref, v_ref (6).
 COUPLING_LINKS = 24
@@ -56,6 +68,7 @@ def exported(tmp_path_factory) -> tuple[Path, object]:
     build_all(folder)
     for path in [MODELS / "TetheredVehicle.ssd", *MODELS.glob("*.ssv")]:
         shutil.copy(path, folder / path.name)
+    pin_sinking_tether(folder / "Cable.ssv")
     shutil.copytree(MODELS / "manoeuvres", folder / "manoeuvres")
     system = read_system(folder / "TetheredVehicle.ssd")
     plain = export.system_from_ssp(system, folder, STEP)

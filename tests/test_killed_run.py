@@ -21,7 +21,7 @@ pytestmark = pytest.mark.integration
 
 def test_a_run_killed_with_sigkill_is_told_from_a_running_one_and_read_up_to_its_cut(models, tmp_path, capsys):
     out = tmp_path / "long.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "tethersim.cli", "run", str(models / "TetheredVehicle.ssd"),
+    proc = subprocess.Popen([sys.executable, "-m", "tethersim.cli", "run", str(models / "Hovering.ssd"),
                              "--stop-time", "3000", "--progress", "off", "-o", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     meta_path = out.with_suffix(".json")

@@ -196,14 +196,16 @@ def manoeuvre(cable, solver, axis, distance, duration, hold=4.0, h=0.05):
 #: quasi-static cable stays slack (span 50 -> 53.7 m, length 60 m); the real one cannot follow through
 #: the water and its end part snaps taut.
 PULL = dict(axis=0, distance=4.0, duration=4.0)
+SINKING = 0.10  # N/m: the tether the pull was measured with
 
 
 def test_fast_pull_shows_the_dynamic_snap_load():
     """Measured (segment-converged, see the slow test): peak end tension 145.1 N at 20 segments,
     143.7 N at 50, 143.5 N at 100, against a quasi-static peak of 1.46 N."""
-    cable = LumpedCable(LumpedParams(n_segments=20), TOP, END)
+    # measured on a sinking 0.10 N/m tether; the buoyant default settles more slowly after the pull
+    cable = LumpedCable(LumpedParams(n_segments=20, wet_weight=SINKING), TOP, END)
     try:
-        rows = manoeuvre(cable, CableSolver(), **PULL)
+        rows = manoeuvre(cable, CableSolver(CableParams(wet_weight=SINKING)), **PULL)
     finally:
         cable.close()
     dyn, qs = rows[:, 1].max(), rows[:, 2].max()
@@ -318,9 +320,9 @@ def test_snap_load_converges_with_segments():
     20, 50 segments, 143.52 N at 100; with end_node_loads = 0: 146.95, 144.11, 143.33, 143.33 N)."""
     peaks = {}
     for n in (10, 20, 50):
-        cable = LumpedCable(LumpedParams(n_segments=n), TOP, END)
+        cable = LumpedCable(LumpedParams(n_segments=n, wet_weight=SINKING), TOP, END)
         try:
-            peaks[n] = manoeuvre(cable, CableSolver(), **PULL)[:, 1].max()
+            peaks[n] = manoeuvre(cable, CableSolver(CableParams(wet_weight=SINKING)), **PULL)[:, 1].max()
         finally:
             cable.close()
         print(f"\n{n} segments: peak end tension of the fast pull {peaks[n]:.3f} N")

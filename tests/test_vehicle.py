@@ -52,10 +52,11 @@ def test_mass_matrix_symmetric_positive_definite(params):
 
 
 def test_added_mass_is_added_not_subtracted():
-    # M = M_RB + M_A with M_A = diag(+A): m11 = m + A_u = 13.5 + 6.36 kg (Table A1), m66 = Izz + A_r.
+    # M = M_RB + M_A with M_A = diag(+A): m11 = m + A_u = 13.68 + 6.36 kg (Table A1's 13.5 kg with 0.18 kg
+    # of trim ballast), m66 = Izz + A_r.
     m = V.mass_matrix(DEFAULT)
-    assert m[0, 0] == pytest.approx(13.5 + 6.36, rel=1e-15)
-    assert m[2, 2] == pytest.approx(13.5 + 18.68, rel=1e-15)
+    assert m[0, 0] == pytest.approx(13.68 + 6.36, rel=1e-15)
+    assert m[2, 2] == pytest.approx(13.68 + 18.68, rel=1e-15)
     assert m[5, 5] == pytest.approx(0.37 + 0.222, rel=1e-15)
 
 
@@ -469,6 +470,12 @@ def test_shipped_parameter_file_is_the_default_with_sources():
     data = json.loads(path.read_text())
     assert set(data["_sources"]) == set(VehicleParams().flat())
     assert data["_sources"] == V.PARAMETER_SOURCES
+
+
+def test_the_default_vehicle_is_trimmed_slightly_buoyant_in_sea_water():
+    # B - W with B = rho g V = 1025 * 9.82 * 0.0134 N and W = m g: +0.54 N, about 55 g of reserve
+    assert DEFAULT.buoyancy - DEFAULT.weight == pytest.approx(1025 * 9.82 * 0.0134 - 13.68 * 9.82, rel=1e-12)
+    assert 0.3 < DEFAULT.buoyancy - DEFAULT.weight < 1.0
 
 
 def test_every_parameter_has_a_source():

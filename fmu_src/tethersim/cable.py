@@ -294,8 +294,11 @@ class CableParams:
     diameter      [m]     hydrodynamic diameter d, >= 0. 7.6 mm: Blue Robotics "Fathom slim"
                           ROV tether datasheet (7.6 mm nominal OD).
     wet_weight    [N/m]   weight in water per unit unstretched length, positive sinks, != 0.
-                          0.10 N/m: a slightly negatively buoyant small tether (about 10 g/m in
-                          water); neutral tethers are modelled with a small +-value.
+                          -0.034 N/m: the Fathom slim ROV tether in sea water, from its datasheet
+                          (43 g/m in air, 7.6 mm OD): (0.043 - 1025 pi 0.0076^2 / 4) 9.81 =
+                          -0.034 N/m, slightly buoyant. With its top at the surface such a tether
+                          floats up where the current is weak (the solution then rises above the
+                          top end: the FMU warns, the model has no water surface).
     EA            [N]     axial stiffness, >= 0; 0 means inextensible. 1.0e5 N: order of a
                           Kevlar-strength-member tether of this size (E ~ 70 GPa on ~1.5 mm^2).
     cd_normal     [-]     normal drag coefficient on d, >= 0. 1.2: circular cylinder at
@@ -311,7 +314,7 @@ class CableParams:
 
     length: float = 60.0
     diameter: float = 0.0076
-    wet_weight: float = 0.10
+    wet_weight: float = -0.034
     EA: float = 1.0e5
     cd_normal: float = 1.2
     cd_tangential: float = 0.015

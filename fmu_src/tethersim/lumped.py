@@ -151,7 +151,7 @@ class LumpedParams:
 
     length: float = 60.0
     diameter: float = 0.0076
-    wet_weight: float = 0.10
+    wet_weight: float = -0.034
     EA: float = 1.0e5
     cd_normal: float = 1.2
     cd_tangential: float = 0.015

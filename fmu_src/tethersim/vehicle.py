@@ -158,7 +158,9 @@ SECANT_MIN_MOVE = 1.0e-6
 # from BlueROV2 paper Table A1"). They agree on every number used here except where noted below.
 _T = "von Benzon et al. 2022, Table A1 (BlueROV2 Heavy)"
 PARAMETER_SOURCES: dict[str, str] = {
-    "mass": _T + ": m = 13.5 kg",
+    "mass": _T + ": m = 13.5 kg, plus 0.18 kg of trim ballast for sea water (below: rho_water), which leaves the "
+    "vehicle 0.54 N (55 g) buoyant, the slightly positive trim Blue Robotics recommends so that a vehicle without "
+    "power floats up",
     "Ixx": _T + ": Ix = 0.26 kg m2 (taken about the CG, which Table A1 puts at the origin)",
     "Iyy": _T + ": Iy = 0.23 kg m2",
     "Izz": _T + ": Iz = 0.37 kg m2",
@@ -174,8 +176,8 @@ PARAMETER_SOURCES: dict[str, str] = {
     "volume": _T + ": displaced volume V = 0.0134 m3",
     "rho_water": "NOT from the paper's table as transcribed (the transcriptions use 1000 kg/m3, fresh water, the "
     "test tank): 1025 kg/m3 sea water, the same value as the cable core's rho_water, so that vehicle and cable of "
-    "one system see one ocean. With it the vehicle is 2.3 N buoyant (B - W), the usual slightly positive trim of an "
-    "ROV (with 1000 kg/m3 it would be 1.0 N heavy)",
+    "one system see one ocean. The mass of Table A1 would make the vehicle 2.3 N buoyant in it (in the table's fresh "
+    "water 1.0 N heavy); the trim ballast in mass brings that to B - W = +0.54 N",
     "gravity": _T + ": g = 9.82 m/s2",
     "added_mass_u": _T + ": X_udot = 6.36 kg (entered positive: M_A = diag(+A))",
     "added_mass_v": _T + ": Y_vdot = 7.12 kg",
@@ -221,7 +223,7 @@ class VehicleParams:
     tether point r_t in {b}.
     """
 
-    mass: float = 13.5
+    mass: float = 13.68
     Ixx: float = 0.26
     Iyy: float = 0.23
     Izz: float = 0.37
