@@ -217,3 +217,38 @@ def test_state_round_trip_reproduces_the_run():
         ctl.advance(0.1, eta, nu, (1, 0, 30, 0), (0,) * 6)
     np.testing.assert_array_equal(a.output(eta, nu, (1, 0, 30, 0), (0,) * 6).wrench,
                                   b.output(eta, nu, (1, 0, 30, 0), (0,) * 6).wrench)
+
+
+@pytest.mark.parametrize("deadband", [0.0, C.T200_DEADBAND])
+def test_stabilise_holds_the_heading_the_pilot_leaves_and_lets_the_pilot_turn(deadband):
+    """ArduSub-like stabilise: a yaw command turns the vehicle (no heading feedback against it); once the
+    command is back to 0 the turn is braked and the heading where it stops (|r| < HOLD_RATE) is held.
+    Without a deadband to within a degree; with
+    the T200's, the four horizontal thrusters, idle in still water, give no yaw moment below 4 x deadband x
+    their yaw arm, so the heading wanders within the error that moment needs, e = 4 d a / Kp_N. From 30 s
+    a 0.1 N m yaw moment acts (without the hold it would turn the vehicle round)."""
+    params = C.ControllerParams(mode=C.MODES["stabilise"], thrust_deadband=deadband)
+    veh = V.Vehicle(V.VehicleParams(), [0, 0, 30, 0, 0, 0], [0.0] * 6)
+    ctl = C.HoverController(params)
+    h, psi, held = 0.1, [], None
+    for k in range(900):
+        t = k * h
+        x = veh.x
+        ff = (0, 0, 0, 0, 0, 0.5 if 5.0 <= t < 15.0 else 0.0)
+        res = ctl.output(x[:6], x[6:], (0, 0, 0, 0), ff)
+        ctl.advance(h, x[:6], x[6:], (0, 0, 0, 0), ff, scale=res.scale)
+        if ff[5]:
+            assert res.wrench[5] == pytest.approx(0.5, abs=1e-9)     # the pilot's yaw command, unopposed
+        elif t > 15.0 and held is None and abs(x[11]) < C.HOLD_RATE:
+            held = x[5]                                            # the heading where the turn stopped
+        disturbance = np.array([0, 0, 0, 0, 0, 0.1 if t > 30.0 else 0.0])   # a yaw moment, 0.1 N m
+        veh.step(t, h, res.wrench + disturbance, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        psi.append(veh.x[5])
+    psi = np.array(psi)
+    assert psi[150] > 1.0                      # the pilot turned it by more than a radian
+    arm = abs(C.configuration_matrix(C.DEFAULT_THRUSTERS)[5, 0])   # yaw moment of 1 N on a horizontal thruster
+    band = math.radians(1.0) if deadband == 0.0 else 4 * deadband * arm / C.DEFAULT_GAINS["Kp_N"]
+    # the disturbance pushes it off by at most what the heading stiffness allows before the integrator
+    # takes it over, 0.1 / Kp_N; at the end it is back
+    assert np.abs(psi[300:] - held).max() < band + 0.1 / C.DEFAULT_GAINS["Kp_N"] + math.radians(1.0)
+    assert np.abs(psi[-100:] - held).max() < band + math.radians(1.0)

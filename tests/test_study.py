@@ -38,7 +38,8 @@ def test_every_promised_file_is_written(result):
             assert (out / "runs" / f"{m}_{case}.csv").is_file() and (out / "runs" / f"{m}_{case}.json").is_file()
             meta = json.loads((out / "runs" / f"{m}_{case}.json").read_text())
             assert meta["status"] == "completed" and meta["stop_time"] == STOP
-            assert meta["inputs"][0].endswith(f"{m}.csv")
+            assert meta["inputs"][0].endswith(f"{m}_pilot.csv")    # the table as the pilot's command
+            assert meta["overrides"]["controller.mode"] == 1        # stabilise
     assert sorted(p.name for p in result.figures) == sorted(FIGURES)
     assert result.table_csv.is_file() and result.table_md.is_file()
     summary = json.loads(result.summary.read_text())
@@ -99,15 +100,27 @@ def test_speed_through_the_water_subtracts_the_current_in_the_body_frame():
     assert study.speed(run)[0] == pytest.approx(np.hypot(0.5, 0.1), rel=1e-12)
 
 
-def test_the_cable_holds_the_surging_vehicle_back(result):
+def test_the_current_streams_the_tether_and_it_pulls_the_surging_vehicle_along_at_first(result):
+    """Surge along the 0.3 m/s current: at the start the tether streams downstream (north), so its force on
+    the vehicle points north: the static cable core says so at the start geometry, independently of the
+    run. Over the first 10 s the cable pulls the vehicle along: it is ahead of the vehicle without a cable
+    (the tether runs out and holds it back later, in the 60 s study)."""
+    from tethersim.cable import CableParams, CableSolver
+
     with_ = study.load_run(result.out_dir / "runs" / "surge_with_cable.csv")
     without = study.load_run(result.out_dir / "runs" / "surge_without_cable.csv")
     assert with_["time"][-1] == without["time"][-1] == STOP
-    # less progress along the surge direction (north) and a lower mean surge speed with the cable
-    # (measured at 10 s: 6.80 m against 7.19 m north)
-    assert with_["vehicle.x"][-1] < 0.97 * without["vehicle.x"][-1]
-    assert with_["vehicle.u"].mean() < without["vehicle.u"].mean()
-    assert float(table(result)["surge", "distance travelled"]["difference"]) < 0.0
+    start = [with_[f"vehicle.tether_{a}"][0] for a in "xyz"]
+    force = CableSolver(CableParams(relative_drag=0)).solve((0.0, 0.0, 0.0), start, (0.3, 0.0, 0.0), 60.0).end_force
+    assert force[0] > 0.0
+    assert with_["cable.end_force_x"][0] == pytest.approx(force[0], rel=1e-6)
+    assert with_["cable.end_force_x"].mean() > 0.0
+    assert with_["vehicle.x"][-1] > without["vehicle.x"][-1]
+    assert float(table(result)["surge", "distance travelled"]["difference"]) > 0.0
+    # flown in stabilise mode: level and on its heading, with and without the cable
+    for run in (with_, without):
+        assert np.abs(run["vehicle.theta"]).max() < np.radians(5.0)
+        assert np.abs(run["vehicle.psi"]).max() < np.radians(1.0)
     # the vehicle alone carries no cable: its cable force input stayed zero
     assert "cable.end_tension" not in without and with_["cable.end_tension"].min() > 0.0
 
@@ -125,6 +138,17 @@ def test_command_line_handler_runs_a_short_study(models, tmp_path, capsys):
     stdout = capsys.readouterr().out
     assert "| surge | distance travelled | m |" in stdout and f"table: {out / 'differences.csv'}" in stdout
     assert json.loads((out / "study.json").read_text())["shape_instants"] == {"surge": [0.0, 1.0]}
+
+
+def test_open_loop_option_runs_the_tables_straight_into_the_vehicle(models, tmp_path, capsys):
+    out = tmp_path / "open"
+    assert cli.main(["study", "--models", str(models), "--output-dir", str(out), "--stop-time", "1",
+                     "--manoeuvres", "surge", "--shapes", "2", "--open-loop"]) == cli.EXIT_OK
+    summary = json.loads((out / "study.json").read_text())
+    assert summary["flown"] == "open loop" and summary["cases"] == study.CASES
+    meta = json.loads((out / "runs" / "surge_with_cable.json").read_text())
+    assert meta["inputs"][0].endswith("surge.csv") and "controller" not in meta["components"]
+    assert "open loop" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -248,20 +272,20 @@ def test_dynamic_table_numbers_come_from_the_result_csvs(dynamic_result):
 
 @needs_moordyn
 def test_both_cables_start_alike_and_the_dynamic_one_pulls_less_once_the_vehicle_moves(dynamic_result):
-    """Heave in the 0.3 m/s current: the lumped-mass cable starts from the quasi-static shape (its FMU
-    settles it there), so at t0 both give the same tension at the vehicle; measured 2.7474 N quasi-static
-    and 2.7500 N lumped (0.1 %), hence 1 %. Once the vehicle drifts and dives, the lumped cable's lower
-    part moves with it through the water while the quasi-static cable keeps the drag of a cable at rest:
-    over the last third the mean tension at the vehicle measured 0.57 N lumped against 2.74 N
-    quasi-static (6 s, step 0.1 s; at 10 s 0.59 against 2.74 N, the same to 1 % with steps 0.1, 0.05 and
-    0.02 s), hence the factor 0.5."""
+    """Heave in the 0.3 m/s current, piloted: the lumped-mass cable starts from the quasi-static shape (its
+    FMU settles it there), so at t0 both give the same tension at the vehicle (to 1 %). Once the vehicle
+    drifts and dives, the lumped cable's lower part moves with it through the water while the quasi-static
+    cable keeps the drag of a cable at rest (relative_drag = 0 in the study, as in the open-loop systems):
+    over the last third the mean tension at the vehicle measured 2.34 N lumped against 4.02 N
+    quasi-static with the default, slightly buoyant tether (6 s, step 0.1 s; with the earlier sinking
+    0.10 N/m tether, open loop: 0.57 against 2.74 N), hence the factor 3/4."""
     qs = study.load_run(dynamic_result.out_dir / "runs" / "heave_with_cable.csv")
     dyn = study.load_run(dynamic_result.out_dir / "runs" / f"heave_{study.DYNAMIC_CASE}.csv")
     start = qs["cable.end_tension"][0], dyn["cable.end_tension"][0]
     assert start[1] == pytest.approx(start[0], rel=0.01)
     late = study.late_rows(qs["time"])
     means = qs["cable.end_tension"][late].mean(), dyn["cable.end_tension"][late].mean()
-    assert means[1] < 0.5 * means[0], means
+    assert means[1] < 0.75 * means[0], means
 
 
 @needs_moordyn

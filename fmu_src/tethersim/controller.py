@@ -25,8 +25,11 @@ Control law (Fossen 2021, Handbook of Marine Craft Hydrodynamics and Motion Cont
     with m_i = M_RB,ii + A_ii and d_i the linear damping (pole_placement_gains).
 
 Modes (parameter `mode`): 0 off (tau_ff goes straight to the allocation), 1 stabilise (roll and pitch
-held level, the pilot flies x, y, z, yaw through tau_ff, as ArduSub's STABILIZE), 2 depth and heading
-hold (+ z and psi), 3 station keeping (+ x and y: position and heading).
+held level, the pilot flies x, y, z and yaw through tau_ff; as in ArduSub's STABILIZE the heading is held
+where the pilot leaves it: while tau_ff_N is not 0 the pilot turns the vehicle and the heading setpoint
+follows it, when it returns to 0 the rate term brakes the turn and the heading where the vehicle comes to
+rest (|r| < HOLD_RATE) is held; psi_ref is not used), 2 depth and
+heading hold (+ z and psi_ref), 3 station keeping (+ x and y: position and heading).
 
 Anti-windup: conditional integration (Astrom and Hagglund, Advanced PID Control, 2006, section 3.5): while
 the thrusters saturate, an integrator is frozen where its update would grow |integral|; and each
@@ -71,6 +74,7 @@ __all__ = [
     "PRIORITY",
     "GAIN_AXES",
     "MOVING_SETPOINT",
+    "HOLD_RATE",
     "pole_placement_gains",
     "DEFAULT_GAINS",
     "DEFAULT_TUNING",
@@ -140,10 +144,11 @@ MODES = {"off": 0, "stabilise": 1, "depth_heading": 2, "station_keeping": 3}
 # axes (X Y Z K M N) under feedback in each mode
 _CONTROLLED = {
     0: (False, False, False, False, False, False),
-    1: (False, False, False, True, True, False),
+    1: (False, False, False, True, True, True),
     2: (False, False, True, True, True, True),
     3: (True, True, True, True, True, True),
 }
+_STABILISE_TURNING = np.array((False, False, False, True, True, False))
 
 GAIN_AXES = ("X", "Y", "Z", "K", "M", "N")
 
@@ -151,6 +156,9 @@ GAIN_AXES = ("X", "Y", "Z", "K", "M", "N")
 #: while the setpoint moves, the error is the loop's tracking lag (the vehicle's drag at the transit speed),
 #: and integrating it would overshoot the new station (integral action for station keeping, as in DP).
 MOVING_SETPOINT = 0.01
+#: Yaw rate [rad/s] below which stabilise mode holds the heading after the pilot's turn (ArduSub likewise
+#: sets its heading target once the pilot's yaw input has stopped and the turn has died down).
+HOLD_RATE = 0.02
 
 
 def wrap_angle(angle: float) -> float:
@@ -386,6 +394,7 @@ class HoverController:
         self.kd = np.array([g[f"Kd_{a}"] for a in GAIN_AXES])
         self.ki = np.array([g[f"Ki_{a}"] for a in GAIN_AXES])
         self.controlled = np.array(_CONTROLLED[params.mode])
+        self.pilot_heading = params.mode == MODES["stabilise"]   # the heading is held where the pilot leaves it
         self.allocation = Allocation(params.thrusters, params.thrust_forward_max, params.thrust_reverse_max,
                                      params.thrust_deadband)
         # state: filtered setpoint (x, y, z, psi) and its rate, NED integral force, body integral moment
@@ -393,19 +402,21 @@ class HoverController:
         self.ref_rate = np.zeros(4)
         self.force_integral = None  # NED [N]
         self.moment_integral = np.array(params.trim[3:], dtype=float)
+        self.coasting = False   # stabilise: the pilot turned and the vehicle is still turning
         self._phi_cache: dict[float, tuple[float, float, float, float]] = {}
 
     # -- state ---------------------------------------------------------------------------------------------
     def get_state(self) -> dict:
         return {"ref": None if self.ref is None else self.ref.copy(), "ref_rate": self.ref_rate.copy(),
                 "force_integral": None if self.force_integral is None else self.force_integral.copy(),
-                "moment_integral": self.moment_integral.copy()}
+                "moment_integral": self.moment_integral.copy(), "coasting": self.coasting}
 
     def set_state(self, state: dict) -> None:
         self.ref = None if state["ref"] is None else np.array(state["ref"], dtype=float)
         self.ref_rate = np.array(state["ref_rate"], dtype=float)
         self.force_integral = None if state["force_integral"] is None else np.array(state["force_integral"])
         self.moment_integral = np.array(state["moment_integral"], dtype=float)
+        self.coasting = bool(state["coasting"])
 
     def _latch(self, eta, setpoint) -> None:
         """Start the filter at the vehicle's pose (so a setpoint away from it is approached smoothly) and
@@ -444,9 +455,11 @@ class HoverController:
         tau[:3] = -self.kp[:3] * e_body + r.T @ self.force_integral
         tau[3:] = -self.kp[3:] * e_a + self.moment_integral
         tau -= self.kd * v_err
-        tau = np.where(self.controlled, tau, 0.0) + np.asarray(feedforward, dtype=float)
-        result = self.allocation.allocate(tau)
-        return result
+        controlled = self.controlled
+        if self.pilot_heading and feedforward[5] != 0.0:
+            controlled = _STABILISE_TURNING   # the pilot is turning: no heading feedback
+        tau = np.where(controlled, tau, 0.0) + np.asarray(feedforward, dtype=float)
+        return self.allocation.allocate(tau)
 
     def advance(self, h: float, eta, nu, setpoint, feedforward, scale: Sequence[float] | None = None) -> None:
         """Move the setpoint filter and the integrators over h with the inputs held (the integrators by
@@ -465,7 +478,8 @@ class HoverController:
         dm = np.where(c[3:], dm, 0.0)
         if math.sqrt(float(self.ref_rate[0] ** 2 + self.ref_rate[1] ** 2 + self.ref_rate[2] ** 2)) > MOVING_SETPOINT:
             df[:] = 0.0  # the setpoint is moving: the error is tracking lag, not a disturbance to learn
-        if abs(self.ref_rate[3]) > MOVING_SETPOINT:
+        turning = self.pilot_heading and feedforward[5] != 0.0
+        if abs(self.ref_rate[3]) > MOVING_SETPOINT or turning:
             dm[2] = 0.0
         if scale is not _FULL:
             # an axis delivered short: its integrator may only unwind (in the frame of the force integral,
@@ -478,6 +492,8 @@ class HoverController:
         self.moment_integral = np.clip(self.moment_integral + dm, -cap[3:], cap[3:])
         # setpoint filter: exact discretisation of the critically damped pair, then the rate limits
         target = np.array(setpoint, dtype=float)
+        if self.pilot_heading:
+            target[3] = self.ref[3]   # hold the heading the pilot left (psi_ref is not used)
         target[3] = self.ref[3] + wrap_angle(target[3] - self.ref[3])
         a11, a12, a21, a22 = self._transition(h)
         err = self.ref - target
@@ -495,6 +511,11 @@ class HoverController:
         for i, axis in enumerate((0, 1, 2, 5)):
             if not c[axis]:
                 new_ref[i], new_rate[i] = setpoint[i], 0.0
+        # the heading setpoint follows the pilot's turn and the vehicle's coasting after it (the rate term
+        # brakes it), and is held where the vehicle comes to rest in yaw
+        self.coasting = turning or (self.coasting and abs(nu[5]) > HOLD_RATE)
+        if self.coasting:
+            new_ref[3], new_rate[3] = eta[5], 0.0
         self.ref, self.ref_rate = new_ref, new_rate
 
     def _transition(self, h: float):

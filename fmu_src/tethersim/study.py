@@ -1,8 +1,16 @@
 """The paper's manoeuvre study: surge, heave, sway and turning with and without the umbilical cable.
 
-Every manoeuvre table of models/manoeuvres/ is run twice through the master with the real FMUs:
-with the cable (TetheredVehicle.ssd) and without it (VehicleOnly.ssd), same vehicle, current and
-thrust programme. The FMUs are built first when missing or out of date, as `tethersim run` does.
+Every manoeuvre table of models/manoeuvres/ is run twice through the master with the real FMUs: with
+the cable and without it, same vehicle, current and thrust programme. The FMUs are built first when
+missing or out of date, as `tethersim run` does.
+
+Flown as a pilot flies a BlueROV2 (default, StudySettings.piloted): the table's thrust is the pilot's
+command, given to the autopilot as feed-forward (controller.tau_ff_*) with the autopilot in stabilise
+mode (roll and pitch held level, controller.mode = 1), in Hovering.ssd and HoveringVehicleOnly.ssd
+(cable.relative_drag = 0 as in the open-loop systems, see Cable.ssv). The thrust the vehicle gets is
+what the eight thrusters deliver. Open loop (`--open-loop`): the table drives the vehicle's tau_*
+directly in TetheredVehicle.ssd and VehicleOnly.ssd, as the paper's manoeuvres were run; nothing then
+holds the attitude, and the Munk moment and the tether's pull pitch and turn the vehicle (README).
 Written into the output folder:
 
     runs/<manoeuvre>_{with,without}_cable.csv/.json   the master's results and metadata
@@ -42,8 +50,14 @@ from pathlib import Path
 from .interface import replace_component
 
 MANOEUVRES = ("surge", "heave", "sway", "turning")
-#: case name -> system file (in the models folder)
+#: case name -> system file (in the models folder), open loop
 CASES = {"without_cable": "VehicleOnly.ssd", "with_cable": "TetheredVehicle.ssd"}
+#: case name -> system file of the piloted runs (the default), and what the study sets in them
+PILOTED_CASES = {"without_cable": "HoveringVehicleOnly.ssd", "with_cable": "Hovering.ssd"}
+PILOTED_OVERRIDES = {"controller.mode": 1}
+PILOTED_CABLE_OVERRIDES = {"cable.relative_drag": 0}
+#: the thrust columns of a manoeuvre table and the autopilot's feed-forward inputs they become when piloted
+FEEDFORWARD = {f"vehicle.tau_{a}": f"controller.tau_ff_{a}" for a in "XYZKMN"}
 #: The opt-in third case: the system of "with_cable" with its `cable` component from DYNAMIC_FMU (or another FMU).
 DYNAMIC_CASE = "with_dynamic_cable"
 #: Default FMU of the dynamic case, in the models folder; built there by tethersim.fmubuild (OPTIONAL_SPECS).
@@ -67,12 +81,13 @@ _STYLE = {"without_cable": dict(color="0.45", ls="--", lw=1.4), "with_cable": di
 class StudySettings:
     """What a study may change; None means the systems' default experiment (60 s, 0.1 s, Gauss-Seidel).
 
-    models: folder holding TetheredVehicle.ssd, VehicleOnly.ssd, their .ssv and manoeuvres/<name>.csv
+    models: folder holding the systems (PILOTED_CASES or CASES), their .ssv and manoeuvres/<name>.csv
     (None: the project's models/); manoeuvres: names of tables in manoeuvres/; shape_instants: number of
     instants, evenly spaced over the run (ends included), at which cable shapes are drawn; build: build the
     FMUs into `models` first when missing or out of date; dynamic: also run the dynamic-cable case (module
     docstring) with the cable FMU dynamic_cable (None: `models`/DYNAMIC_FMU, built when missing or out of
-    date if `build`)."""
+    date if `build`); piloted: fly the tables through the autopilot in stabilise mode (module docstring),
+    False: open loop."""
 
     models: Path | None = None
     manoeuvres: tuple[str, ...] = MANOEUVRES
@@ -83,6 +98,7 @@ class StudySettings:
     build: bool = True
     dynamic: bool = False
     dynamic_cable: Path | None = None
+    piloted: bool = True
 
 
 @dataclass(frozen=True)
@@ -154,16 +170,31 @@ def _dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
     return fmu
 
 
-def _run_one(system, table: Path, settings: StudySettings, csv_path: Path):
+def piloted_table(table: Path, out: Path) -> Path:
+    """The manoeuvre table with its thrust columns (vehicle.tau_*) renamed to the autopilot's feed-forward
+    (controller.tau_ff_*), written to `out`: the pilot's stick becomes the thrust command the autopilot
+    adds its attitude hold to. Comment lines and values are kept as they are."""
+    lines = Path(table).read_text().splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.strip() and not line.lstrip().startswith("#"):
+            cols = line.rstrip("\r\n").split(",")
+            lines[i] = ",".join(FEEDFORWARD.get(c.strip(), c) for c in cols) + "\n"
+            break
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("".join(lines))
+    return out
+
+
+def _run_one(system, table: Path, settings: StudySettings, csv_path: Path, overrides=None):
     from .master import RunSettings, Simulation
 
     base = RunSettings(stop_time=settings.stop_time, step_size=settings.step_size, algorithm=settings.algorithm,
-                       inputs=(table,), output=csv_path, progress=False)
+                       inputs=(table,), output=csv_path, progress=False, overrides=dict(overrides or {}))
     record = [f"{c}.{v}" for c, v in Simulation(system, base).record]
     if "cable" in system.components:
         record += [f"cable.{n}" for n in CABLE_INPUTS]
     record += [f"vehicle.tau_{n}" for n in "XYZKMN"] + [f"vehicle.current_{a}" for a in "xyz"]
-    return Simulation(system, dataclasses.replace(base, record=tuple(record))).run()
+    return Simulation(system, dataclasses.replace(base, record=tuple(dict.fromkeys(record)))).run()
 
 
 def load_run(csv_path: Path) -> dict:
@@ -588,14 +619,15 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     if missing:
         from .master import SystemFileError
         raise SystemFileError(f"manoeuvre table not found: {missing[0]}")
-    systems = {case: read_system(models / name) for case, name in CASES.items()}
+    files = PILOTED_CASES if settings.piloted else CASES
+    systems = {case: read_system(models / name) for case, name in files.items()}
     if settings.build:
         _ensure_fmus(models, systems.values())
     dynamic_fmu = None
     if settings.dynamic:
         quasi_static = systems["with_cable"]
         if "cable" not in quasi_static.components:
-            raise ConfigurationError(f"{CASES['with_cable']} has no component 'cable' to run from a dynamic "
+            raise ConfigurationError(f"{files['with_cable']} has no component 'cable' to run from a dynamic "
                                      f"cable FMU (components: {', '.join(quasi_static.components)})")
         dynamic_fmu = _dynamic_cable_fmu(models, settings).resolve()
         # the mechanism of `tethersim run --replace` (interface checked first)
@@ -605,9 +637,17 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     csvs, runs, metas, run_times = {}, {}, {}, {}
     for m in settings.manoeuvres:
+        table = tables[m]
+        if settings.piloted:
+            table = piloted_table(table, out_dir / "runs" / f"{m}_pilot.csv")
         for case, system in systems.items():
             csv_path = out_dir / "runs" / f"{m}_{case}.csv"
-            result = _run_one(system, tables[m], settings, csv_path)
+            overrides = {}
+            if settings.piloted:
+                # the quasi-static cable as in the open-loop systems (a replacement cable has its own model)
+                quasi_static = "cable" in system.components and case != DYNAMIC_CASE
+                overrides = {**PILOTED_OVERRIDES, **(PILOTED_CABLE_OVERRIDES if quasi_static else {})}
+            result = _run_one(system, table, settings, csv_path, overrides)
             csvs[m, case] = result.csv_path
             runs[m, case] = load_run(result.csv_path)
             metas[m, case] = json.loads(result.json_path.read_text())
@@ -619,7 +659,9 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
         dynamic = run_metrics(runs[m, DYNAMIC_CASE]) if dynamic_fmu is not None else None
         rows += differences(m, run_metrics(runs[m, "without_cable"]), run_metrics(runs[m, "with_cable"]), dynamic)
     meta0 = metas[settings.manoeuvres[0], "with_cable"]
-    settings_line = (f"{meta0['start_time']:g}..{meta0['stop_time']:g} s, step {meta0['step_size']:g} s, "
+    flown = "piloted: the table's thrust as feed-forward, autopilot in stabilise mode" if settings.piloted else \
+        "open loop: the table's thrust straight to the vehicle, nothing holds the attitude"
+    settings_line = (f"{flown}; {meta0['start_time']:g}..{meta0['stop_time']:g} s, step {meta0['step_size']:g} s, "
                      f"{meta0['algorithm']}")
     table_csv, table_md = out_dir / "differences.csv", out_dir / "differences.md"
     _write_table(rows, table_csv, table_md, settings_line, None if dynamic_fmu is None else dynamic_fmu.name)
@@ -640,10 +682,10 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
         plot_tension(runs, ms, out_dir / "cable_tension.png"),
         plot_cable_shapes(shapes, runs, ms, out_dir / "cable_shapes.png"),
     ]
-    cases = dict(CASES)
-    extra = {}
+    cases = dict(files)
+    extra = {"flown": "piloted" if settings.piloted else "open loop"}
     if dynamic_fmu is not None:
-        cases[DYNAMIC_CASE] = f"{CASES['with_cable']} with cable={dynamic_fmu}"
+        cases[DYNAMIC_CASE] = f"{files['with_cable']} with cable={dynamic_fmu}"
         component = metas[ms[0], DYNAMIC_CASE]["components"]["cable"]
         extra["dynamic_cable"] = {"fmu": str(dynamic_fmu), "guid": component.get("guid"),
                                   "generationTool": component.get("generationTool")}
@@ -669,8 +711,10 @@ def add_study_parser(subparsers):
 
     p = subparsers.add_parser(
         "study", help="the manoeuvre study: surge, heave, sway, turning with and without the cable",
-        description="Run the four manoeuvres with the cable (TetheredVehicle.ssd) and without it "
-                    "(VehicleOnly.ssd); write the comparison figures and the table of the differences. "
+        description="Run the four manoeuvres with the cable and without it, flown as a pilot flies a BlueROV2 "
+                    "(the table's thrust as feed-forward to the autopilot in stabilise mode: Hovering.ssd, "
+                    "HoveringVehicleOnly.ssd) or with --open-loop as the paper ran them (TetheredVehicle.ssd, "
+                    "VehicleOnly.ssd); write the comparison figures and the table of the differences. "
                     "With --dynamic-cable also with a dynamic cable in place of the quasi-static one.")
     p.set_defaults(subparser=p)
     p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "study",
@@ -688,6 +732,9 @@ def add_study_parser(subparsers):
                    help="also run every manoeuvre with the cable from a dynamic cable FMU with the UmbilicalCable "
                         f"interface (default: {DYNAMIC_FMU} in the models folder, MoorDyn's lumped-mass cable, "
                         "built when missing or out of date; needs the package moordyn) and compare")
+    p.add_argument("--open-loop", action="store_true",
+                   help="drive the vehicle's thrust straight from the tables, without the autopilot (the paper's "
+                        "open-loop manoeuvres; the vehicle then pitches and turns freely)")
     p.add_argument("--no-build", action="store_true",
                    help="run the FMUs found in the models folder as they are (default: build them there first "
                         "when missing or out of date)")
@@ -710,7 +757,8 @@ def cmd_study(args) -> int:
                              stop_time=args.stop_time, step_size=args.step, algorithm=args.algorithm,
                              shape_instants=args.shapes, build=not args.no_build,
                              dynamic=args.dynamic_cable is not False,
-                             dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None)
+                             dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
+                             piloted=not args.open_loop)
     try:
         result = run_study(args.output_dir, settings)
     except FMUStatusError as e:
