@@ -52,7 +52,7 @@ def test_run_writes_results_metadata_and_plot(system, tmp_path, capsys):
 def test_run_without_arguments_builds_missing_fmus_then_runs_the_default(mocks, tmp_path, monkeypatch, capsys):
     models = tmp_path / "models"
     models.mkdir()
-    make_system(models / "TetheredVehicle.ssd", {"mass": models / "TsMockMass.fmu",
+    make_system(models / cli.DEFAULT_SYSTEM, {"mass": models / "TsMockMass.fmu",
                                                  "spring": models / "TsMockSpring.fmu"},
                 [("mass.x", "spring.x"), ("spring.F", "mass.F")], stop_time=0.3, step_size=0.1)
     built = []
@@ -73,10 +73,14 @@ def test_run_without_arguments_builds_missing_fmus_then_runs_the_default(mocks, 
     assert cli.main(["run"]) == 0
     assert built == [models]                      # FMUs were missing: built first
     out = capsys.readouterr().out
-    assert "TetheredVehicle: gauss-seidel, step 0.1 s, 0..0.3 s in 3 steps" in out
-    assert (tmp_path / "results" / "TetheredVehicle.csv").is_file()
+    assert "Hovering: gauss-seidel, step 0.1 s, 0..0.3 s in 3 steps" in out
+    assert (tmp_path / "results" / "Hovering.csv").is_file()
     assert cli.main(["run"]) == 0
     assert built == [models]                      # present and up to date: not built again
+
+
+def test_the_main_job_is_the_hovering_system():
+    assert cli.DEFAULT_SYSTEM == "Hovering.ssd" and (cli.models_dir() / cli.DEFAULT_SYSTEM).is_file()
 
 
 def test_build_calls_fmubuild_and_prints_the_paths(tmp_path, monkeypatch, capsys):

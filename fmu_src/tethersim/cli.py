@@ -1,8 +1,10 @@
 """tethersim: co-simulation of a tethered underwater vehicle and its umbilical cable (FMI, SSP).
 
 examples:
-  tethersim run                                   the main job: models/TetheredVehicle.ssd, surge
-                                                  manoeuvre, 60 s (builds the FMUs first if needed)
+  tethersim run                                   the main job: models/Hovering.ssd, the autopilot holds
+                                                  station on the tether in a 0.3 m/s current, 120 s
+                                                  (builds the FMUs first if needed)
+  tethersim run models/TetheredVehicle.ssd        the paper's open-loop surge manoeuvre, 60 s
   tethersim run models/VehicleOnly.ssd --input models/manoeuvres/turning.csv
   tethersim run --stop-time 120 --step 0.02 --algorithm jacobi --set cable.length=80 --plot
   tethersim run my_system.ssp --output results/my_run.csv
@@ -20,6 +22,9 @@ examples:
   tethersim study                                 surge, heave, sway, turning with and without the cable:
                                                   figures and a table of the differences in results/study/
   tethersim study --dynamic-cable                 the same, plus MoorDyn's lumped-mass cable (needs moordyn)
+  tethersim hover-study                           station keeping over current x direction x cable length,
+                                                  with and without the cable: the operability envelope
+  tethersim hover-study --lengths 30 60 --speeds 0.3 0.6 --directions head    a smaller one
 
 Options left out mean the system's default experiment (SSP DefaultExperiment and its tethersim
 annotation: stop time, step, algorithm, input table). Exit codes: 0 success, 1 a file or setting
@@ -34,10 +39,10 @@ import signal
 import sys
 from pathlib import Path
 
-from . import study
+from . import hover, study
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FMU, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-DEFAULT_SYSTEM = "TetheredVehicle.ssd"
+DEFAULT_SYSTEM = "Hovering.ssd"
 PROG = "tethersim"
 
 
@@ -165,6 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="columns to plot (default: all)")
 
     study.add_study_parser(sub)
+    hover.add_hover_parser(sub)
     return parser
 
 
@@ -301,7 +307,7 @@ def cmd_check_interface(args) -> int:
 
 # -- run ------------------------------------------------------------------------------------------
 def _read_system_building_ours(path: Path | None):
-    """(path, SystemDescription) of `path` (default: models/TetheredVehicle.ssd); for a system of the
+    """(path, SystemDescription) of `path` (default: models/Hovering.ssd); for a system of the
     project's models/ its FMUs are ours, so they are built first when missing or stale."""
     from .master import read_system
 
@@ -537,6 +543,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_plot(args)
         if args.command == "study":
             return study.cmd_study(args)
+        if args.command == "hover-study":
+            return hover.cmd_hover_study(args)
     except SystemExit as e:   # parser.error inside a command
         return int(e.code or 0)
     except MasterError as e:
