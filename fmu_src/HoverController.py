@@ -87,6 +87,7 @@ class HoverController(support.TethersimSlave):
     license = "MIT"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=120.0, step_size=0.1)
     core_errors = (core.ControllerError,)
+    outputs_stale_after_step = True   # recomputed from the next inputs when read: one evaluation per step
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -139,6 +140,7 @@ class HoverController(support.TethersimSlave):
         for name, unit, text in WRENCH + THRUSTS + SATURATION:
             self.add_output(name, unit, text, depends_on=inputs, initial_depends_on=inputs + parameters)
         self._state_names = tuple(n for n, _, _ in STATE)
+        self._input_order = tuple(inputs)
         self._setpoint_names = tuple(n for n, _, _ in SETPOINT)
         self._ff_names = tuple(n for n, _, _ in FEEDFORWARD)
         self._gain_names = tuple(gain_names)
@@ -159,17 +161,17 @@ class HoverController(support.TethersimSlave):
         self._ctl = core.HoverController(params)
 
     def _inputs(self):
-        s = self.values(self._state_names)
-        return s[:6], s[6:], self.values(self._setpoint_names), self.values(self._ff_names)
+        s = self.values(self._input_order)
+        return s[:6], s[6:12], s[12:16], s[16:22]
 
     def _refresh_outputs(self):
         eta, nu, setpoint, ff = self._inputs()
         result = self._ctl.output(eta, nu, setpoint, ff)
         self._result = result
         v = self._v
-        for n, x in zip(self._wrench_names, result.wrench.tolist()):
+        for n, x in zip(self._wrench_names, result.wrench):
             v[n] = x
-        for n, x in zip(self._thrust_names, result.thrusts.tolist()):
+        for n, x in zip(self._thrust_names, result.thrusts):
             v[n] = x
         v["thrust_demand"] = result.demand
         v["saturated_thrusters"] = float(result.saturated)
@@ -179,7 +181,6 @@ class HoverController(support.TethersimSlave):
             self._refresh_outputs()
         eta, nu, setpoint, ff = self._inputs()
         self._ctl.advance(h, eta, nu, setpoint, ff, scale=self._result.scale)
-        self._refresh_outputs()
 
     def _core_state(self):
         return self._ctl.get_state()

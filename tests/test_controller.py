@@ -36,7 +36,7 @@ def test_allocation_delivers_a_feasible_wrench_exactly_with_the_least_thrust():
         assert res.demand < 1.0 and res.saturated == 0
         # least squares: any other f with T f = tau differs by a null-space vector, orthogonal to f
         null = np.linalg.svd(alloc.T)[2][6:]
-        np.testing.assert_allclose(null @ res.thrusts, 0.0, atol=1e-10)
+        np.testing.assert_allclose(null @ np.array(res.thrusts), 0.0, atol=1e-10)
 
 
 def test_saturation_respects_the_asymmetric_limits_and_keeps_attitude_first():
@@ -45,7 +45,7 @@ def test_saturation_respects_the_asymmetric_limits_and_keeps_attitude_first():
     tau = np.array([500.0, 0, 0, 3.0, 0, 0])
     res = alloc.allocate(tau)
     assert res.demand > 1.0 and res.saturated >= 2
-    assert res.thrusts.max() <= 50.0 + 1e-9 and res.thrusts.min() >= -40.0 - 1e-9
+    assert max(res.thrusts) <= 50.0 + 1e-9 and min(res.thrusts) >= -40.0 - 1e-9
     assert res.wrench[3] == pytest.approx(3.0, abs=1e-9)            # the roll moment is kept
     # the surge the layout can give at most: two thrusters forward, two reversed, at 45 degrees
     assert res.wrench[0] == pytest.approx(2 * C45 * (50.0 + 40.0), rel=1e-9)
@@ -54,7 +54,7 @@ def test_saturation_respects_the_asymmetric_limits_and_keeps_attitude_first():
 def test_deadband_rounds_small_commands_to_nothing():
     alloc = C.Allocation(C.DEFAULT_THRUSTERS, 50.0, 40.0, 0.5)
     res = alloc.allocate(np.array([0.0, 0.0, 1.2, 0.0, 0.0, 0.0]))  # 0.3 N per vertical thruster
-    assert np.all(res.thrusts == 0.0) and np.all(res.wrench == 0.0)
+    assert all(x == 0.0 for x in res.thrusts) and all(x == 0.0 for x in res.wrench)
     res = alloc.allocate(np.array([0.0, 0.0, 4.0, 0.0, 0.0, 0.0]))  # 1 N each: delivered
     assert res.wrench[2] == pytest.approx(4.0)
 
@@ -242,7 +242,7 @@ def test_stabilise_holds_the_heading_the_pilot_leaves_and_lets_the_pilot_turn(de
         elif t > 15.0 and held is None and abs(x[11]) < C.HOLD_RATE:
             held = x[5]                                            # the heading where the turn stopped
         disturbance = np.array([0, 0, 0, 0, 0, 0.1 if t > 30.0 else 0.0])   # a yaw moment, 0.1 N m
-        veh.step(t, h, res.wrench + disturbance, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        veh.step(t, h, np.array(res.wrench) + disturbance, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         psi.append(veh.x[5])
     psi = np.array(psi)
     assert psi[150] > 1.0                      # the pilot turned it by more than a radian

@@ -52,8 +52,8 @@ def test_outputs_are_the_cores_for_the_same_inputs_and_steps():
         eta = [state.get(n, 0.0) for n in STATE[:6]]
         nu = [state.get(n, 0.0) for n in STATE[6:]]
         res = core.output(eta, nu, setpoint, (0,) * 6)
-        np.testing.assert_array_equal(d.get(*OUTPUTS[:6]), res.wrench)
-        np.testing.assert_array_equal(d.get(*OUTPUTS[6:14]), res.thrusts)
+        np.testing.assert_array_equal(d.get(*OUTPUTS[:6]), np.array(res.wrench))
+        np.testing.assert_array_equal(d.get(*OUTPUTS[6:14]), np.array(res.thrusts))
         assert d.slave.do_step(0.1 * k, 0.1)
         core.advance(0.1, eta, nu, setpoint, (0,) * 6)
         state["x"] += 0.01

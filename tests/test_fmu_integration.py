@@ -384,7 +384,7 @@ def test_the_controller_fmu_computes_what_its_core_does_and_restores_its_state(u
         inst.set(x=eta[0], u=nu[0])
         res = ref.output(eta, nu, (1.0, 0, 30, 0), (0,) * 6)
         got = inst.get(*outputs)
-        assert got == res.wrench.tolist() + res.thrusts.tolist()
+        assert got == list(res.wrench) + list(res.thrusts)
         if k == 3:
             state = inst.fmu.getFMUstate()
         inst.fmu.doStep(0.1 * k, 0.1)

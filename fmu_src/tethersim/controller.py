@@ -148,7 +148,7 @@ _CONTROLLED = {
     2: (False, False, True, True, True, True),
     3: (True, True, True, True, True, True),
 }
-_STABILISE_TURNING = np.array((False, False, False, True, True, False))
+_STABILISE_TURNING = (False, False, False, True, True, False)
 
 GAIN_AXES = ("X", "Y", "Z", "K", "M", "N")
 
@@ -289,8 +289,8 @@ _FULL = (1.0,) * 6
 
 @dataclass(frozen=True)
 class AllocationResult:
-    thrusts: np.ndarray       # (8,) delivered thrust per thruster [N], positive = forward
-    wrench: np.ndarray        # (6,) delivered wrench T f [N, N m]
+    thrusts: tuple            # (8,) delivered thrust per thruster [N], positive = forward
+    wrench: tuple             # (6,) delivered wrench T f [N, N m]
     demand: float             # largest |commanded thrust| / its limit of the unconstrained allocation (> 1: short)
     saturated: int            # thrusters at a limit
     scale: tuple = (1.0,) * 6  # the factor each wrench component was delivered with (< 1: cut by saturation)
@@ -307,6 +307,8 @@ class Allocation:
         self.lower = -float(reverse_max)
         self.deadband = float(deadband)
         self.levels = [list(axes) for axes in PRIORITY]
+        self._pinv_rows = [tuple(row) for row in self.pinv.tolist()]
+        self._t_rows = [tuple(row) for row in self.T.tolist()]
         self._cache: dict[int, np.ndarray] = {}  # free-thruster mask -> pseudo-inverse of their columns
         # largest wrench component the thrusters deliver alone on each axis (bounds of the integrators)
         self.axis_capacity = np.array([self._axis_capacity(i) for i in range(6)])
@@ -342,7 +344,7 @@ class Allocation:
                 inverse = self._cache[mask] = np.linalg.pinv(self.T[:, free])
             rest = (1.0 - a) * wanted
             d = inverse @ rest
-            if not np.allclose(self.T[:, free] @ d, rest, rtol=1e-9, atol=1e-9 * float(np.abs(rest).max())):
+            if float(np.abs(self.T[:, free] @ d - rest).max()) > 1e-9 * float(np.abs(rest).max()):
                 break  # the free thrusters cannot give this without disturbing what is already served
             part = np.zeros(self.n)
             part[free] = d
@@ -353,11 +355,25 @@ class Allocation:
             a = a + b * (1.0 - a)
         return f, a
 
-    def allocate(self, tau: np.ndarray) -> AllocationResult:
-        f = self.pinv @ tau
+    def allocate(self, tau) -> AllocationResult:
+        """The delivered thrusts and wrench for the commanded wrench tau (6 floats)."""
+        t0, t1, t2, t3, t4, t5 = tau
+        f = [a * t0 + b * t1 + c * t2 + d * t3 + e * t4 + g * t5 for a, b, c, d, e, g in self._pinv_rows]
         upper, lower = self.upper, self.lower
-        fmax, fmin = float(f.max()), float(f.min())
+        fmax, fmin = max(f), min(f)
         demand = max(fmax / upper if fmax > 0.0 else 0.0, fmin / lower if fmin < 0.0 else 0.0)
+        if demand <= 1.0:   # the fast path: every thruster within its limits
+            dead = self.deadband
+            if dead > 0.0:
+                f = [0.0 if -dead < x < dead else x for x in f]
+            f0, f1, f2, f3, f4, f5, f6, f7 = f
+            wrench = tuple([a * f0 + b * f1 + c * f2 + d * f3 + e * f4 + g * f5 + k * f6 + m * f7
+                            for a, b, c, d, e, g, k, m in self._t_rows])
+            return AllocationResult(tuple(f), wrench, demand, 0, _FULL)
+        return self._allocate_saturated(np.asarray(tau, dtype=float), demand)
+
+    def _allocate_saturated(self, tau: np.ndarray, demand: float) -> AllocationResult:
+        upper, lower = self.upper, self.lower
         saturated = 0
         scale = _FULL
         if demand > 1.0:
@@ -376,7 +392,7 @@ class Allocation:
             scale = tuple(scale)
         if self.deadband > 0.0:
             f = np.where(np.abs(f) < self.deadband, 0.0, f)
-        return AllocationResult(f, self.T @ f, demand, saturated, scale)
+        return AllocationResult(tuple(f.tolist()), tuple((self.T @ f).tolist()), demand, saturated, scale)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -385,137 +401,166 @@ class Allocation:
 class HoverController:
     """The autopilot's state (setpoint filter, integrators) and law. Inputs per call: eta (6), nu (6),
     setpoint (x, y, z, psi), feed-forward wrench (6). output() gives the delivered AllocationResult for the
-    current state; advance(h, ...) moves the filter and the integrators over h."""
+    current state; advance(h, ...) moves the filter and the integrators over h.
+
+    Speed: both run once per communication step and are written in plain float arithmetic (the numpy
+    forms above, configuration_matrix and Allocation's saturated path, are what the tests read); the
+    allocation's fast path is used whenever no thruster is beyond its limit."""
 
     def __init__(self, params: ControllerParams):
         self.params = params
         g = params.gains
-        self.kp = np.array([g[f"Kp_{a}"] for a in GAIN_AXES])
-        self.kd = np.array([g[f"Kd_{a}"] for a in GAIN_AXES])
-        self.ki = np.array([g[f"Ki_{a}"] for a in GAIN_AXES])
-        self.controlled = np.array(_CONTROLLED[params.mode])
+        self.kp = [float(g[f"Kp_{a}"]) for a in GAIN_AXES]
+        self.kd = [float(g[f"Kd_{a}"]) for a in GAIN_AXES]
+        self.ki = [float(g[f"Ki_{a}"]) for a in GAIN_AXES]
+        self.controlled = tuple(_CONTROLLED[params.mode])
         self.pilot_heading = params.mode == MODES["stabilise"]   # the heading is held where the pilot leaves it
+        self._all_held = all(self.controlled[a] for a in (0, 1, 2, 5))
         self.allocation = Allocation(params.thrusters, params.thrust_forward_max, params.thrust_reverse_max,
                                      params.thrust_deadband)
+        cap = self.allocation.axis_capacity.tolist()
+        self._force_cap, self._moment_cap = max(cap[:3]), cap[3:]
         # state: filtered setpoint (x, y, z, psi) and its rate, NED integral force, body integral moment
         self.ref = None            # None until latched at the first output or step
-        self.ref_rate = np.zeros(4)
+        self.ref_rate = [0.0] * 4
         self.force_integral = None  # NED [N]
-        self.moment_integral = np.array(params.trim[3:], dtype=float)
+        self.moment_integral = [float(v) for v in params.trim[3:]]
         self.coasting = False   # stabilise: the pilot turned and the vehicle is still turning
         self._phi_cache: dict[float, tuple[float, float, float, float]] = {}
 
     # -- state ---------------------------------------------------------------------------------------------
     def get_state(self) -> dict:
-        return {"ref": None if self.ref is None else self.ref.copy(), "ref_rate": self.ref_rate.copy(),
-                "force_integral": None if self.force_integral is None else self.force_integral.copy(),
-                "moment_integral": self.moment_integral.copy(), "coasting": self.coasting}
+        return {"ref": None if self.ref is None else list(self.ref), "ref_rate": list(self.ref_rate),
+                "force_integral": None if self.force_integral is None else list(self.force_integral),
+                "moment_integral": list(self.moment_integral), "coasting": self.coasting}
 
     def set_state(self, state: dict) -> None:
-        self.ref = None if state["ref"] is None else np.array(state["ref"], dtype=float)
-        self.ref_rate = np.array(state["ref_rate"], dtype=float)
-        self.force_integral = None if state["force_integral"] is None else np.array(state["force_integral"])
-        self.moment_integral = np.array(state["moment_integral"], dtype=float)
+        self.ref = None if state["ref"] is None else [float(v) for v in state["ref"]]
+        self.ref_rate = [float(v) for v in state["ref_rate"]]
+        self.force_integral = None if state["force_integral"] is None else [float(v) for v in state["force_integral"]]
+        self.moment_integral = [float(v) for v in state["moment_integral"]]
         self.coasting = bool(state["coasting"])
 
     def _latch(self, eta, setpoint) -> None:
         """Start the filter at the vehicle's pose (so a setpoint away from it is approached smoothly) and
         the integral force at the trim, in NED at the start attitude."""
         if self.ref is None:
-            p = self.params
-            self.ref = np.array([eta[0], eta[1], eta[2], eta[5]], dtype=float)
+            ref = [float(eta[0]), float(eta[1]), float(eta[2]), float(eta[5])]
             # axes the mode does not hold follow the setpoint as given (nothing to filter)
             for i, axis in enumerate((0, 1, 2, 5)):
                 if not self.controlled[axis]:
-                    self.ref[i] = setpoint[i]
-            self.ref_rate[:] = 0.0
+                    ref[i] = float(setpoint[i])
+            self.ref, self.ref_rate = ref, [0.0] * 4
             r = _rotation(eta[3], eta[4], eta[5])
-            self.force_integral = r @ np.array(p.trim[:3], dtype=float)
+            self.force_integral = (r @ np.array(self.params.trim[:3], dtype=float)).tolist()
 
     # -- law -----------------------------------------------------------------------------------------------
-    def _errors(self, eta, nu, setpoint):
-        r = _rotation(eta[3], eta[4], eta[5])
+    @staticmethod
+    def _rot(phi, theta, psi):
+        """R(Theta) row by row as 9 floats (the same as _rotation)."""
+        cphi, sphi = math.cos(phi), math.sin(phi)
+        cth, sth = math.cos(theta), math.sin(theta)
+        cpsi, spsi = math.cos(psi), math.sin(psi)
+        return (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth,
+                spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi,
+                -sth, cth * sphi, cth * cphi)
+
+    def _body_errors(self, eta):
+        """(R, body position error R^T (p - p_d), attitude errors [phi, theta, wrap(psi - psi_d)])."""
+        R = self._rot(eta[3], eta[4], eta[5])
         ref = self.ref
-        e_p = np.array([eta[0] - ref[0], eta[1] - ref[1], eta[2] - ref[2]])
-        e_a = np.array([eta[3], eta[4], wrap_angle(eta[5] - ref[3])])
-        rt = r.T
-        e_body = rt @ e_p
-        nu = np.asarray(nu, dtype=float)
-        v_err = np.empty(6)
-        v_err[:3] = nu[:3] - rt @ self.ref_rate[:3]
-        v_err[3:] = nu[3:]
-        v_err[5] -= self.ref_rate[3]
-        return r, e_p, e_body, e_a, v_err
+        ex, ey, ez = eta[0] - ref[0], eta[1] - ref[1], eta[2] - ref[2]
+        eb = (R[0] * ex + R[3] * ey + R[6] * ez, R[1] * ex + R[4] * ey + R[7] * ez, R[2] * ex + R[5] * ey + R[8] * ez)
+        return R, eb, (eta[3], eta[4], wrap_angle(eta[5] - ref[3]))
 
     def output(self, eta, nu, setpoint, feedforward) -> AllocationResult:
         """The delivered thrusts and wrench for the current state and inputs."""
         self._latch(eta, setpoint)
-        r, e_p, e_body, e_a, v_err = self._errors(eta, nu, setpoint)
-        tau = np.empty(6)
-        tau[:3] = -self.kp[:3] * e_body + r.T @ self.force_integral
-        tau[3:] = -self.kp[3:] * e_a + self.moment_integral
-        tau -= self.kd * v_err
+        R, eb, ea = self._body_errors(eta)
+        kp, kd = self.kp, self.kd
+        rr, fi, mi = self.ref_rate, self.force_integral, self.moment_integral
+        # R^T of the filtered setpoint's velocity and of the integral force
+        vd = (R[0] * rr[0] + R[3] * rr[1] + R[6] * rr[2], R[1] * rr[0] + R[4] * rr[1] + R[7] * rr[2],
+              R[2] * rr[0] + R[5] * rr[1] + R[8] * rr[2])
+        fb = (R[0] * fi[0] + R[3] * fi[1] + R[6] * fi[2], R[1] * fi[0] + R[4] * fi[1] + R[7] * fi[2],
+              R[2] * fi[0] + R[5] * fi[1] + R[8] * fi[2])
+        pid = (-kp[0] * eb[0] + fb[0] - kd[0] * (nu[0] - vd[0]),
+               -kp[1] * eb[1] + fb[1] - kd[1] * (nu[1] - vd[1]),
+               -kp[2] * eb[2] + fb[2] - kd[2] * (nu[2] - vd[2]),
+               -kp[3] * ea[0] + mi[0] - kd[3] * nu[3],
+               -kp[4] * ea[1] + mi[1] - kd[4] * nu[4],
+               -kp[5] * ea[2] + mi[2] - kd[5] * (nu[5] - rr[3]))
         controlled = self.controlled
         if self.pilot_heading and feedforward[5] != 0.0:
             controlled = _STABILISE_TURNING   # the pilot is turning: no heading feedback
-        tau = np.where(controlled, tau, 0.0) + np.asarray(feedforward, dtype=float)
+        tau = [(p if c else 0.0) + float(f) for p, c, f in zip(pid, controlled, feedforward)]
         return self.allocation.allocate(tau)
 
     def advance(self, h: float, eta, nu, setpoint, feedforward, scale: Sequence[float] | None = None) -> None:
         """Move the setpoint filter and the integrators over h with the inputs held (the integrators by
         forward Euler on the errors at the step's start, conditional on the thrusters' saturation).
         scale: AllocationResult.scale of output() for these inputs, if the caller has it."""
-        self._latch(eta, setpoint)
+        if self.ref is None:
+            self._latch(eta, setpoint)
         if scale is None:
             scale = self.output(eta, nu, setpoint, feedforward).scale
-        r, e_p, e_body, e_a, _ = self._errors(eta, nu, setpoint)
-        cap = self.allocation.axis_capacity
-        c = self.controlled
-        # integrators (conditional integration while saturated)
-        df = -(r @ (self.ki[:3] * e_body)) * h
-        dm = -self.ki[3:] * e_a * h
-        df = np.where(c[:3], df, 0.0)
-        dm = np.where(c[3:], dm, 0.0)
-        if math.sqrt(float(self.ref_rate[0] ** 2 + self.ref_rate[1] ** 2 + self.ref_rate[2] ** 2)) > MOVING_SETPOINT:
-            df[:] = 0.0  # the setpoint is moving: the error is tracking lag, not a disturbance to learn
+        R, eb, ea = self._body_errors(eta)
+        c, ki = self.controlled, self.ki
+        rr, ref = self.ref_rate, self.ref
+        fi, mi = self.force_integral, self.moment_integral
         turning = self.pilot_heading and feedforward[5] != 0.0
-        if abs(self.ref_rate[3]) > MOVING_SETPOINT or turning:
-            dm[2] = 0.0
+        # integrators (conditional integration while saturated): dF = -R Ki R^T e_p h, dM = -Ki e_a h
+        if rr[0] * rr[0] + rr[1] * rr[1] + rr[2] * rr[2] > MOVING_SETPOINT * MOVING_SETPOINT:
+            df = [0.0, 0.0, 0.0]  # the setpoint is moving: the error is tracking lag, not a disturbance to learn
+        else:
+            kx = -ki[0] * eb[0] * h if c[0] else 0.0
+            ky = -ki[1] * eb[1] * h if c[1] else 0.0
+            kz = -ki[2] * eb[2] * h if c[2] else 0.0
+            df = [R[0] * kx + R[1] * ky + R[2] * kz, R[3] * kx + R[4] * ky + R[5] * kz,
+                  R[6] * kx + R[7] * ky + R[8] * kz]
+        dm = [-ki[3] * ea[0] * h if c[3] else 0.0, -ki[4] * ea[1] * h if c[4] else 0.0,
+              0.0 if (not c[5] or turning or abs(rr[3]) > MOVING_SETPOINT) else -ki[5] * ea[2] * h]
         if scale is not _FULL:
             # an axis delivered short: its integrator may only unwind (in the frame of the force integral,
             # the horizontal axes are cut together, so the whole force integral is held to unwinding)
-            cut = [a < 1.0 for a in scale]
-            if any(cut[:3]):
-                df = np.where(df * self.force_integral > 0.0, 0.0, df)
-            dm = np.where(np.array(cut[3:]) & (dm * self.moment_integral > 0.0), 0.0, dm)
-        self.force_integral = np.clip(self.force_integral + df, -cap[:3].max(), cap[:3].max())
-        self.moment_integral = np.clip(self.moment_integral + dm, -cap[3:], cap[3:])
+            if scale[0] < 1.0 or scale[1] < 1.0 or scale[2] < 1.0:
+                df = [0.0 if d * f > 0.0 else d for d, f in zip(df, fi)]
+            dm = [0.0 if (a < 1.0 and d * m > 0.0) else d for a, d, m in zip(scale[3:], dm, mi)]
+        fc = self._force_cap
+        mc = self._moment_cap
+        self.force_integral = [min(max(fi[0] + df[0], -fc), fc), min(max(fi[1] + df[1], -fc), fc),
+                               min(max(fi[2] + df[2], -fc), fc)]
+        self.moment_integral = [min(max(mi[0] + dm[0], -mc[0]), mc[0]), min(max(mi[1] + dm[1], -mc[1]), mc[1]),
+                                min(max(mi[2] + dm[2], -mc[2]), mc[2])]
         # setpoint filter: exact discretisation of the critically damped pair, then the rate limits
-        target = np.array(setpoint, dtype=float)
-        if self.pilot_heading:
-            target[3] = self.ref[3]   # hold the heading the pilot left (psi_ref is not used)
-        target[3] = self.ref[3] + wrap_angle(target[3] - self.ref[3])
+        t0, t1, t2 = float(setpoint[0]), float(setpoint[1]), float(setpoint[2])
+        # the heading target: psi_ref, or in stabilise the heading the pilot left; unwrapped next to ref[3]
+        t3 = ref[3] if self.pilot_heading else ref[3] + wrap_angle(float(setpoint[3]) - ref[3])
         a11, a12, a21, a22 = self._transition(h)
-        err = self.ref - target
-        rate = self.ref_rate
-        new_ref = target + a11 * err + a12 * rate
-        new_rate = a21 * err + a22 * rate
-        limit = np.array([self.params.setpoint_speed] * 3 + [self.params.setpoint_yaw_rate])
-        speed = math.sqrt(float(new_rate[0] ** 2 + new_rate[1] ** 2 + new_rate[2] ** 2))
-        if speed > limit[0]:
-            new_rate[:3] *= limit[0] / speed
-            new_ref[:3] = self.ref[:3] + 0.5 * (rate[:3] + new_rate[:3]) * h
-        if abs(new_rate[3]) > limit[3]:
-            new_rate[3] = math.copysign(limit[3], new_rate[3])
-            new_ref[3] = self.ref[3] + 0.5 * (rate[3] + new_rate[3]) * h
-        for i, axis in enumerate((0, 1, 2, 5)):
-            if not c[axis]:
-                new_ref[i], new_rate[i] = setpoint[i], 0.0
+        e0, e1, e2, e3 = ref[0] - t0, ref[1] - t1, ref[2] - t2, ref[3] - t3
+        new_ref = [t0 + a11 * e0 + a12 * rr[0], t1 + a11 * e1 + a12 * rr[1], t2 + a11 * e2 + a12 * rr[2],
+                   t3 + a11 * e3 + a12 * rr[3]]
+        new_rate = [a21 * e0 + a22 * rr[0], a21 * e1 + a22 * rr[1], a21 * e2 + a22 * rr[2], a21 * e3 + a22 * rr[3]]
+        limit = self.params.setpoint_speed
+        speed2 = new_rate[0] ** 2 + new_rate[1] ** 2 + new_rate[2] ** 2
+        if speed2 > limit * limit:
+            shrink = limit / math.sqrt(speed2)
+            for i in range(3):
+                new_rate[i] *= shrink
+                new_ref[i] = ref[i] + 0.5 * (rr[i] + new_rate[i]) * h
+        yaw_limit = self.params.setpoint_yaw_rate
+        if abs(new_rate[3]) > yaw_limit:
+            new_rate[3] = math.copysign(yaw_limit, new_rate[3])
+            new_ref[3] = ref[3] + 0.5 * (rr[3] + new_rate[3]) * h
+        if not self._all_held:
+            for i, axis in enumerate((0, 1, 2, 5)):
+                if not c[axis]:
+                    new_ref[i], new_rate[i] = float(setpoint[i]), 0.0
         # the heading setpoint follows the pilot's turn and the vehicle's coasting after it (the rate term
         # brakes it), and is held where the vehicle comes to rest in yaw
         self.coasting = turning or (self.coasting and abs(nu[5]) > HOLD_RATE)
         if self.coasting:
-            new_ref[3], new_rate[3] = eta[5], 0.0
+            new_ref[3], new_rate[3] = float(eta[5]), 0.0
         self.ref, self.ref_rate = new_ref, new_rate
 
     def _transition(self, h: float):

@@ -109,6 +109,10 @@ class TethersimSlave(Fmi2Slave):
 
     #: Exceptions of the core that mean "this input/parameter set is refused", not a bug.
     core_errors: tuple[type[BaseException], ...] = ()
+    #: False: _advance leaves the outputs consistent with the current inputs. True: it only advances the
+    #: state, and the outputs are recomputed from the inputs and the new state when next read (for a slave
+    #: whose outputs depend directly on its inputs, which a master sets anew before it reads them).
+    outputs_stale_after_step = False
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -133,6 +137,7 @@ class TethersimSlave(Fmi2Slave):
         self._over_working_load = False
         self._load_failure: str | None = None
         self._inputs_set: set[str] = set()   # the inputs the host has set (to tell start values from facts)
+        self._input_by_vr: dict[str, dict[int, str]] = {"Real": {}}   # inputs by value reference, per type
 
     # ---------------------------------------------------------------------------------------------------
     # Declaration
@@ -154,7 +159,8 @@ class TethersimSlave(Fmi2Slave):
 
     def add_input(self, name: str, unit: str, description: str, start: float) -> None:
         """Continuous Real input [unit] with its start value."""
-        self._add(name, Fmi2Causality.input, description, float(start), integer=False, info={"unit": unit})
+        vr = self._add(name, Fmi2Causality.input, description, float(start), integer=False, info={"unit": unit})
+        self._input_by_vr["Real"][vr] = name
         self._settable[name] = "input"
         self.input_names.append(name)
 
@@ -223,7 +229,7 @@ class TethersimSlave(Fmi2Slave):
 
     def values(self, names: Iterable[str]) -> tuple:
         v = self._v
-        return tuple(v[n] for n in names)
+        return tuple([v[n] for n in names])
 
     def publish(self, names: Sequence[str], values: Iterable[float]) -> None:
         """Set outputs (floats) by name."""
@@ -302,6 +308,8 @@ class TethersimSlave(Fmi2Slave):
     def first_non_finite(self, names: Sequence[str]) -> str | None:
         """'name = value' of the first of `names` whose value is not finite, else None."""
         v = self._v
+        if math.isfinite(sum([v[n] for n in names])):
+            return None   # the common case, in one pass (a sum that overflows is searched below, finding none)
         for n in names:
             if not math.isfinite(v[n]):
                 return f"{n} = {v[n]!r}"
@@ -355,7 +363,29 @@ class TethersimSlave(Fmi2Slave):
 
     @_never_raise(lambda args: False)
     def do_step(self, current_time, step_size):
-        where = f"doStep from t = {current_time!r} s over h = {step_size!r} s"
+        ok = (self._broken is None and self._mode == _STEP and self._configured and self._config_error is None
+              and self._load_failure is None and step_size > 0.0 and math.isfinite(step_size))
+        if not ok or self.first_non_finite(self.input_names) is not None:
+            return self._refuse_step(current_time, step_size)
+        try:
+            self._advance(current_time, step_size)
+        except self.core_errors as exc:
+            return self._discard(f"{self._step_text(current_time, step_size)} failed: {exc}; state kept, the step "
+                                 f"may be retried with other inputs")
+        except LoadLimitError as exc:
+            self._refuse_for_load(f"{self._step_text(current_time, step_size)}: {exc}")
+            return True  # with the Error logged, the status shim returns fmi2Error
+        self._dirty = self.outputs_stale_after_step  # else _advance left them consistent with the inputs
+        return True
+
+    @staticmethod
+    def _step_text(current_time, step_size) -> str:
+        return f"doStep from t = {current_time!r} s over h = {step_size!r} s"
+
+    def _refuse_step(self, current_time, step_size):
+        """The checks of do_step one by one (the step is refused, or it goes ahead after a late
+        configuration): the discard message names why."""
+        where = self._step_text(current_time, step_size)
         if self._broken is not None:
             return self._discard(f"{where} refused: {self._broken}")
         if self._mode != _STEP:
@@ -372,16 +402,7 @@ class TethersimSlave(Fmi2Slave):
         if bad is not None:
             return self._discard(f"{where} refused: input {bad} is not finite; state kept, retry with "
                                  f"finite inputs")
-        try:
-            self._advance(current_time, step_size)
-        except self.core_errors as exc:
-            return self._discard(f"{where} failed: {exc}; state kept, the step may be retried with other "
-                                 f"inputs")
-        except LoadLimitError as exc:
-            self._refuse_for_load(f"{where}: {exc}")
-            return True  # with the Error logged, the status shim returns fmi2Error
-        self._dirty = False  # _advance leaves the outputs consistent with the current inputs
-        return True
+        return self.do_step(current_time, step_size)   # configured now: the step itself
 
     @_never_raise(lambda args: None)
     def terminate(self):
@@ -389,6 +410,20 @@ class TethersimSlave(Fmi2Slave):
 
     def _set(self, vrs, values, by_vr: dict[int, str], kind: str, convert) -> None:
         v = self._v
+        inputs = self._input_by_vr.get(kind)
+        if inputs is not None:   # the common case, every reference an input of this type: no checks needed
+            try:
+                names = [inputs[vr] for vr in vrs]
+            except KeyError:
+                pass
+            else:
+                self._inputs_set.update(names)
+                for name, value in zip(names, values):
+                    value = convert(value)
+                    if v[name] != value or value != value:  # also NaN: always re-evaluate
+                        v[name] = value
+                        self._dirty = True
+                return
         settable = self._settable
         for vr, value in zip(vrs, values):
             name = by_vr.get(vr)
