@@ -151,6 +151,23 @@ def test_open_loop_option_runs_the_tables_straight_into_the_vehicle(models, tmp_
     assert "open loop" in capsys.readouterr().out
 
 
+def test_a_run_that_fails_is_reported_and_the_study_goes_on(models, tmp_path, capsys):
+    """Open loop, the product's buoyant tether and the Munk moment pitch the surging vehicle over at 27 s
+    (README, "The manoeuvre study"): that run stops, its rows up to there make its numbers, the other run
+    completes, the table says so, and the exit status is the FMU failure's."""
+    out = tmp_path / "failing"
+    code = cli.main(["study", "--models", str(models), "--output-dir", str(out), "--stop-time", "30",
+                     "--manoeuvres", "surge", "--shapes", "2", "--open-loop"])
+    assert code == cli.EXIT_FMU
+    summary = json.loads((out / "study.json").read_text())
+    assert list(summary["failures"]) == ["surge_with_cable"] and "pitch theta" in summary["failures"]["surge_with_cable"]
+    run = study.load_run(out / "runs" / "surge_with_cable.csv")
+    assert 20.0 < run["time"][-1] < 30.0 and abs(np.degrees(run["vehicle.theta"][-1])) > 80.0
+    assert study.load_run(out / "runs" / "surge_without_cable.csv")["time"][-1] == 30.0
+    assert "FAILED" in (out / "differences.md").read_text()
+    assert "run surge_with_cable failed" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--step", "0"], "--step must be > 0"),
     (["--stop-time", "-1"], "--stop-time must be > 0"),

@@ -56,6 +56,9 @@ CASES = {"without_cable": "VehicleOnly.ssd", "with_cable": "TetheredVehicle.ssd"
 PILOTED_CASES = {"without_cable": "HoveringVehicleOnly.ssd", "with_cable": "Hovering.ssd"}
 PILOTED_OVERRIDES = {"controller.mode": 1}
 PILOTED_CABLE_OVERRIDES = {"cable.relative_drag": 0}
+#: [s] the length of a manoeuvre run when the settings give none (the piloted systems' own default is the
+#: 120 s hover; the open-loop systems' is this)
+MANOEUVRE_STOP = 60.0
 #: the thrust columns of a manoeuvre table and the autopilot's feed-forward inputs they become when piloted
 FEEDFORWARD = {f"vehicle.tau_{a}": f"controller.tau_ff_{a}" for a in "XYZKMN"}
 #: The opt-in third case: the system of "with_cable" with its `cable` component from DYNAMIC_FMU (or another FMU).
@@ -79,7 +82,8 @@ _STYLE = {"without_cable": dict(color="0.45", ls="--", lw=1.4), "with_cable": di
 
 @dataclass(frozen=True)
 class StudySettings:
-    """What a study may change; None means the systems' default experiment (60 s, 0.1 s, Gauss-Seidel).
+    """What a study may change; None means the systems' default experiment (0.1 s, Gauss-Seidel) and
+    MANOEUVRE_STOP (60 s).
 
     models: folder holding the systems (PILOTED_CASES or CASES), their .ssv and manoeuvres/<name>.csv
     (None: the project's models/); manoeuvres: names of tables in manoeuvres/; shape_instants: number of
@@ -106,7 +110,7 @@ class StudyResult:
     """runs: {(manoeuvre, case): results CSV}; figures: PNG paths; table_csv, table_md: the differences;
     rows: the table as dicts (TABLE_COLUMNS, + DYNAMIC_COLUMNS with the dynamic case; None for an empty
     cell); wall_time [s] of the whole study; cases: the case names run; dynamic_cable: the cable FMU of the
-    dynamic case (None without it)."""
+    dynamic case (None without it); failures: the runs an FMU stopped (their numbers are up to the stop)."""
 
     out_dir: Path
     runs: dict
@@ -118,6 +122,7 @@ class StudyResult:
     wall_time: float
     cases: tuple = tuple(CASES)
     dynamic_cable: Path | None = None
+    failures: dict = dataclasses.field(default_factory=dict)   # run name -> the one line of why it stopped
 
 
 # -- runs ------------------------------------------------------------------------------------------------
@@ -188,7 +193,8 @@ def piloted_table(table: Path, out: Path) -> Path:
 def _run_one(system, table: Path, settings: StudySettings, csv_path: Path, overrides=None):
     from .master import RunSettings, Simulation
 
-    base = RunSettings(stop_time=settings.stop_time, step_size=settings.step_size, algorithm=settings.algorithm,
+    stop = settings.stop_time if settings.stop_time is not None else MANOEUVRE_STOP
+    base = RunSettings(stop_time=stop, step_size=settings.step_size, algorithm=settings.algorithm,
                        inputs=(table,), output=csv_path, progress=False, overrides=dict(overrides or {}))
     record = [f"{c}.{v}" for c, v in Simulation(system, base).record]
     if "cable" in system.components:
@@ -605,7 +611,7 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     import numpy as np
 
     from . import cli
-    from .master import ConfigurationError, read_system
+    from .master import ConfigurationError, FMUStatusError, read_system
 
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
@@ -635,7 +641,7 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
                                                   where=f"--dynamic-cable {dynamic_fmu}")
 
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
-    csvs, runs, metas, run_times = {}, {}, {}, {}
+    csvs, runs, metas, run_times, failures = {}, {}, {}, {}, {}
     for m in settings.manoeuvres:
         table = tables[m]
         if settings.piloted:
@@ -647,7 +653,18 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
                 # the quasi-static cable as in the open-loop systems (a replacement cable has its own model)
                 quasi_static = "cable" in system.components and case != DYNAMIC_CASE
                 overrides = {**PILOTED_OVERRIDES, **(PILOTED_CABLE_OVERRIDES if quasi_static else {})}
-            result = _run_one(system, table, settings, csv_path, overrides)
+            try:
+                result = _run_one(system, table, settings, csv_path, overrides)
+            except FMUStatusError as exc:
+                # the run stopped: its rows up to the failure are kept and the study goes on with them
+                failures[f"{m}_{case}"] = str(exc).splitlines()[0]
+                csvs[m, case] = exc.csv_path
+                metas[m, case] = json.loads(exc.json_path.read_text())
+                runs[m, case] = load_run(exc.csv_path)
+                run_times[f"{m}_{case}"] = metas[m, case].get("wall_time")
+                print(f"{m} {CASE_LABELS[case]}: FAILED at t = {exc.time:g} s: {failures[f'{m}_{case}']}",
+                      file=sys.stderr)
+                continue
             csvs[m, case] = result.csv_path
             runs[m, case] = load_run(result.csv_path)
             metas[m, case] = json.loads(result.json_path.read_text())
@@ -663,6 +680,8 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
         "open loop: the table's thrust straight to the vehicle, nothing holds the attitude"
     settings_line = (f"{flown}; {meta0['start_time']:g}..{meta0['stop_time']:g} s, step {meta0['step_size']:g} s, "
                      f"{meta0['algorithm']}")
+    if failures:
+        settings_line += "; FAILED, numbers up to the failure: " + "; ".join(f"{k}: {v}" for k, v in failures.items())
     table_csv, table_md = out_dir / "differences.csv", out_dir / "differences.md"
     _write_table(rows, table_csv, table_md, settings_line, None if dynamic_fmu is None else dynamic_fmu.name)
 
@@ -699,9 +718,10 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
         "figures": [p.name for p in figures], "table": [table_csv.name, table_md.name],
         "shape_instants": {m: [t for t, _, _ in shapes[m]] for m in ms},
         "shape_force_mismatch": mismatch,
-        "run_wall_times": run_times, "wall_time": wall,
+        "run_wall_times": run_times, "wall_time": wall, "failures": failures,
     }, indent=2) + "\n")
-    return StudyResult(out_dir, csvs, figures, table_csv, table_md, summary, rows, wall, tuple(systems), dynamic_fmu)
+    return StudyResult(out_dir, csvs, figures, table_csv, table_md, summary, rows, wall, tuple(systems), dynamic_fmu,
+                       failures)
 
 
 # -- command line ----------------------------------------------------------------------------------------
@@ -767,7 +787,9 @@ def cmd_study(args) -> int:
         return EXIT_FMU
     print(result.table_md.read_text())
     print(f"study: {len(result.runs)} runs in {result.wall_time:.1f} s")
+    for name, why in result.failures.items():
+        print(f"{PROG}: run {name} failed (its numbers are up to the failure): {why}", file=sys.stderr)
     print(f"table: {result.table_csv}, {result.table_md}")
     print("figures: " + ", ".join(str(p) for p in result.figures))
     print(f"runs: {result.out_dir / 'runs'}")
-    return EXIT_OK
+    return EXIT_FMU if result.failures else EXIT_OK
