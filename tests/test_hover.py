@@ -125,6 +125,20 @@ def test_a_current_beyond_the_envelope_is_reported_as_saturation(models, tmp_pat
     assert r["vehicle.x"][-1] < -1.0
 
 
+def test_a_following_current_does_not_set_the_heading_swinging(models, tmp_path):
+    """A following current streams the tether ahead of the vehicle, so it pulls forward on the aft tether
+    point: a destabilising yaw stiffness |F| |x_t| (about 3 N m/rad at 0.6 m/s) that the heading loop must
+    beat (at the first tuning, 1.3 N m/rad, the vehicle swung through +-90 deg). Trimmed, 120 s."""
+    system = read_system(models / "Hovering.ssd")
+    overrides = hover.case_overrides(system, 0.6, "following", 60.0)
+    result, r = run(models, tmp_path, 120.0, overrides)
+    assert result.status == "completed"
+    assert r["cable.end_force_x"].min() > 10.0                         # it does pull forward
+    assert np.degrees(np.abs(r["vehicle.psi"])).max() < 1.0
+    error = np.sqrt(r["vehicle.x"] ** 2 + r["vehicle.y"] ** 2 + (r["vehicle.z"] - 30.0) ** 2)
+    assert error.max() < 0.05
+
+
 # -- the study --------------------------------------------------------------------------------------------
 def capacity_speed(quadratic, linear, extra=0.0):
     """The current at which the drag linear u + quadratic u^2 plus `extra` [N] equals AXIS_CAPACITY."""

@@ -184,11 +184,15 @@ def pole_placement_gains(masses: Sequence[float], linear_damping: Sequence[float
 #: models/parameters/bluerov2_heavy.json): natural frequencies [rad/s] of X Y Z K M N and the damping ratio.
 #: Translation at 1 rad/s (held 0.3 m/s current without trim: 0.54 m off station at worst, back within
 #: 2 mm after 60 s; a filtered 2 m setpoint step settles within 5 cm in 21 s, 6 % of the thrusters'
-#: range), heading at 1.5 rad/s. Roll and pitch at 8 rad/s: their stiffness Kp = (I + A) w^2 = 23-29
+#: range). Heading at 5 rad/s (Kp_N = 14.8 N m/rad): a tether pulling forward on the aft tether point, as
+#: in a following current, is a destabilising yaw stiffness of |F| |x_t| (1.8 N m/rad for 9 N at 0.2 m), which
+#: at 1.5 rad/s (Kp_N = 1.3) set the vehicle swinging through +-90 deg in a 0.5 m/s following current, and
+#: at 3 rad/s (5.3 N m/rad) still from 0.68 m/s on with the 60 m tether (a slow sway-yaw oscillation).
+#: Roll and pitch at 8 rad/s: their stiffness Kp = (I + A) w^2 = 23-29
 #: N m/rad must beat the Munk moment, whose destabilising stiffness in pitch is (A_w - A_u) u_r^2 = 12.3
 #: N m/rad at 1 m/s through the water (it overturned the vehicle at 3 rad/s from 0.7 m/s on); w h = 0.8
 #: at the 0.1 s communication step is still inside the sampled loop's stability region (tests).
-DEFAULT_TUNING = {"bandwidths": (1.0, 1.0, 1.0, 8.0, 8.0, 1.5), "damping_ratio": 0.9,
+DEFAULT_TUNING = {"bandwidths": (1.0, 1.0, 1.0, 8.0, 8.0, 5.0), "damping_ratio": 0.9,
                   # m + A (kg) and I + A (kg m2), linear damping, of the default vehicle
                   "masses": (13.68 + 6.36, 13.68 + 7.12, 13.68 + 18.68, 0.26 + 0.189, 0.23 + 0.135, 0.37 + 0.222),
                   "linear_damping": (13.7, 0.0, 33.0, 0.0, 0.8, 0.0)}
