@@ -60,7 +60,7 @@ def main(argv=None) -> int:
         stop = sim.stop_time if args.stop_time is None else args.stop_time
         table = sim.tables[0].source if args.manoeuvre is None else models / "manoeuvres" / f"{args.manoeuvre}.csv"
         default_step = sim.step_size
-        problem = mono.problem_from_system(ssd, Path(table))
+        problem = mono.problem_from_system(ssd, Path(table), mono.OPEN_LOOP_OVERRIDES)
         t0 = time.perf_counter()
         ref = mono.simulate(problem, stop, args.reference_step)
         ref_time = time.perf_counter() - t0
@@ -76,7 +76,8 @@ def main(argv=None) -> int:
                   f"max {check.max_error:.3g} m, final {check.final_error:.3g} m")
         rows, split = [], {}
         for h in args.steps:
-            t, p, result = mono.cosim_positions(ssd, h, stop, models / f"h{h:g}.csv", args.algorithm, table)
+            t, p, result = mono.cosim_positions(ssd, h, stop, models / f"h{h:g}.csv", args.algorithm, table,
+                                                mono.OPEN_LOOP_OVERRIDES)
             rows.append((h, mono.position_error(t, p, ref), result.loop_time))
             if args.split:
                 held = mono.simulate(dataclasses.replace(problem, thrust_hold=h), stop, min(h, args.reference_step))

@@ -17,8 +17,9 @@ Figures:
   the bit-identical state (a check that the master adds no hidden calls). Its timing against
   separate master runs is printed too, but on a shared machine it is noise-dominated;
 - peak RSS (ru_maxrss) of a fresh process running 1 h and 10 h of simulated time.
-The default system is models/TetheredVehicle.ssd (surge, step 0.05 s) with FMUs freshly built into a
-temporary folder; the mock pair is tests/mock_fmus (TsMockMass + TsMockSpring), whose FMU calls are
+The default system is the main job, models/Hovering.ssd (station keeping on the tether, vehicle, cable
+and controller, step 0.1 s), with FMUs freshly built into a temporary folder (until 2026-12-17 it was the
+open-loop surge of TetheredVehicle.ssd, which with the product's buoyant tether pitches over at 27 s); the mock pair is tests/mock_fmus (TsMockMass + TsMockSpring), whose FMU calls are
 nearly free, so its overhead ratio is the worst case.
 """
 from __future__ import annotations
@@ -52,7 +53,7 @@ def prepare(kind: str, folder: Path) -> tuple[Path, str]:
             shutil.copy(f, folder)
         shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
         fmubuild.build_all(folder)
-        return folder / "TetheredVehicle.ssd", "default system (TetheredVehicle.ssd, surge, real FMUs)"
+        return folder / "Hovering.ssd", "default system (Hovering.ssd, station keeping, real FMUs)"
     from mock_fmus.build import build_mocks
     from mock_fmus.systems import make_system
 

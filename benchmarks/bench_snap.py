@@ -6,7 +6,7 @@
 The case (tests/monolithic_reference.py, snap_problem): models/TetheredVehicle.ssd with
 models/manoeuvres/surge_step.csv (40 N surge from rest, no ramp), vehicle at rest at (0, 0, 30) m,
 60 m cable, 0.3 m/s current north, relative_drag = 0 (the system's), 75 s, with the vehicle and tether it
-was measured with (monolithic_reference.SNAP_OVERRIDES: 13.5 kg, a sinking 0.10 N/m tether). The tether runs out near
+was measured with (monolithic_reference.OPEN_LOOP_OVERRIDES: 13.5 kg, a sinking 0.10 N/m tether). The tether runs out near
 57.6 s and the end tension peaks.
 
 Reference: the same two cores as one ODE (RK4 at --reference-step, the cable solved in every stage,
@@ -49,7 +49,7 @@ def cosim(ssd: Path, h: float, algorithm: str, out: Path):
     names = ("vehicle.x", "vehicle.y", "vehicle.z", "cable.end_tension")
     settings = RunSettings(stop_time=mono.SNAP_STOP, step_size=h, algorithm=algorithm, output=out,
                            inputs=(ssd.parent / "manoeuvres" / mono.SNAP_TABLE,), progress=False, record=names,
-                           overrides=mono.SNAP_OVERRIDES)
+                           overrides=mono.OPEN_LOOP_OVERRIDES)
     try:
         result = Simulation(read_system(ssd), settings).run()
     except Exception as exc:  # noqa: BLE001 - a diverging run is a figure, not a crash of the benchmark

@@ -230,15 +230,16 @@ def observed_orders(steps, errors) -> list:
 
 
 def cosim_positions(ssd: Path, step: float, stop_time: float, output: Path, algorithm: str | None = None,
-                    table: Path | None = None):
+                    table: Path | None = None, overrides=None):
     """Run the system through the tethersim master (its default input table and algorithm unless
-    given) and return (t (n,), p (n, 3), RunResult) of the vehicle position."""
+    given, `overrides` over its bindings) and return (t (n,), p (n, 3), RunResult) of the vehicle
+    position."""
     from tethersim.master import RunSettings, Simulation
     from tethersim.master.results import read_csv
 
     settings = RunSettings(stop_time=stop_time, step_size=step, algorithm=algorithm, output=Path(output),
                            inputs=None if table is None else (Path(table),), progress=False,
-                           record=("vehicle.x", "vehicle.y", "vehicle.z"))
+                           record=("vehicle.x", "vehicle.y", "vehicle.z"), overrides=dict(overrides or {}))
     sim = Simulation(read_system(Path(ssd)), settings)
     result = sim.run()
     header, data = read_csv(result.csv_path)
@@ -253,17 +254,18 @@ def cosim_positions(ssd: Path, step: float, stop_time: float, output: Path, algo
 #: runs out near 57.6 s and the end tension peaks.
 SNAP_TABLE = "surge_step.csv"
 SNAP_STOP = 75.0
-#: The snap case keeps the vehicle and tether it was measured with (issue 11): Table A1's 13.5 kg without
-#: trim ballast and a sinking 0.10 N/m tether. Flown open loop with the product defaults (the slightly
-#: buoyant Fathom tether, the trimmed vehicle) the vehicle pitches over at 27 s, before the tether is
-#: taut: a piloted vehicle is the answer to that (tethersim study), this case is about the coupling.
-SNAP_OVERRIDES = {"cable.wet_weight": 0.10, "vehicle.mass": 13.5}
+#: The open-loop verification cases (the snap, the accuracy study) keep the vehicle and tether they were
+#: measured with: Table A1's 13.5 kg without trim ballast and a sinking 0.10 N/m tether. Flown open loop
+#: with the product defaults (the slightly buoyant Fathom tether, the trimmed vehicle) the surging vehicle
+#: pitches over at 27 s, before the tether is taut: a piloted vehicle is the answer to that (tethersim
+#: study), these cases are about the coupling.
+OPEN_LOOP_OVERRIDES = {"cable.wet_weight": 0.10, "vehicle.mass": 13.5}
 
 
 def snap_problem(models: Path) -> TetheredProblem:
     """The snap as a monolithic problem, read from models/TetheredVehicle.ssd and the snap table."""
     models = Path(models)
-    return problem_from_system(models / "TetheredVehicle.ssd", models / "manoeuvres" / SNAP_TABLE, SNAP_OVERRIDES)
+    return problem_from_system(models / "TetheredVehicle.ssd", models / "manoeuvres" / SNAP_TABLE, OPEN_LOOP_OVERRIDES)
 
 
 def end_tension(run: ReferenceRun) -> np.ndarray:

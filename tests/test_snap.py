@@ -1,7 +1,7 @@
 """The taut-cable snap against the monolithic reference: stiffness-aware coupling vs the held force.
 
 The case is tests/monolithic_reference.py's snap (40 N surge from rest, 60 m cable runs out near
-57.6 s, 75 s; with the vehicle and tether it was measured with, SNAP_OVERRIDES). The reference (one ODE, the cable solved in every RK4 stage) is independent of the
+57.6 s, 75 s; with the vehicle and tether it was measured with, OPEN_LOOP_OVERRIDES). The reference (one ODE, the cable solved in every RK4 stage) is independent of the
 coupling: the expectations come from it, not from a co-simulation. Measured
 (benchmarks/bench_snap.py; reference peak 60.070 N at 57.61 s at dt = 0.01 s, 60.065 N on the 0.1 s
 grid): held force, Gauss-Seidel +5.70 % (h = 0.1 s) and +12.8 % (0.2 s), Jacobi +24 % and +261 %
@@ -33,7 +33,7 @@ def reference(models):
 def run(system, h, algorithm, out):
     settings = RunSettings(stop_time=mono.SNAP_STOP, step_size=h, algorithm=algorithm, output=out, progress=False,
                            inputs=(system.parent / "manoeuvres" / mono.SNAP_TABLE,), record=NAMES,
-                           overrides=mono.SNAP_OVERRIDES)
+                           overrides=mono.OPEN_LOOP_OVERRIDES)
     result = Simulation(read_system(system), settings).run()
     header, data = read_csv(result.csv_path)
     return data[:, 0], data[:, [header.index(n) for n in NAMES[:3]]], data[:, header.index(NAMES[3])]
