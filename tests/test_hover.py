@@ -8,6 +8,8 @@ ratings on 45-degree thrusters) against the vehicle's drag.
 from __future__ import annotations
 
 import csv
+import importlib.util
+import json
 import math
 
 import numpy as np
@@ -202,6 +204,18 @@ def test_the_study_writes_its_tables_from_the_runs(study_result):
             assert (row["held"] == "True") == (error <= 0.5 and drift <= 0.05)
     md = study_result.envelope_md.read_text()
     assert "| 60 m |" in md and "| none |" in md
+
+
+@pytest.mark.skipif(importlib.util.find_spec("moordyn") is None, reason="the dynamic cable needs moordyn")
+def test_the_dynamic_cable_runs_at_each_envelope_speed(models, tmp_path):
+    settings = hover.HoverSettings(models=models, speeds=(0.5, 0.9), directions=("head",), lengths=(60.0,),
+                                   stop_time=40.0, refine=1, without_cable=False, dynamic=True)
+    result = hover.run_hover_study(tmp_path / "dyn", settings)
+    (envelope,) = result.envelope
+    (dynamic,) = [c for c in result.cases if c["case"] == hover.DYNAMIC_CASE]
+    assert dynamic["current"] == envelope["highest_current_held"] and dynamic["status"] == "completed"
+    assert "LumpedMassCable" in json.loads(result.summary.read_text())["dynamic_cable"]
+    assert "With the dynamic cable" in result.envelope_md.read_text()
 
 
 def test_command_line_mistakes_give_one_line(capsys):

@@ -373,6 +373,12 @@ def envelope_markdown(envelope: list, cases: list, settings: HoverSettings) -> s
         lines.append(f"| {L:g} m | " + " | ".join(cell(value.get(("with_cable", d, L))) for d in directions) + " |")
     if any(e["case"] == "without_cable" for e in envelope):
         lines.append("| none | " + " | ".join(cell(value.get(("without_cable", d, None))) for d in directions) + " |")
+    dynamic = [c for c in cases if c["case"] == DYNAMIC_CASE]
+    if dynamic:
+        lines += ["", "With the dynamic cable (the quasi-static cable swapped for it) at the quasi-static envelope speed: "
+                  + "; ".join(f"{c['direction']} {c['length']:g} m {c['current']:.3g} m/s: "
+                              f"{'held' if c['held'] else 'not held'} (max error {c['position_error_max']:.2g} m)"
+                              for c in dynamic)]
     above = [c for c in cases if c["tether_above_top"]]
     if above:
         lines += ["", f"{len(above)} of {len(cases)} runs had the buoyant tether rise above its top end (model not "
