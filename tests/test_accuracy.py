@@ -46,7 +46,8 @@ def sweep(models, steps, stop_time, tmp_path):
     ref = mono.simulate(problem, stop_time, REFERENCE_STEP)
     errors, results = {}, {}
     for h in steps:
-        t, p, results[h] = mono.cosim_positions(ssd, h, stop_time, tmp_path / f"h{h:g}.csv", overrides=mono.OPEN_LOOP_OVERRIDES)
+        t, p, results[h] = mono.cosim_positions(ssd, h, stop_time, tmp_path / f"h{h:g}.csv",
+                                                overrides=mono.OPEN_LOOP_OVERRIDES)
         errors[h] = mono.position_error(t, p, ref)
     return sim, problem, ref, errors, results
 
@@ -103,14 +104,17 @@ def test_coupling_error_alone_first_order_held_third_order_with_stiffness(models
     # 1.5e-5, 3.7e-6, 9.3e-7 m); with the stiffness's secant along the path it is third order:
     # Gauss-Seidel 3.5e-7, 4.1e-8, 5.1e-9 m; Jacobi 3.6e-6, 4.2e-7, 5.2e-8 m.
     ssd = models / "TetheredVehicle.ssd"
-    problem = mono.problem_from_system(ssd, Simulation(read_system(ssd)).tables[0].source, mono.OPEN_LOOP_OVERRIDES)
+    problem = mono.problem_from_system(ssd, Simulation(read_system(ssd)).tables[0].source,
+                                       mono.OPEN_LOOP_OVERRIDES)
     held_force = mono.held_force_system(ssd, models)
     held_errors, coupled_errors = {}, {}
     for h in (0.2, 0.1, 0.05):
         held = mono.simulate(dataclasses.replace(problem, thrust_hold=h), SHORT_STOP, REFERENCE_STEP)
-        t, p, _ = mono.cosim_positions(held_force, h, SHORT_STOP, tmp_path / f"held{h:g}.csv", algorithm, overrides=mono.OPEN_LOOP_OVERRIDES)
+        t, p, _ = mono.cosim_positions(held_force, h, SHORT_STOP, tmp_path / f"held{h:g}.csv", algorithm,
+                                       overrides=mono.OPEN_LOOP_OVERRIDES)
         held_errors[h] = mono.position_error(t, p, held)
-        t, p, _ = mono.cosim_positions(ssd, h, SHORT_STOP, tmp_path / f"coupled{h:g}.csv", algorithm, overrides=mono.OPEN_LOOP_OVERRIDES)
+        t, p, _ = mono.cosim_positions(ssd, h, SHORT_STOP, tmp_path / f"coupled{h:g}.csv", algorithm,
+                                       overrides=mono.OPEN_LOOP_OVERRIDES)
         coupled_errors[h] = mono.position_error(t, p, held)
     assert held_errors[0.05].max_error > 1e-4     # not zero: the held cable force does cost accuracy
     check_orders(held_errors)

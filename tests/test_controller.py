@@ -4,8 +4,6 @@ equations written out here, and limits the thrusters' ratings give, not from the
 from __future__ import annotations
 
 import math
-from dataclasses import replace
-
 import numpy as np
 import pytest
 

@@ -160,7 +160,8 @@ def test_a_run_that_fails_is_reported_and_the_study_goes_on(models, tmp_path, ca
                      "--manoeuvres", "surge", "--shapes", "2", "--open-loop"])
     assert code == cli.EXIT_FMU
     summary = json.loads((out / "study.json").read_text())
-    assert list(summary["failures"]) == ["surge_with_cable"] and "pitch theta" in summary["failures"]["surge_with_cable"]
+    assert list(summary["failures"]) == ["surge_with_cable"]
+    assert "pitch theta" in summary["failures"]["surge_with_cable"]
     run = study.load_run(out / "runs" / "surge_with_cable.csv")
     assert 20.0 < run["time"][-1] < 30.0 and abs(np.degrees(run["vehicle.theta"][-1])) > 80.0
     assert study.load_run(out / "runs" / "surge_without_cable.csv")["time"][-1] == 30.0

@@ -46,8 +46,8 @@ So attitude is kept while there is thrust for it, and a horizontal force the thr
 delivered short but in its direction (the desaturation of ArduSub's and PX4's multirotor mixers,
 where attitude has priority over thrust); what a part lacks is then given to the thrusters not yet at a
 limit where they can deliver it exactly (the redistributed pseudo-inverse, Bodson 2002, J. Guidance
-25(4)), so the forward thrusters make up for the weaker reverse ones. A thruster then rounds a command inside its deadband to 0. The delivered wrench T f is what the
-vehicle gets.
+25(4)), so the forward thrusters make up for the weaker reverse ones. A thruster then rounds a command
+inside its deadband to 0. The delivered wrench T f is what the vehicle gets.
 
 Default thrusters: the BlueROV2 Heavy's eight Blue Robotics T200 (DEFAULT_THRUSTERS, sources there).
 """
@@ -63,7 +63,6 @@ import numpy as np
 __all__ = [
     "ControllerError",
     "ControllerParameterError",
-    "Thruster",
     "DEFAULT_THRUSTERS",
     "THRUSTER_SOURCES",
     "T200_FORWARD_MAX",

@@ -58,8 +58,8 @@ TOLERANCE = 0.5
 FINAL_FRACTION = 0.1
 FINAL_TOLERANCE_FRACTION = 0.1
 CASE_COLUMNS = ("case", "direction", "current", "length", "status", "held", "position_error_rms",
-                "position_error_max", "position_error_final", "heading_error_max", "thrust_total_mean", "thrust_peak", "thrust_demand_max",
-                "saturated_time_share", "end_tension_mean", "end_tension_max", "top_tension_mean",
+                "position_error_max", "position_error_final", "heading_error_max", "thrust_total_mean",
+                "thrust_peak", "thrust_demand_max", "saturated_time_share", "end_tension_mean", "end_tension_max", "top_tension_mean",
                 "top_tension_max", "tether_above_top", "wall_time", "message")
 CASE_UNITS = {"current": "m/s", "length": "m", "position_error_rms": "m", "position_error_max": "m",
               "position_error_final": "m",
@@ -287,8 +287,8 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         _ensure_fmus(models, systems.values())
     dynamic_system = None
     if settings.dynamic:
-        fmu = _dynamic_cable_fmu(models, StudySettings(models=models, dynamic=True, dynamic_cable=settings.dynamic_cable,
-                                                       build=settings.build)).resolve()
+        lookup = StudySettings(models=models, dynamic=True, dynamic_cable=settings.dynamic_cable, build=settings.build)
+        fmu = _dynamic_cable_fmu(models, lookup).resolve()
         dynamic_system = replace_component(systems["with_cable"], "cable", fmu, where=f"--dynamic-cable {fmu}")
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
 
@@ -337,7 +337,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         "speeds": list(speeds),
         "directions": {d: DIRECTIONS[d] for d in settings.directions}, "lengths": list(settings.lengths),
         "stop_time": settings.stop_time, "step_size": settings.step_size, "tolerance": settings.tolerance,
-        "settle_time": SETTLE_TIME, "refine": settings.refine, "runs": len(cases),
+        "settle_time": SETTLE_TIME, "refine": settings.refine, "runs": len(cases), "case_units": CASE_UNITS,
         "figures": [p.name for p in figures], "wall_time": wall,
         "dynamic_cable": None if dynamic_system is None else str(dynamic_system.components["cable"].source),
     }, indent=2) + "\n")
@@ -375,8 +375,8 @@ def envelope_markdown(envelope: list, cases: list, settings: HoverSettings) -> s
         lines.append("| none | " + " | ".join(cell(value.get(("without_cable", d, None))) for d in directions) + " |")
     dynamic = [c for c in cases if c["case"] == DYNAMIC_CASE]
     if dynamic:
-        lines += ["", "With the dynamic cable (the quasi-static cable swapped for it) at the quasi-static envelope speed: "
-                  + "; ".join(f"{c['direction']} {c['length']:g} m {c['current']:.3g} m/s: "
+        lines += ["", "With the dynamic cable (the quasi-static cable swapped for it) at the quasi-static envelope "
+                  "speed: " + "; ".join(f"{c['direction']} {c['length']:g} m {c['current']:.3g} m/s: "
                               f"{'held' if c['held'] else 'not held'} (max error {c['position_error_max']:.2g} m)"
                               for c in dynamic)]
     above = [c for c in cases if c["tether_above_top"]]
