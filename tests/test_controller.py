@@ -250,3 +250,9 @@ def test_stabilise_holds_the_heading_the_pilot_leaves_and_lets_the_pilot_turn(de
     # takes it over, 0.1 / Kp_N; at the end it is back
     assert np.abs(psi[300:] - held).max() < band + 0.1 / C.DEFAULT_GAINS["Kp_N"] + math.radians(1.0)
     assert np.abs(psi[-100:] - held).max() < band + math.radians(1.0)
+
+
+def test_the_controller_rotates_as_the_vehicle_does():
+    for angles in ((0.1, -0.2, 2.5), (-0.4, 0.3, -1.0)):
+        np.testing.assert_allclose(np.array(C.HoverController._rot(*angles)).reshape(3, 3),
+                                   V.rotation_matrix(*angles), rtol=0, atol=1e-15)

@@ -454,13 +454,14 @@ class HoverController:
                 if not self.controlled[axis]:
                     ref[i] = float(setpoint[i])
             self.ref, self.ref_rate = ref, [0.0] * 4
-            r = _rotation(eta[3], eta[4], eta[5])
+            r = np.array(self._rot(eta[3], eta[4], eta[5])).reshape(3, 3)
             self.force_integral = (r @ np.array(self.params.trim[:3], dtype=float)).tolist()
 
     # -- law -----------------------------------------------------------------------------------------------
     @staticmethod
     def _rot(phi, theta, psi):
-        """R(Theta) row by row as 9 floats (the same as _rotation)."""
+        """R(Theta) from {b} to {n}, zyx (Fossen 2021 ch. 2, the vehicle core's convention), row by row as
+        9 floats."""
         cphi, sphi = math.cos(phi), math.sin(phi)
         cth, sth = math.cos(theta), math.sin(theta)
         cpsi, spsi = math.cos(psi), math.sin(psi)
@@ -576,15 +577,3 @@ class HoverController:
             if len(self._phi_cache) < 16:
                 self._phi_cache[h] = cached
         return cached
-
-
-def _rotation(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R(Theta) from {b} to {n}, zyx (Fossen 2021 ch. 2), the vehicle core's convention."""
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
-    return np.array([
-        [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
-        [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
-        [-sth, cth * sphi, cth * cphi],
-    ])
