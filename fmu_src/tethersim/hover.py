@@ -395,15 +395,18 @@ def plot_hover(cases: list, envelope: list, settings: HoverSettings, out_dir: Pa
 
     plt = _pyplot()
     colours = {"head": "tab:blue", "beam": "tab:orange", "following": "tab:green"}
+    markers, sizes = {"head": "o", "beam": "^", "following": "s"}, {"head": 5, "beam": 8, "following": 10}
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for d in dict.fromkeys(e["direction"] for e in envelope):
         line = sorted((e["length"], e["highest_current_held"]) for e in envelope
                       if e["direction"] == d and e["case"] == "with_cable")
-        if line:
-            ax.plot([p[0] for p in line], [p[1] for p in line], "o-", color=colours[d], label=f"{d}, with cable")
+        if line:   # hollow, larger markers for the later directions: lines that coincide stay visible
+            ax.plot([p[0] for p in line], [p[1] for p in line], "-", marker=markers[d], ms=sizes[d],
+                    mfc="none" if d != "head" else colours[d], color=colours[d], label=f"{d}, with cable")
         alone = [e["highest_current_held"] for e in envelope if e["direction"] == d and e["case"] == "without_cable"]
         if alone:
-            ax.axhline(alone[0], color=colours[d], ls="--", lw=1.2, label=f"{d}, without cable")
+            ax.axhline(alone[0], color=colours[d], ls=(0, (4, 2 + 2 * list(colours).index(d))), lw=1.2,
+                       label=f"{d}, without cable")
     ax.set_xlabel("cable length [m]")
     ax.set_ylabel("highest current held [m/s]")
     ax.set_title(f"Operability envelope: station held within {settings.tolerance:g} m")
