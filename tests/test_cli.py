@@ -10,7 +10,7 @@ import pytest
 from mock_fmus.build import build_mocks_once
 from mock_fmus.systems import make_system
 
-from tethersim import cli
+from tethersim import cli, project
 
 
 @pytest.fixture(scope="session")
@@ -67,8 +67,8 @@ def test_run_without_arguments_builds_missing_fmus_then_runs_the_default(mocks, 
         def needs_build(out_dir):
             return False
 
-    monkeypatch.setattr(cli, "models_dir", lambda: models)
-    monkeypatch.setattr(cli, "_fmubuild", lambda: FakeBuild)
+    monkeypatch.setattr(project, "models_dir", lambda: models)
+    monkeypatch.setattr(project, "fmubuild_module", lambda: FakeBuild)
     monkeypatch.chdir(tmp_path)
     assert cli.main(["run"]) == 0
     assert built == [models]                      # FMUs were missing: built first
@@ -80,7 +80,7 @@ def test_run_without_arguments_builds_missing_fmus_then_runs_the_default(mocks, 
 
 
 def test_the_main_job_is_the_hovering_system():
-    assert cli.DEFAULT_SYSTEM == "Hovering.ssd" and (cli.models_dir() / cli.DEFAULT_SYSTEM).is_file()
+    assert cli.DEFAULT_SYSTEM == "Hovering.ssd" and (project.models_dir() / cli.DEFAULT_SYSTEM).is_file()
 
 
 def test_build_calls_fmubuild_and_prints_the_paths(tmp_path, monkeypatch, capsys):
@@ -97,7 +97,7 @@ def test_build_calls_fmubuild_and_prints_the_paths(tmp_path, monkeypatch, capsys
             calls.append(("optional", Path(out_dir)))
             return [Path(out_dir) / "C.fmu"], ["D: skipped, it needs the package 'd'"]
 
-    monkeypatch.setattr(cli, "_fmubuild", lambda: FakeBuild)
+    monkeypatch.setattr(project, "fmubuild_module", lambda: FakeBuild)
     assert cli.main(["build", "--out", str(tmp_path)]) == 0
     assert calls == [tmp_path, ("optional", tmp_path)]
     assert capsys.readouterr().out.splitlines() == [str(tmp_path / "A.fmu"), str(tmp_path / "B.fmu"),
@@ -300,6 +300,6 @@ def test_a_failed_build_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsy
         def build_all(out_dir):
             raise fmubuild.FmuBuildError("UmbilicalCable: validation found 2 problem(s):\n  a\n  b")
 
-    monkeypatch.setattr(cli, "_fmubuild", lambda: FailingBuild)
+    monkeypatch.setattr(project, "fmubuild_module", lambda: FailingBuild)
     line = one_line_error(capsys, 1, "build", "--out", str(tmp_path))
     assert "building the FMUs failed: UmbilicalCable: validation found 2 problem(s): (and 2 more lines" in line

@@ -91,9 +91,9 @@ def test_the_trim_is_the_independent_force_balance():
 
 
 def hover_models():
-    from tethersim import cli
+    from tethersim import project
 
-    return cli.models_dir()
+    return project.models_dir()
 
 
 def test_a_2m_setpoint_step_settles_without_saturating(models, tmp_path):

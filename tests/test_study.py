@@ -127,7 +127,7 @@ def test_the_current_streams_the_tether_and_it_pulls_the_surging_vehicle_along_a
 
 def _parser():
     parser = cli._Parser(prog="tethersim")
-    study.add_study_parser(parser.add_subparsers(dest="command"))
+    cli.add_study_parser(parser.add_subparsers(dest="command"))
     return parser
 
 
@@ -177,7 +177,7 @@ def test_a_run_that_fails_is_reported_and_the_study_goes_on(models, tmp_path, ca
 def test_command_line_mistakes_give_one_line(argv, message, capsys):
     args = _parser().parse_args(["study", *argv])
     with pytest.raises(SystemExit) as exc:
-        study.cmd_study(args)
+        cli.cmd_study(args)
     assert exc.value.code == cli.EXIT_USAGE
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]

@@ -39,17 +39,12 @@ import signal
 import sys
 from pathlib import Path
 
-from . import hover, study
+from . import hover, project, study
+from .project import models_dir
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FMU, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 DEFAULT_SYSTEM = "Hovering.ssd"
 PROG = "tethersim"
-
-
-def models_dir() -> Path:
-    """The repository's models/ (source checkout), else ./models."""
-    repo_models = Path(__file__).resolve().parents[2] / "models"
-    return repo_models if repo_models.is_dir() else Path.cwd() / "models"
 
 
 def _assignment(text: str) -> tuple[str, float]:
@@ -169,8 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variables", nargs="+", default=None, metavar="COMPONENT.VARIABLE",
                    help="columns to plot (default: all)")
 
-    study.add_study_parser(sub)
-    hover.add_hover_parser(sub)
+    add_study_parser(sub)
+    add_hover_parser(sub)
     return parser
 
 
@@ -190,51 +185,6 @@ def _error(message: str, code: int = EXIT_ERROR) -> int:
 
 
 # -- build --------------------------------------------------------------------------------------
-def _fmubuild():
-    try:
-        from . import fmubuild
-    except ImportError as e:
-        from .master import ConfigurationError
-        raise ConfigurationError(f"cannot build the FMUs: tethersim.fmubuild is not available ({e})") from None
-    return fmubuild
-
-
-def _build(function_name: str, out_dir: Path):
-    """Call fmubuild.<function_name>(out_dir); a failed build becomes one ConfigurationError line."""
-    from .cfmubuild import CFmuBuildError
-    from .master import ConfigurationError
-
-    fmubuild = _fmubuild()
-    try:
-        return getattr(fmubuild, function_name)(out_dir)
-    except (fmubuild.FmuBuildError, CFmuBuildError) as e:
-        lines = str(e).strip().splitlines() or [type(e).__name__]
-        more = f" (and {len(lines) - 1} more lines; run build_fmu.py to see them)" if len(lines) > 1 else ""
-        raise ConfigurationError(f"building the FMUs failed: {lines[0].strip()}{more}") from None
-
-
-def _stale(out_dir: Path, fmus: list[Path]) -> bool:
-    """Whether the FMUs of a models/ system must be (re)built: missing, or fmubuild's own
-    judgement if it offers one (needs_build(out_dir) -> bool), else older than any of the sources
-    fmubuild lists for them (SPECS[i].sources())."""
-    from .master import MasterError
-
-    if any(not f.is_file() for f in fmus):
-        return True
-    try:
-        fmubuild = _fmubuild()
-    except MasterError:
-        return False    # cannot build here: run what is there
-    judge = getattr(fmubuild, "needs_build", None)
-    if judge is not None:
-        return bool(judge(out_dir))
-    specs = getattr(fmubuild, "SPECS", ())
-    sources = [Path(p) for spec in specs for p in spec.sources()] or \
-        list(Path(__file__).resolve().parents[1].rglob("*.py"))
-    newest = max((p.stat().st_mtime for p in sources if p.is_file()), default=0.0)
-    return min(f.stat().st_mtime for f in fmus) < newest
-
-
 def _terminate_as_interrupt():
     """Let SIGTERM end a run like Ctrl-C (CSV flushed, JSON says interrupted); returns the old
     handler, or None when not in the main thread (signals cannot be set there)."""
@@ -249,8 +199,8 @@ def _terminate_as_interrupt():
 
 def cmd_build(args) -> int:
     out = args.out if args.out is not None else models_dir()
-    paths = _build("build_all", out)
-    optional, skipped = _build("build_optional", out)
+    paths = project.build("build_all", out)
+    optional, skipped = project.build("build_optional", out)
     for p in paths + optional:
         print(p)
     for line in skipped:
@@ -277,7 +227,7 @@ def cmd_export(args) -> int:
 
     if args.step is not None and args.step <= 0:
         args.subparser.error(f"--step must be > 0, got {args.step:g}")
-    _, system = _read_system_building_ours(args.system)
+    _, system = project.read_system_building_ours(args.system, DEFAULT_SYSTEM)
     if args.tether_frame:
         from .interop.peers import centred_on_tether_point
 
@@ -289,7 +239,7 @@ def cmd_export(args) -> int:
         if path is not None:
             print(path)
     if args.cross_check is not None:
-        _read_system_building_ours(None)   # our two FMUs, built when missing or stale
+        project.read_system_building_ours(None, DEFAULT_SYSTEM)   # our two FMUs, built when missing or stale
         folders = write_tether_cross_check(args.cross_check, models_dir() / "UnderwaterVehicle.fmu",
                                            models_dir() / "UmbilicalCable.fmu", __version__)
         for folder in folders:
@@ -306,21 +256,6 @@ def cmd_check_interface(args) -> int:
 
 
 # -- run ------------------------------------------------------------------------------------------
-def _read_system_building_ours(path: Path | None):
-    """(path, SystemDescription) of `path` (default: models/Hovering.ssd); for a system of the
-    project's models/ its FMUs are ours, so they are built first when missing or stale."""
-    from .master import read_system
-
-    system_path = models_dir() / DEFAULT_SYSTEM if path is None else path
-    system = read_system(system_path)
-    if system_path.resolve().parent == models_dir().resolve():
-        fmus = [c.source for c in system.components.values()]
-        if _stale(system_path.parent, fmus):
-            print(f"building the FMUs into {system_path.parent} ...", file=sys.stderr)
-            _build("build_all", system_path.parent)
-    return system_path, system
-
-
 def cmd_run(args, parser) -> int:
     from .master import FMUStatusError, RunSettings, Simulation
 
@@ -330,7 +265,7 @@ def cmd_run(args, parser) -> int:
         parser.error(f"--stop-time ({args.stop_time:g}) must be after --start-time ({args.start_time:g})")
     if args.input and args.no_input:
         parser.error("--input and --no-input exclude each other")
-    system_path, system = _read_system_building_ours(args.system)
+    system_path, system = project.read_system_building_ours(args.system, DEFAULT_SYSTEM)
     if args.replace:
         system = _replace_components(system, args.replace, parser)
     overrides = dict(args.set)
@@ -512,6 +447,129 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
+# -- the manoeuvre study's command line ----------------------------------------------------------------------------------------
+def add_study_parser(subparsers):
+    """Add the `study` subcommand to an argparse subparsers object; returns its parser."""
+    p = subparsers.add_parser(
+        "study", help="the manoeuvre study: surge, heave, sway, turning with and without the cable",
+        description="Run the four manoeuvres with the cable and without it, flown as a pilot flies a BlueROV2 "
+                    "(the table's thrust as feed-forward to the autopilot in stabilise mode: Hovering.ssd, "
+                    "HoveringVehicleOnly.ssd) or with --open-loop as the paper ran them (TetheredVehicle.ssd, "
+                    "VehicleOnly.ssd); write the comparison figures and the table of the differences. "
+                    "With --dynamic-cable also with a dynamic cable in place of the quasi-static one.")
+    p.set_defaults(subparser=p)
+    p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "study",
+                   help="folder for the runs, figures and table (default: results/study)")
+    p.add_argument("--models", type=Path, default=None,
+                   help="folder with the systems and manoeuvres/ (default: the project's models/)")
+    p.add_argument("--manoeuvres", nargs="+", choices=study.MANOEUVRES, default=list(study.MANOEUVRES),
+                   help="which manoeuvres (default: all four)")
+    p.add_argument("--stop-time", type=_finite, default=None, help="stop time [s] (default: the systems', 60 s)")
+    p.add_argument("--step", type=_finite, default=None, help="communication step [s], > 0")
+    p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default=None, help="coupling algorithm")
+    p.add_argument("--shapes", type=int, default=4, metavar="N",
+                   help="cable shapes at N instants evenly spaced over the run (default 4)")
+    p.add_argument("--dynamic-cable", nargs="?", type=Path, const=True, default=False, metavar="FMU",
+                   help="also run every manoeuvre with the cable from a dynamic cable FMU with the UmbilicalCable "
+                        f"interface (default: {study.DYNAMIC_FMU} in the models folder, MoorDyn's lumped-mass cable, "
+                        "built when missing or out of date; needs the package moordyn) and compare")
+    p.add_argument("--open-loop", action="store_true",
+                   help="drive the vehicle's thrust straight from the tables, without the autopilot (the paper's "
+                        "open-loop manoeuvres; the vehicle then pitches and turns freely)")
+    p.add_argument("--no-build", action="store_true",
+                   help="run the FMUs found in the models folder as they are (default: build them there first "
+                        "when missing or out of date)")
+    return p
+
+
+def cmd_study(args) -> int:
+    """Handler of `tethersim study`: exit code as the CLI's (0, 1 via MasterError, 2 usage, 3 FMU failed)."""
+    from .master import FMUStatusError
+
+    parser = args.subparser
+    if args.step is not None and args.step <= 0:
+        parser.error(f"--step must be > 0, got {args.step:g}")
+    if args.stop_time is not None and args.stop_time <= 0:
+        parser.error(f"--stop-time must be > 0, got {args.stop_time:g}")
+    if args.shapes < 1:
+        parser.error(f"--shapes must be >= 1, got {args.shapes}")
+    settings = study.StudySettings(models=args.models, manoeuvres=tuple(dict.fromkeys(args.manoeuvres)),
+                             stop_time=args.stop_time, step_size=args.step, algorithm=args.algorithm,
+                             shape_instants=args.shapes, build=not args.no_build,
+                             dynamic=args.dynamic_cable is not False,
+                             dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
+                             piloted=not args.open_loop)
+    try:
+        result = study.run_study(args.output_dir, settings)
+    except FMUStatusError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        print(f"rows computed before the failure: {e.csv_path}", file=sys.stderr)
+        return EXIT_FMU
+    print(result.table_md.read_text())
+    print(f"study: {len(result.runs)} runs in {result.wall_time:.1f} s")
+    for name, why in result.failures.items():
+        print(f"{PROG}: run {name} failed (its numbers are up to the failure): {why}", file=sys.stderr)
+    print(f"table: {result.table_csv}, {result.table_md}")
+    print("figures: " + ", ".join(str(p) for p in result.figures))
+    print(f"runs: {result.out_dir / 'runs'}")
+    return EXIT_FMU if result.failures else EXIT_OK
+
+
+# -- the hover study's command line --------------------------------------------------------------------------------------------
+def add_hover_parser(subparsers):
+    """Add the `hover-study` subcommand; returns its parser."""
+    p = subparsers.add_parser(
+        "hover-study", help="station keeping against the current with and without the cable; the envelope",
+        description="Hold station with the autopilot over current speed x direction x cable length, with and "
+                    "without the cable (Hovering.ssd, HoveringVehicleOnly.ssd), each run started from its "
+                    "trimmed equilibrium; write the cases, the operability envelope and its figures.")
+    p.set_defaults(subparser=p)
+    p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "hover",
+                   help="folder for the runs, tables and figures (default: results/hover)")
+    p.add_argument("--models", type=Path, default=None, help="folder with the systems (default: the project's)")
+    p.add_argument("--depth", type=_finite, default=hover.HoverSettings.depth,
+                   help="station depth below the cable's top [m] (default %(default)s)")
+    p.add_argument("--speeds", type=_finite, nargs="+", default=list(hover.HoverSettings.speeds), metavar="M/S",
+                   help="grid of current speeds [m/s], ascending (default: %(default)s)")
+    p.add_argument("--directions", nargs="+", choices=list(hover.DIRECTIONS), default=list(hover.DIRECTIONS),
+                   help="current directions relative to the heading (default: all)")
+    p.add_argument("--lengths", type=_finite, nargs="+", default=list(hover.HoverSettings.lengths), metavar="M",
+                   help="cable lengths [m] (default: %(default)s)")
+    p.add_argument("--stop-time", type=_finite, default=hover.HoverSettings.stop_time, help="run length [s] (default 120)")
+    p.add_argument("--step", type=_finite, default=None, help="communication step [s], > 0")
+    p.add_argument("--tolerance", type=_finite, default=hover.TOLERANCE, help="station held within [m] (default 0.5)")
+    p.add_argument("--refine", type=int, default=hover.HoverSettings.refine,
+                   help="bisection steps of the envelope after the grid (default 3)")
+    p.add_argument("--no-vehicle-only", action="store_true", help="skip the runs without the cable")
+    p.add_argument("--dynamic-cable", nargs="?", type=Path, const=True, default=False, metavar="FMU",
+                   help=f"also run the dynamic cable (default {hover.DYNAMIC_FMU}) at each envelope speed")
+    p.add_argument("--no-build", action="store_true", help="run the FMUs found in the models folder as they are")
+    return p
+
+
+def cmd_hover_study(args) -> int:
+    parser = args.subparser
+    if args.step is not None and args.step <= 0:
+        parser.error(f"--step must be > 0, got {args.step:g}")
+    if args.stop_time <= hover.SETTLE_TIME:
+        parser.error(f"--stop-time must be longer than the settling time {hover.SETTLE_TIME:g} s, got {args.stop_time:g}")
+    if args.refine < 0:
+        parser.error(f"--refine must be >= 0, got {args.refine}")
+    settings = hover.HoverSettings(models=args.models, depth=args.depth, speeds=tuple(args.speeds),
+                             directions=tuple(args.directions),
+                             lengths=tuple(args.lengths), stop_time=args.stop_time, step_size=args.step,
+                             tolerance=args.tolerance, refine=args.refine, without_cable=not args.no_vehicle_only,
+                             dynamic=args.dynamic_cable is not False,
+                             dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
+                             build=not args.no_build)
+    result = hover.run_hover_study(args.output_dir, settings)
+    print(result.envelope_md.read_text())
+    print(f"hover study: {len(result.cases)} runs in {result.wall_time:.1f} s")
+    print(f"cases: {result.cases_csv}; envelope: {result.envelope_csv}, {result.envelope_md}")
+    print("figures: " + ", ".join(str(p) for p in result.figures))
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -542,9 +600,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "plot":
             return cmd_plot(args)
         if args.command == "study":
-            return study.cmd_study(args)
+            return cmd_study(args)
         if args.command == "hover-study":
-            return hover.cmd_hover_study(args)
+            return cmd_hover_study(args)
     except SystemExit as e:   # parser.error inside a command
         return int(e.code or 0)
     except MasterError as e:

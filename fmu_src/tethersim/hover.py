@@ -255,15 +255,15 @@ def _envelope_line(run_case, speeds, refine: int):
 def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> HoverResult:
     """Run the hover study into out_dir (created); see the module docstring. Raises MasterError for a bad
     file or setting (a failing run is a case, not an error)."""
-    from . import cli
+    from . import project
     from .cable import CableError
     from .interface import replace_component
     from .master import ConfigurationError, read_system
-    from .study import StudySettings, _dynamic_cable_fmu, _ensure_fmus
+    from .study import StudySettings, dynamic_cable_fmu
 
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
-    models = Path(settings.models) if settings.models is not None else cli.models_dir()
+    models = Path(settings.models) if settings.models is not None else project.models_dir()
     speeds = tuple(float(s) for s in settings.speeds)
     if not speeds or any(not (math.isfinite(s) and s > 0) for s in speeds) or list(speeds) != sorted(speeds):
         raise ConfigurationError(f"speeds must be > 0 and ascending, got {list(settings.speeds)}")
@@ -284,11 +284,11 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     systems = {case: read_system(models / name) for case, name in SYSTEMS.items()
                if case == "with_cable" or settings.without_cable}
     if settings.build:
-        _ensure_fmus(models, systems.values())
+        project.ensure_built(models, systems.values())
     dynamic_system = None
     if settings.dynamic:
         lookup = StudySettings(models=models, dynamic=True, dynamic_cable=settings.dynamic_cable, build=settings.build)
-        fmu = _dynamic_cable_fmu(models, lookup).resolve()
+        fmu = dynamic_cable_fmu(models, lookup).resolve()
         dynamic_system = replace_component(systems["with_cable"], "cable", fmu, where=f"--dynamic-cable {fmu}")
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
 
@@ -391,9 +391,9 @@ def envelope_markdown(envelope: list, cases: list, settings: HoverSettings) -> s
 def plot_hover(cases: list, envelope: list, settings: HoverSettings, out_dir: Path) -> list:
     """envelope.png (highest current held against cable length per direction, the vehicle alone as a
     dashed line) and thrust.png (mean total thrust and largest thruster demand against current)."""
-    from .study import _pyplot
+    from .study import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     colours = {"head": "tab:blue", "beam": "tab:orange", "following": "tab:green"}
     markers, sizes = {"head": "o", "beam": "^", "following": "s"}, {"head": 5, "beam": 8, "following": 10}
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -444,62 +444,3 @@ def plot_hover(cases: list, envelope: list, settings: HoverSettings, out_dir: Pa
     fig.savefig(thrust_png, dpi=110)
     plt.close(fig)
     return [envelope_png, thrust_png]
-
-
-# -- command line --------------------------------------------------------------------------------------------
-def add_hover_parser(subparsers):
-    """Add the `hover-study` subcommand; returns its parser."""
-    from .cli import _finite
-
-    p = subparsers.add_parser(
-        "hover-study", help="station keeping against the current with and without the cable; the envelope",
-        description="Hold station with the autopilot over current speed x direction x cable length, with and "
-                    "without the cable (Hovering.ssd, HoveringVehicleOnly.ssd), each run started from its "
-                    "trimmed equilibrium; write the cases, the operability envelope and its figures.")
-    p.set_defaults(subparser=p)
-    p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "hover",
-                   help="folder for the runs, tables and figures (default: results/hover)")
-    p.add_argument("--models", type=Path, default=None, help="folder with the systems (default: the project's)")
-    p.add_argument("--depth", type=_finite, default=HoverSettings.depth,
-                   help="station depth below the cable's top [m] (default %(default)s)")
-    p.add_argument("--speeds", type=_finite, nargs="+", default=list(HoverSettings.speeds), metavar="M/S",
-                   help="grid of current speeds [m/s], ascending (default: %(default)s)")
-    p.add_argument("--directions", nargs="+", choices=list(DIRECTIONS), default=list(DIRECTIONS),
-                   help="current directions relative to the heading (default: all)")
-    p.add_argument("--lengths", type=_finite, nargs="+", default=list(HoverSettings.lengths), metavar="M",
-                   help="cable lengths [m] (default: %(default)s)")
-    p.add_argument("--stop-time", type=_finite, default=HoverSettings.stop_time, help="run length [s] (default 120)")
-    p.add_argument("--step", type=_finite, default=None, help="communication step [s], > 0")
-    p.add_argument("--tolerance", type=_finite, default=TOLERANCE, help="station held within [m] (default 0.5)")
-    p.add_argument("--refine", type=int, default=HoverSettings.refine,
-                   help="bisection steps of the envelope after the grid (default 3)")
-    p.add_argument("--no-vehicle-only", action="store_true", help="skip the runs without the cable")
-    p.add_argument("--dynamic-cable", nargs="?", type=Path, const=True, default=False, metavar="FMU",
-                   help=f"also run the dynamic cable (default {DYNAMIC_FMU}) at each envelope speed")
-    p.add_argument("--no-build", action="store_true", help="run the FMUs found in the models folder as they are")
-    return p
-
-
-def cmd_hover_study(args) -> int:
-    from .cli import EXIT_OK
-
-    parser = args.subparser
-    if args.step is not None and args.step <= 0:
-        parser.error(f"--step must be > 0, got {args.step:g}")
-    if args.stop_time <= SETTLE_TIME:
-        parser.error(f"--stop-time must be longer than the settling time {SETTLE_TIME:g} s, got {args.stop_time:g}")
-    if args.refine < 0:
-        parser.error(f"--refine must be >= 0, got {args.refine}")
-    settings = HoverSettings(models=args.models, depth=args.depth, speeds=tuple(args.speeds),
-                             directions=tuple(args.directions),
-                             lengths=tuple(args.lengths), stop_time=args.stop_time, step_size=args.step,
-                             tolerance=args.tolerance, refine=args.refine, without_cable=not args.no_vehicle_only,
-                             dynamic=args.dynamic_cable is not False,
-                             dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
-                             build=not args.no_build)
-    result = run_hover_study(args.output_dir, settings)
-    print(result.envelope_md.read_text())
-    print(f"hover study: {len(result.cases)} runs in {result.wall_time:.1f} s")
-    print(f"cases: {result.cases_csv}; envelope: {result.envelope_csv}, {result.envelope_md}")
-    print("figures: " + ", ".join(str(p) for p in result.figures))
-    return EXIT_OK

@@ -47,6 +47,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import project
 from .interface import replace_component
 
 MANOEUVRES = ("surge", "heave", "sway", "turning")
@@ -126,17 +127,7 @@ class StudyResult:
 
 
 # -- runs ------------------------------------------------------------------------------------------------
-def _ensure_fmus(models: Path, systems) -> None:
-    """Build the FMUs the systems use into `models` when missing or stale (the mechanism of `run`)."""
-    from . import cli
-
-    fmus = sorted({c.source for s in systems for c in s.components.values()})
-    if cli._stale(models, fmus):
-        print(f"building the FMUs into {models} ...", file=sys.stderr)
-        cli._fmubuild().build_all(models)
-
-
-def _dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
+def dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
     """The cable FMU of the dynamic case, ready to run: settings.dynamic_cable, else models/DYNAMIC_FMU,
     which (when settings.build) is built there by tethersim.fmubuild when missing or built from other
     sources. Raises ConfigurationError (one line) when the Python package the model needs in the host is
@@ -144,7 +135,6 @@ def _dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
     or unreadable."""
     import importlib.util
 
-    from . import cli
     from .master import ConfigurationError, MasterError, SystemFileError
     from .master.slave import read_fmu_description
 
@@ -152,7 +142,7 @@ def _dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
     fmu = Path(settings.dynamic_cable) if settings.dynamic_cable is not None else default
     ours = fmu.resolve() == default.resolve()
     try:
-        fmubuild = cli._fmubuild()
+        fmubuild = project.fmubuild_module()
     except MasterError:
         fmubuild = None     # no builder here: run the FMU that is there
     if ours or fmu.is_file():
@@ -398,7 +388,7 @@ def cable_shapes(run: dict, metadata: dict, times) -> list:
 
 
 # -- figures ---------------------------------------------------------------------------------------------
-def _pyplot():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -441,7 +431,7 @@ def _grid_2x2(plt, n, **kw):
 
 
 def plot_trajectories_3d(runs: dict, manoeuvres, path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     rows = 1 if len(manoeuvres) <= 2 else 2
     cols = min(len(manoeuvres), 2)
     fig = plt.figure(figsize=(6.2 * cols, 5.2 * rows))
@@ -480,7 +470,7 @@ def _equal_3d(ax, runs) -> None:
 
 
 def plot_plan_view(runs: dict, manoeuvres, path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = _grid_2x2(plt, len(manoeuvres), figsize=(11, 9.5 if len(manoeuvres) > 2 else 5))
     for ax, m in zip(axes.flat, manoeuvres):
         for case in _cases(runs):
@@ -501,7 +491,7 @@ def plot_plan_view(runs: dict, manoeuvres, path: Path) -> Path:
 
 
 def _time_grid(runs, manoeuvres, path, names, labels, scale, unit, title) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(manoeuvres), len(names), figsize=(4.2 * len(names), 2.3 * len(manoeuvres) + 0.6),
                              sharex=True, squeeze=False)
     for i, m in enumerate(manoeuvres):
@@ -538,7 +528,7 @@ def plot_euler_angles(runs, manoeuvres, path) -> Path:
 
 
 def plot_tension(runs, manoeuvres, path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = _grid_2x2(plt, len(manoeuvres), figsize=(11, 7 if len(manoeuvres) > 2 else 3.8), sharex=True)
     dynamic = DYNAMIC_CASE in _cases(runs)
     for ax, m in zip(axes.flat, manoeuvres):
@@ -566,7 +556,7 @@ def plot_tension(runs, manoeuvres, path) -> Path:
 
 def plot_cable_shapes(shapes: dict, runs: dict, manoeuvres, path: Path) -> Path:
     """Side elevation (north vs depth) and plan (east vs north) of the cable at the instants."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib import colormaps
 
     n = len(manoeuvres)
@@ -610,12 +600,11 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     setting, FMU failure) like the master does."""
     import numpy as np
 
-    from . import cli
     from .master import ConfigurationError, FMUStatusError, read_system
 
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
-    models = Path(settings.models) if settings.models is not None else cli.models_dir()
+    models = Path(settings.models) if settings.models is not None else project.models_dir()
     if not settings.manoeuvres:
         raise ConfigurationError("the study needs at least one manoeuvre")
     if settings.shape_instants < 1:
@@ -628,14 +617,14 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     files = PILOTED_CASES if settings.piloted else CASES
     systems = {case: read_system(models / name) for case, name in files.items()}
     if settings.build:
-        _ensure_fmus(models, systems.values())
+        project.ensure_built(models, systems.values())
     dynamic_fmu = None
     if settings.dynamic:
         quasi_static = systems["with_cable"]
         if "cable" not in quasi_static.components:
             raise ConfigurationError(f"{files['with_cable']} has no component 'cable' to run from a dynamic "
                                      f"cable FMU (components: {', '.join(quasi_static.components)})")
-        dynamic_fmu = _dynamic_cable_fmu(models, settings).resolve()
+        dynamic_fmu = dynamic_cable_fmu(models, settings).resolve()
         # the mechanism of `tethersim run --replace` (interface checked first)
         systems[DYNAMIC_CASE] = replace_component(quasi_static, "cable", dynamic_fmu,
                                                   where=f"--dynamic-cable {dynamic_fmu}")
@@ -722,74 +711,3 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     }, indent=2) + "\n")
     return StudyResult(out_dir, csvs, figures, table_csv, table_md, summary, rows, wall, tuple(systems), dynamic_fmu,
                        failures)
-
-
-# -- command line ----------------------------------------------------------------------------------------
-def add_study_parser(subparsers):
-    """Add the `study` subcommand to an argparse subparsers object; returns its parser."""
-    from .cli import _finite
-
-    p = subparsers.add_parser(
-        "study", help="the manoeuvre study: surge, heave, sway, turning with and without the cable",
-        description="Run the four manoeuvres with the cable and without it, flown as a pilot flies a BlueROV2 "
-                    "(the table's thrust as feed-forward to the autopilot in stabilise mode: Hovering.ssd, "
-                    "HoveringVehicleOnly.ssd) or with --open-loop as the paper ran them (TetheredVehicle.ssd, "
-                    "VehicleOnly.ssd); write the comparison figures and the table of the differences. "
-                    "With --dynamic-cable also with a dynamic cable in place of the quasi-static one.")
-    p.set_defaults(subparser=p)
-    p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "study",
-                   help="folder for the runs, figures and table (default: results/study)")
-    p.add_argument("--models", type=Path, default=None,
-                   help="folder with the systems and manoeuvres/ (default: the project's models/)")
-    p.add_argument("--manoeuvres", nargs="+", choices=MANOEUVRES, default=list(MANOEUVRES),
-                   help="which manoeuvres (default: all four)")
-    p.add_argument("--stop-time", type=_finite, default=None, help="stop time [s] (default: the systems', 60 s)")
-    p.add_argument("--step", type=_finite, default=None, help="communication step [s], > 0")
-    p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default=None, help="coupling algorithm")
-    p.add_argument("--shapes", type=int, default=4, metavar="N",
-                   help="cable shapes at N instants evenly spaced over the run (default 4)")
-    p.add_argument("--dynamic-cable", nargs="?", type=Path, const=True, default=False, metavar="FMU",
-                   help="also run every manoeuvre with the cable from a dynamic cable FMU with the UmbilicalCable "
-                        f"interface (default: {DYNAMIC_FMU} in the models folder, MoorDyn's lumped-mass cable, "
-                        "built when missing or out of date; needs the package moordyn) and compare")
-    p.add_argument("--open-loop", action="store_true",
-                   help="drive the vehicle's thrust straight from the tables, without the autopilot (the paper's "
-                        "open-loop manoeuvres; the vehicle then pitches and turns freely)")
-    p.add_argument("--no-build", action="store_true",
-                   help="run the FMUs found in the models folder as they are (default: build them there first "
-                        "when missing or out of date)")
-    return p
-
-
-def cmd_study(args) -> int:
-    """Handler of `tethersim study`: exit code as the CLI's (0, 1 via MasterError, 2 usage, 3 FMU failed)."""
-    from .cli import EXIT_FMU, EXIT_OK, PROG
-    from .master import FMUStatusError
-
-    parser = args.subparser
-    if args.step is not None and args.step <= 0:
-        parser.error(f"--step must be > 0, got {args.step:g}")
-    if args.stop_time is not None and args.stop_time <= 0:
-        parser.error(f"--stop-time must be > 0, got {args.stop_time:g}")
-    if args.shapes < 1:
-        parser.error(f"--shapes must be >= 1, got {args.shapes}")
-    settings = StudySettings(models=args.models, manoeuvres=tuple(dict.fromkeys(args.manoeuvres)),
-                             stop_time=args.stop_time, step_size=args.step, algorithm=args.algorithm,
-                             shape_instants=args.shapes, build=not args.no_build,
-                             dynamic=args.dynamic_cable is not False,
-                             dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
-                             piloted=not args.open_loop)
-    try:
-        result = run_study(args.output_dir, settings)
-    except FMUStatusError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
-        print(f"rows computed before the failure: {e.csv_path}", file=sys.stderr)
-        return EXIT_FMU
-    print(result.table_md.read_text())
-    print(f"study: {len(result.runs)} runs in {result.wall_time:.1f} s")
-    for name, why in result.failures.items():
-        print(f"{PROG}: run {name} failed (its numbers are up to the failure): {why}", file=sys.stderr)
-    print(f"table: {result.table_csv}, {result.table_md}")
-    print("figures: " + ", ".join(str(p) for p in result.figures))
-    print(f"runs: {result.out_dir / 'runs'}")
-    return EXIT_FMU if result.failures else EXIT_OK

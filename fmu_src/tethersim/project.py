@@ -1,0 +1,87 @@
+"""The project's models folder and its own FMUs: where they are, whether they must be (re)built, and
+building them, as `tethersim run`, the studies and `tethersim build` need it.
+
+Above the master and the FMU build (tethersim.fmubuild, imported only when a build is needed, so that a
+host without it still runs the FMUs that are there); below the studies and the CLI.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["models_dir", "fmubuild_module", "build", "stale", "ensure_built", "read_system_building_ours"]
+
+
+def models_dir() -> Path:
+    """The repository's models/ (source checkout), else ./models."""
+    repo_models = Path(__file__).resolve().parents[2] / "models"
+    return repo_models if repo_models.is_dir() else Path.cwd() / "models"
+
+
+def fmubuild_module():
+    """tethersim.fmubuild, or ConfigurationError (one line) where it cannot be imported."""
+    try:
+        from . import fmubuild
+    except ImportError as e:
+        from .master import ConfigurationError
+        raise ConfigurationError(f"cannot build the FMUs: tethersim.fmubuild is not available ({e})") from None
+    return fmubuild
+
+
+def build(function_name: str, out_dir: Path):
+    """Call fmubuild.<function_name>(out_dir); a failed build becomes one ConfigurationError line."""
+    from .cfmubuild import CFmuBuildError
+    from .master import ConfigurationError
+
+    fmubuild = fmubuild_module()
+    try:
+        return getattr(fmubuild, function_name)(out_dir)
+    except (fmubuild.FmuBuildError, CFmuBuildError) as e:
+        lines = str(e).strip().splitlines() or [type(e).__name__]
+        more = f" (and {len(lines) - 1} more lines; run build_fmu.py to see them)" if len(lines) > 1 else ""
+        raise ConfigurationError(f"building the FMUs failed: {lines[0].strip()}{more}") from None
+
+
+def stale(out_dir: Path, fmus: list[Path]) -> bool:
+    """Whether the FMUs of a models/ system must be (re)built: missing, or fmubuild's own
+    judgement if it offers one (needs_build(out_dir) -> bool), else older than any of the sources
+    fmubuild lists for them (SPECS[i].sources())."""
+    from .master import MasterError
+
+    if any(not f.is_file() for f in fmus):
+        return True
+    try:
+        fmubuild = fmubuild_module()
+    except MasterError:
+        return False    # cannot build here: run what is there
+    judge = getattr(fmubuild, "needs_build", None)
+    if judge is not None:
+        return bool(judge(out_dir))
+    specs = getattr(fmubuild, "SPECS", ())
+    sources = [Path(p) for spec in specs for p in spec.sources()] or \
+        list(Path(__file__).resolve().parents[1].rglob("*.py"))
+    newest = max((p.stat().st_mtime for p in sources if p.is_file()), default=0.0)
+    return min(f.stat().st_mtime for f in fmus) < newest
+
+
+def ensure_built(models: Path, systems) -> None:
+    """Build the FMUs the systems use into `models` when missing or stale (the mechanism of `run`)."""
+    fmus = sorted({c.source for s in systems for c in s.components.values()})
+    if stale(models, fmus):
+        print(f"building the FMUs into {models} ...", file=sys.stderr)
+        build("build_all", models)
+
+
+def read_system_building_ours(path: Path | None, default_system: str):
+    """(path, SystemDescription) of `path` (default: models/<default_system>); for a system of the
+    project's models/ its FMUs are ours, so they are built first when missing or stale."""
+    from .master import read_system
+
+    system_path = models_dir() / default_system if path is None else path
+    system = read_system(system_path)
+    if system_path.resolve().parent == models_dir().resolve():
+        fmus = [c.source for c in system.components.values()]
+        if stale(system_path.parent, fmus):
+            print(f"building the FMUs into {system_path.parent} ...", file=sys.stderr)
+            build("build_all", system_path.parent)
+    return system_path, system
