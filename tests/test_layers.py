@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "fmu_src" / "tethersim"
 
 LAYERS = [
     {"cable", "vehicle", "lumped", "controller"},
-    {"fmuslave", "fmubuild", "cfmubuild", "kernelbuild"},
+    {"fmuslave", "fmubuild", "cfmubuild", "kernelbuild", "pythonenv"},
     {"master"},
     {"interface", "interop", "project", "compare"},
     {"study", "hover"},

@@ -16,11 +16,23 @@
  * call that returns OK or Warning while an Error or Fatal was logged during it returns that status.
  * Discard stays Discard (a retry with other inputs can succeed), and Fatal from pythonfmu stays Fatal.
  *
+ * The Python. pythonfmu's library calls the Python C API without linking libpython: in a Python host
+ * (fmpy, libcosimpy) the interpreter is there, in a C or C++ host it is not and dlopen fails with
+ * "undefined symbol: _Py_NoneStruct". So before loading pythonfmu's library, unless the process already
+ * has a Python (Py_IsInitialized resolvable), the shim loads the libpython the FMU was built with
+ * (resources/tethersim_python.txt, written by the build: library=, home=, path=) with RTLD_GLOBAL, and
+ * sets PYTHONHOME (when unset) and PYTHONPATH (the recorded site-packages before any the host has) so
+ * that the interpreter pythonfmu starts finds its standard library, numpy and scipy. The environment
+ * variables TETHERSIM_PYTHON_LIBRARY, TETHERSIM_PYTHONHOME and TETHERSIM_PYTHONPATH override the
+ * record. If that library cannot be loaded, fmi2Instantiate logs one message saying which and how to
+ * point the FMU at another Python, and returns NULL.
+ *
  * Built by tethersim.fmubuild with the FMI 2.0 headers that fmpy ships; without a C compiler the FMU
- * keeps pythonfmu's library alone (and its statuses).
+ * keeps pythonfmu's library alone (and its statuses, and needs the host to provide Python).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -59,6 +71,77 @@ static struct {
 } inner;
 
 static const char *load_error = NULL;
+static char load_message[8192];
+
+/* The value of `key=` in the record text, copied into out (empty when absent). */
+static void record_value(const char *text, const char *key, char *out, size_t size)
+{
+    size_t n = strlen(key);
+    out[0] = '\0';
+    for (const char *line = text; line != NULL && *line != '\0'; ) {
+        const char *end = strchr(line, '\n');
+        size_t length = end == NULL ? strlen(line) : (size_t)(end - line);
+        if (length > n && strncmp(line, key, n) == 0 && line[n] == '=') {
+            size_t value = length - n - 1;
+            if (value >= size) value = size - 1;
+            memcpy(out, line + n + 1, value);
+            out[value] = '\0';
+            return;
+        }
+        line = end == NULL ? NULL : end + 1;
+    }
+}
+
+/* Make the Python C API available to pythonfmu's library (see the top); 0 with load_error set if not. */
+static int ensure_python(const char *folder, size_t folder_length)
+{
+    static int done = 0;
+    if (done || dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL) return done = 1;
+    char path[4096], text[16384] = "", library[4096], home[4096], pythonpath[8192];
+    /* <unzipped FMU>/binaries/<platform>/ -> <unzipped FMU>/resources/tethersim_python.txt */
+    snprintf(path, sizeof path, "%.*s../../resources/tethersim_python.txt", (int)folder_length, folder);
+    FILE *file = fopen(path, "r");
+    if (file != NULL) {
+        size_t n = fread(text, 1, sizeof text - 1, file);
+        text[n] = '\0';
+        fclose(file);
+    }
+    record_value(text, "library", library, sizeof library);
+    record_value(text, "home", home, sizeof home);
+    record_value(text, "path", pythonpath, sizeof pythonpath);
+    const char *v;
+    if ((v = getenv("TETHERSIM_PYTHON_LIBRARY")) != NULL && *v) snprintf(library, sizeof library, "%s", v);
+    if ((v = getenv("TETHERSIM_PYTHONHOME")) != NULL && *v) snprintf(home, sizeof home, "%s", v);
+    if ((v = getenv("TETHERSIM_PYTHONPATH")) != NULL && *v) snprintf(pythonpath, sizeof pythonpath, "%s", v);
+    if (library[0] == '\0') {
+        snprintf(load_message, sizeof load_message, "tethersim: this host has no Python and the FMU names none "
+                 "(%s: %s); set TETHERSIM_PYTHON_LIBRARY to the shared libpython3.x.so of a Python with numpy "
+                 "and scipy (and TETHERSIM_PYTHONHOME, TETHERSIM_PYTHONPATH to its prefix and site-packages)",
+                 path, file == NULL ? "not found" : "no library= line");
+        load_error = load_message;
+        return 0;
+    }
+    if (dlopen(library, RTLD_NOW | RTLD_GLOBAL) == NULL) {
+        snprintf(load_message, sizeof load_message, "tethersim: cannot load the Python library %s (%s; recorded "
+                 "when the FMU was built, or TETHERSIM_PYTHON_LIBRARY); point TETHERSIM_PYTHON_LIBRARY at the "
+                 "shared libpython3.x.so of a Python with numpy and scipy, and TETHERSIM_PYTHONHOME and "
+                 "TETHERSIM_PYTHONPATH at its prefix and site-packages", library, dlerror());
+        load_error = load_message;
+        return 0;
+    }
+    if (home[0] != '\0' && getenv("PYTHONHOME") == NULL) setenv("PYTHONHOME", home, 1);
+    if (pythonpath[0] != '\0') {
+        const char *existing = getenv("PYTHONPATH");
+        if (existing != NULL && *existing) {
+            char joined[16384];
+            snprintf(joined, sizeof joined, "%s:%s", pythonpath, existing);
+            setenv("PYTHONPATH", joined, 1);
+        } else {
+            setenv("PYTHONPATH", pythonpath, 1);
+        }
+    }
+    return done = 1;
+}
 
 static int load_inner(void)
 {
@@ -70,6 +153,7 @@ static int load_inner(void)
     }
     const char *slash = strrchr(info.dli_fname, '/');
     size_t folder = slash == NULL ? 0 : (size_t)(slash - info.dli_fname + 1);
+    if (!ensure_python(info.dli_fname, folder)) return 0;
     size_t length = folder + strlen(SHIM_INNER_LIBRARY) + 1;
     char *path = malloc(length);
     if (path == NULL) return 0;

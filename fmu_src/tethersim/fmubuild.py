@@ -55,6 +55,8 @@ from pathlib import Path
 from tethersim import __version__
 from tethersim.cable import KERNEL_FILENAME
 from tethersim.kernelbuild import IN_TREE_KERNEL, KERNEL_SOURCE, build_cable_kernel
+from tethersim.pythonenv import PYTHON_RECORD
+from tethersim.pythonenv import record as python_record
 
 __all__ = ["FmuSpec", "SPECS", "OPTIONAL_SPECS", "FmuBuildError", "build_all", "build_optional", "build_fmu", "validate_fmu", "source_digest",
            "expected_guid", "needs_build", "UNIT_DEFINITIONS", "main"]
@@ -67,6 +69,8 @@ DEFAULT_OUT_DIR = REPO / "models"
 SUPPORT = SRC / "tethersim" / "fmuslave.py"
 #: C source of the library put in front of pythonfmu's (it turns an Error the slave logs into fmi2Error)
 STATUS_SHIM_SOURCE = SRC / "tethersim" / "fmi2_status_shim.c"
+#: What the shim reads besides its C source (the record's format): part of every FMU's digest.
+PYTHON_RECORD_SOURCE = SRC / "tethersim" / "pythonenv.py"
 
 #: Bump when the layout of the built FMU changes in a way the sources do not show.
 BUILD_FORMAT = "tethersim-fmubuild-1"
@@ -124,7 +128,7 @@ class FmuSpec:
 
     def sources(self) -> tuple[Path, ...]:
         kernel = self.kernel_source()
-        return (self.script, self.core, SUPPORT, Path(__file__).resolve(), STATUS_SHIM_SOURCE,
+        return (self.script, self.core, SUPPORT, Path(__file__).resolve(), STATUS_SHIM_SOURCE, PYTHON_RECORD_SOURCE,
                 *(() if kernel is None else (kernel,)), *(source for _, source in self.extras))
 
 
@@ -261,7 +265,12 @@ def build_fmu(spec: FmuSpec, out_dir: Path = DEFAULT_OUT_DIR, validate: bool = T
                 from exc
         xml = _complete_model_description(raw, slave, spec, digest)
         built = tmp / f"{spec.model_identifier}.fmu"
-        _rewrite_zip(raw, built, xml, _status_shim(raw, spec.model_identifier, tmp))
+        extra = _status_shim(raw, spec.model_identifier, tmp)
+        if extra:   # the shim loads the recorded Python in a host that has none
+            record = tmp / PYTHON_RECORD
+            record.write_text(python_record())
+            extra[f"resources/{PYTHON_RECORD}"] = record
+        _rewrite_zip(raw, built, xml, extra)
         if validate:
             problems = validate_fmu(built)
             if problems:

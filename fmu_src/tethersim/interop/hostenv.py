@@ -17,34 +17,12 @@ Recipe (what `host_environment` returns):
 from __future__ import annotations
 
 import os
-import site
 import sys
-import sysconfig
 from collections.abc import Mapping
-from pathlib import Path
 
+from ..pythonenv import NoSharedLibpythonError, libpython_path, site_packages
 
-class NoSharedLibpythonError(RuntimeError):
-    """This interpreter is linked statically: there is no libpython a host could preload."""
-
-
-def libpython_path() -> Path:
-    """The shared libpython of this interpreter (sysconfig LIBDIR / LDLIBRARY)."""
-    name = sysconfig.get_config_var("LDLIBRARY") or ""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    path = Path(libdir) / name
-    if not name.endswith((".so", ".dylib")) and ".so." not in name:
-        raise NoSharedLibpythonError(
-            f"{sys.executable} was built without a shared libpython (LDLIBRARY={name!r}); a non-Python "
-            f"host cannot load pythonfmu FMUs with it: use a Python built with --enable-shared")
-    if not path.is_file():
-        raise NoSharedLibpythonError(f"{path} (sysconfig LIBDIR/LDLIBRARY) does not exist")
-    return path
-
-
-def site_packages() -> list[str]:
-    """The site-packages folders of this interpreter (a venv's own first)."""
-    return [p for p in site.getsitepackages() if Path(p).is_dir()]
+__all__ = ["NoSharedLibpythonError", "libpython_path", "site_packages", "host_environment", "shell_exports"]
 
 
 def _prepend(value: str, existing: str | None, separator: str) -> str:

@@ -1,0 +1,99 @@
+"""Our FMUs in a plain C host with a clean environment: the shim loads the Python they were built with.
+
+The host (tests/interop_fmus/interop_fmi2_host.c) dlopens the FMU binary with RTLD_NOW | RTLD_LOCAL, as
+the FMI Library and libcosim do, and runs under `env -i`: no LD_PRELOAD, no PYTHONHOME, no PYTHONPATH.
+The FMUs are unzipped into a folder other than the one they were built in. Their results must be the
+cores' to the last bit, as through fmpy.
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+
+import pytest
+from interop_fmus.probes import CHostUnavailable, build_c_host
+from test_master_system import models  # noqa: F401  (fixture: the systems with FMUs built into a tmp folder)
+
+from tethersim import cable, controller, vehicle
+from tethersim.pythonenv import PYTHON_RECORD
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    try:
+        return build_c_host("fmi2", tmp_path_factory.mktemp("c_host"))
+    except CHostUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="module")
+def moved(models, tmp_path_factory):
+    """model -> (unzipped folder somewhere else, guid, value references)."""
+    from fmpy import read_model_description
+
+    root = tmp_path_factory.mktemp("elsewhere")
+    out = {}
+    for model in ("UnderwaterVehicle", "UmbilicalCable", "HoverController"):
+        fmu = shutil.copy(models / f"{model}.fmu", root / f"{model}.fmu")
+        folder = root / model
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(folder)
+            assert f"resources/{PYTHON_RECORD}" in zf.namelist()
+        md = read_model_description(str(fmu))
+        out[model] = folder, md.guid, {v.name: v.valueReference for v in md.modelVariables}
+    return out
+
+
+def run(host, moved, model, sets, reads, steps=3, env=None):
+    folder, guid, vr = moved[model]
+    args = [str(host), str(folder), model, guid, "0.1", str(steps)]
+    args += [f"set:{vr[n]}={v!r}" for n, v in sets.items()] + [f"real:{vr[n]}" for n in reads]
+    done = subprocess.run(["env", "-i", *[f"{k}={v}" for k, v in (env or {}).items()], *args],
+                          capture_output=True, text=True, timeout=120)
+    values = {}
+    for line in done.stdout.splitlines():
+        if line.startswith("real:"):
+            ref, _, value = line[5:].partition("=")
+            values[next(n for n in reads if vr[n] == int(ref))] = float(value)
+    return done, values
+
+
+def test_the_cable_runs_in_a_clean_c_host_as_its_core(host, moved):
+    done, got = run(host, moved, "UmbilicalCable", {"end_x": 20.0, "end_z": 40.0, "current_x": 0.2},
+                    ["end_force_x", "end_force_z", "top_tension"])
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    sol = cable.CableSolver().solve((0, 0, 0), (20.0, 0, 40.0), (0.2, 0, 0), 60.0)
+    assert got == {"end_force_x": sol.end_force[0], "end_force_z": sol.end_force[2], "top_tension": sol.top_tension}
+
+
+def test_the_vehicle_runs_in_a_clean_c_host_as_its_core(host, moved):
+    done, got = run(host, moved, "UnderwaterVehicle", {"tau_X": 10.0, "tau_N": 0.2, "z0": 30.0},
+                    ["x", "z", "psi", "u"])
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    ref = vehicle.Vehicle(vehicle.VehicleParams(), [0, 0, 30.0, 0, 0, 0], [0.0] * 6)
+    for k in range(3):
+        ref.step(0.1 * k, 0.1, [10.0, 0, 0, 0, 0, 0.2], [0, 0, 0], [0, 0, 0])
+    assert got == {"x": ref.x[0], "z": ref.x[2], "psi": ref.x[5], "u": ref.x[6]}
+
+
+def test_the_controller_runs_in_a_clean_c_host_as_its_core(host, moved):
+    done, got = run(host, moved, "HoverController", {"z": 30.0, "z_ref": 30.0, "x_ref": 1.0, "x": 0.1},
+                    ["tau_X", "tau_Z", "thrust_1"])
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    ctl = controller.HoverController(controller.ControllerParams())
+    eta, nu, sp, ff = (0.1, 0, 30.0, 0, 0, 0), (0.0,) * 6, (1.0, 0, 30.0, 0), (0.0,) * 6
+    res = ctl.output(eta, nu, sp, ff)
+    for _ in range(3):
+        ctl.advance(0.1, eta, nu, sp, ff, scale=res.scale)
+        res = ctl.output(eta, nu, sp, ff)
+    assert got == {"tau_X": res.wrench[0], "tau_Z": res.wrench[2], "thrust_1": res.thrusts[0]}
+
+
+def test_a_python_that_is_not_there_is_named_with_the_way_out(host, moved):
+    done, _ = run(host, moved, "UmbilicalCable", {}, [], env={"TETHERSIM_PYTHON_LIBRARY": "/nowhere/libpython3.so"})
+    assert done.returncode == 1 and "error: fmi2Instantiate" in done.stdout
+    (message,) = [line for line in done.stderr.splitlines() if "tethersim:" in line]
+    assert "/nowhere/libpython3.so" in message and "TETHERSIM_PYTHON_LIBRARY" in message
