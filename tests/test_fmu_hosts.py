@@ -10,6 +10,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import zipfile
+from pathlib import Path
 
 import pytest
 from interop_fmus.probes import CHostUnavailable, build_c_host
@@ -97,3 +98,74 @@ def test_a_python_that_is_not_there_is_named_with_the_way_out(host, moved):
     assert done.returncode == 1 and "error: fmi2Instantiate" in done.stdout
     (message,) = [line for line in done.stderr.splitlines() if "tethersim:" in line]
     assert "/nowhere/libpython3.so" in message and "TETHERSIM_PYTHON_LIBRARY" in message
+
+
+PAIR_HOST = Path(__file__).resolve().parent / "interop_fmus" / "tether_pair_host.c"
+
+
+@pytest.fixture(scope="module")
+def pair_host(tmp_path_factory):
+    from tethersim.cfmubuild import fmi_headers
+
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler")
+    exe = tmp_path_factory.mktemp("pair_host") / "tether_pair_host"
+    subprocess.run([compiler, "-O1", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{fmi_headers()}", "-o", str(exe),
+                    str(PAIR_HOST), "-ldl"], check=True, capture_output=True, text=True, timeout=120)
+    return exe
+
+
+def fmpy_pair(models, h, n):
+    """The same coupled loop as tether_pair_host.c, through fmpy in this process."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    inst, vr = {}, {}
+    for model, name in (("UnderwaterVehicle", "vehicle"), ("UmbilicalCable", "cable")):
+        md = read_model_description(str(models / f"{model}.fmu"))
+        vr[name] = {v.name: v.valueReference for v in md.modelVariables}
+        inst[name] = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(models / f"{model}.fmu")),
+                               modelIdentifier=model, instanceName=name)
+        inst[name].instantiate()
+        inst[name].setupExperiment(startTime=0.0)
+        inst[name].enterInitializationMode()
+    a, b, va, vb = inst["vehicle"], inst["cable"], vr["vehicle"], vr["cable"]
+    tether = [va[f"tether_{c}"] for c in "xyz"]
+    end = [vb[f"end_{c}"] for c in "xyz"]
+    end_force = [vb[f"end_force_{c}"] for c in "xyz"]
+    cable_force = [va[f"cable_force_{c}"] for c in "xyz"]
+    a.setReal([va["tau_X"]], [20.0])
+    b.setReal(end, a.getReal(tether))
+    a.setReal(cable_force, b.getReal(end_force))
+    a.exitInitializationMode()
+    b.exitInitializationMode()
+    for k in range(n):
+        a.doStep(k * h, h)
+        b.setReal(end, a.getReal(tether))
+        b.doStep(k * h, h)
+        force = b.getReal(end_force)
+        a.setReal(cable_force, force)
+    x, z = a.getReal([va["x"], va["z"]])
+    for i in (a, b):
+        i.terminate()
+        i.freeInstance()
+    return x, z, force[0]
+
+
+def test_both_fmus_twice_in_one_clean_c_process_match_fmpy(pair_host, moved, models):
+    (vdir, vguid, va), (cdir, cguid, vb) = moved["UnderwaterVehicle"], moved["UmbilicalCable"]
+    refs = ([va[f"tether_{c}"] for c in "xyz"] + [vb[f"end_{c}"] for c in "xyz"]
+            + [vb[f"end_force_{c}"] for c in "xyz"] + [va[f"cable_force_{c}"] for c in "xyz"]
+            + [va["tau_X"], va["x"], va["z"]])
+    done = subprocess.run(["env", "-i", str(pair_host), str(vdir), vguid, str(cdir), cguid, "0.1", "50", "2",
+                           *map(str, refs)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    rounds = [dict(item.split("=") for item in line.split(": ")[1].split()) for line in done.stdout.splitlines()
+              if line.startswith("round")]
+    assert len(rounds) == 2 and rounds[0] == rounds[1]          # a second instance starts afresh
+    x, z, f = fmpy_pair(models, 0.1, 50)
+    got = {k: float(v) for k, v in rounds[0].items()}
+    assert got["x"] == pytest.approx(x, rel=1e-12, abs=1e-12) and got["z"] == pytest.approx(z, rel=1e-12)
+    assert got["F"] == pytest.approx(f, rel=1e-12, abs=1e-12)
+    assert got["x"] > 1.0                                        # it did move: a real run
