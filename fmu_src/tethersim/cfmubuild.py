@@ -24,7 +24,9 @@ from .kernelbuild import c_compiler
 
 __all__ = ["CFmuBuildError", "C_FMUS", "CFMU_DIR", "c_compiler", "fmi_headers", "build_c_fmu"]
 
-CFMU_DIR = Path(__file__).resolve().parents[1] / "cfmu"
+CFMU_DIR = next((d for d in (Path(__file__).resolve().parents[1] / "cfmu",          # a source checkout
+                             Path(__file__).resolve().parent / "_slaves" / "cfmu")   # an installed wheel
+                 if d.is_dir()), Path(__file__).resolve().parents[1] / "cfmu")
 C_FMUS = tuple(sorted(p.name for p in CFMU_DIR.iterdir() if (p / "modelDescription.xml").is_file())) \
     if CFMU_DIR.is_dir() else ()
 

@@ -63,14 +63,26 @@ __all__ = ["FmuSpec", "SPECS", "OPTIONAL_SPECS", "FmuBuildError", "build_all", "
 
 logger = logging.getLogger(__name__)
 
-SRC = Path(__file__).resolve().parents[1]  # fmu_src/
+PACKAGE = Path(__file__).resolve().parent     # tethersim/: the cores, the plumbing, the C sources
+
+
+def _slaves_dir() -> Path:
+    """Where the slave scripts are: fmu_src/ of a source checkout (beside the package), else the data
+    package tethersim/_slaves of an installed wheel (pyproject.toml maps fmu_src/ there)."""
+    tree = PACKAGE.parent
+    return tree if (tree / "UnderwaterVehicle.py").is_file() else PACKAGE / "_slaves"
+
+
+SRC = _slaves_dir()
+#: True in a source checkout (the FMUs then default to its models/), False in an installed package.
+SOURCE_CHECKOUT = SRC == PACKAGE.parent
 REPO = SRC.parent
-DEFAULT_OUT_DIR = REPO / "models"
-SUPPORT = SRC / "tethersim" / "fmuslave.py"
+DEFAULT_OUT_DIR = REPO / "models" if SOURCE_CHECKOUT else Path.cwd() / "fmus"
+SUPPORT = PACKAGE / "fmuslave.py"
 #: C source of the library put in front of pythonfmu's (it turns an Error the slave logs into fmi2Error)
-STATUS_SHIM_SOURCE = SRC / "tethersim" / "fmi2_status_shim.c"
+STATUS_SHIM_SOURCE = PACKAGE / "fmi2_status_shim.c"
 #: What the shim reads besides its C source (the record's format): part of every FMU's digest.
-PYTHON_RECORD_SOURCE = SRC / "tethersim" / "pythonenv.py"
+PYTHON_RECORD_SOURCE = PACKAGE / "pythonenv.py"
 
 #: Bump when the layout of the built FMU changes in a way the sources do not show.
 BUILD_FORMAT = "tethersim-fmubuild-1"
@@ -137,11 +149,11 @@ KERNEL_SOURCES: dict[str, Path] = {"UmbilicalCable": KERNEL_SOURCE}
 
 
 SPECS: tuple[FmuSpec, ...] = (
-    FmuSpec("UnderwaterVehicle", SRC / "UnderwaterVehicle.py", SRC / "tethersim" / "vehicle.py",
+    FmuSpec("UnderwaterVehicle", SRC / "UnderwaterVehicle.py", PACKAGE / "vehicle.py",
             "tethersim_underwatervehicle"),
-    FmuSpec("UmbilicalCable", SRC / "UmbilicalCable.py", SRC / "tethersim" / "cable.py",
+    FmuSpec("UmbilicalCable", SRC / "UmbilicalCable.py", PACKAGE / "cable.py",
             "tethersim_umbilicalcable"),
-    FmuSpec("HoverController", SRC / "HoverController.py", SRC / "tethersim" / "controller.py",
+    FmuSpec("HoverController", SRC / "HoverController.py", PACKAGE / "controller.py",
             "tethersim_hovercontroller"),
 )
 
@@ -149,8 +161,8 @@ SPECS: tuple[FmuSpec, ...] = (
 #: the MoorDyn lumped-mass cable with the UmbilicalCable interface, which starts from the quasi-static
 #: cable's shape (the bundled "qs" module).
 OPTIONAL_SPECS: tuple[FmuSpec, ...] = (
-    FmuSpec("LumpedMassCable", SRC / "LumpedMassCable.py", SRC / "tethersim" / "lumped.py",
-            "tethersim_lumpedmasscable", extras=(("qs", SRC / "tethersim" / "cable.py"),), requires="moordyn"),
+    FmuSpec("LumpedMassCable", SRC / "LumpedMassCable.py", PACKAGE / "lumped.py",
+            "tethersim_lumpedmasscable", extras=(("qs", PACKAGE / "cable.py"),), requires="moordyn"),
 )
 
 

@@ -9,13 +9,46 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["models_dir", "fmubuild_module", "build", "stale", "ensure_built", "read_system_building_ours"]
+__all__ = ["MODELS_ENV", "models_dir", "packaged_models", "fmubuild_module", "build", "stale", "ensure_built",
+           "read_system_building_ours"]
+
+
+#: Environment variable naming the models folder of an installed package (default: a user cache).
+MODELS_ENV = "TETHERSIM_MODELS"
 
 
 def models_dir() -> Path:
-    """The repository's models/ (source checkout), else ./models."""
+    """The models folder: the repository's models/ in a source checkout; in an installed package a
+    writable copy of the packaged systems, parameter sets and manoeuvre tables (packaged_models), where
+    the FMUs are then built."""
     repo_models = Path(__file__).resolve().parents[2] / "models"
-    return repo_models if repo_models.is_dir() else Path.cwd() / "models"
+    if (repo_models / "Hovering.ssd").is_file():
+        return repo_models
+    return packaged_models()
+
+
+def packaged_models(target: Path | None = None) -> Path:
+    """The package's systems, parameter sets and manoeuvre tables (tethersim/_models of the wheel) copied
+    to `target` (default: $TETHERSIM_MODELS, else ~/.cache/tethersim/<version>/models, or
+    $XDG_CACHE_HOME/...); files already there with the same contents are left alone, so the FMUs built
+    beside them stay. Returns the folder."""
+    import os
+
+    from . import __version__
+
+    if target is None:
+        env = os.environ.get(MODELS_ENV)
+        cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        target = Path(env) if env else cache / "tethersim" / __version__ / "models"
+    source = Path(__file__).resolve().parent / "_models"
+    for path in source.rglob("*"):
+        if path.is_file() and path.suffix in (".ssd", ".ssv", ".csv", ".json"):
+            dest = Path(target) / path.relative_to(source)
+            data = path.read_bytes()
+            if not dest.is_file() or dest.read_bytes() != data:
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                dest.write_bytes(data)
+    return Path(target)
 
 
 def fmubuild_module():
