@@ -19,7 +19,7 @@ LAYERS = [
     {"fmuslave", "fmubuild", "cfmubuild", "kernelbuild", "pythonenv"},
     {"master"},
     {"interface", "interop", "project", "compare"},
-    {"study", "hover"},
+    {"study", "hover", "sweep"},
     {"cli"},
 ]
 #: Known, to be removed with the package layout of the packaging issue: fmubuild writes the OSP model

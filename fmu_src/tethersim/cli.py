@@ -166,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_study_parser(sub)
     add_hover_parser(sub)
+    add_sweep_parser(sub)
     return parser
 
 
@@ -570,6 +571,63 @@ def cmd_hover_study(args) -> int:
     return EXIT_OK
 
 
+# -- sweep ----------------------------------------------------------------------------------------
+def add_sweep_parser(subparsers):
+    p = subparsers.add_parser(
+        "sweep", help="one system over the product of parameter lists, each case in its own process",
+        description="Run a system once per case of the product of the --vary lists (NAME is anything --set "
+                    "takes), up to --workers cases at a time, each in its own process (a case that aborts or "
+                    "hangs costs that case alone); write DIR/summary.csv (a row per case: the varied values, "
+                    "status, wall time, every output's final value) and each case's results in DIR/runs/.")
+    p.set_defaults(subparser=p)
+    p.add_argument("system", nargs="?", type=Path, default=None, help=f"system file (default: models/{DEFAULT_SYSTEM})")
+    p.add_argument("--vary", action="append", default=[], metavar="NAME=V1,V2|START:STOP:N", required=True,
+                   help="a varied name and its values (repeat for more: the cases are the product)")
+    p.add_argument("--set", action="append", default=[], type=_assignment, metavar="NAME=VALUE",
+                   help="a value fixed over every case")
+    p.add_argument("--stop-time", type=_finite, default=None)
+    p.add_argument("--step", type=_finite, default=None)
+    p.add_argument("--input", type=Path, action="append", default=None, help="time table(s) for every case")
+    p.add_argument("--no-input", action="store_true", help="no time table (not even the system's)")
+    p.add_argument("--workers", type=int, default=None, help="cases at a time (default: the cores)")
+    p.add_argument("--timeout", type=_finite, default=None, help="seconds a case may take before it is killed")
+    p.add_argument("--resume", action="store_true", help="skip the cases that already have a result in DIR")
+    p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "sweep")
+    return p
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import SweepSettings, parse_vary, run_sweep
+
+    parser = args.subparser
+    if args.input and args.no_input:
+        parser.error("--input and --no-input exclude each other")
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.timeout is not None and args.timeout <= 0:
+        parser.error(f"--timeout must be > 0, got {args.timeout:g}")
+    try:
+        varies = [parse_vary(text) for text in args.vary]
+    except ValueError as exc:
+        parser.error(str(exc))
+    system_path, _ = project.read_system_building_ours(args.system, DEFAULT_SYSTEM)
+    inputs = () if args.no_input else (tuple(args.input) if args.input else None)
+    settings = SweepSettings(stop_time=args.stop_time, step_size=args.step, inputs=inputs,
+                             overrides=dict(args.set), workers=args.workers, timeout=args.timeout,
+                             resume=args.resume)
+    try:
+        result = run_sweep(system_path, varies, args.output_dir, settings)
+    except ValueError as exc:
+        parser.error(str(exc))
+    n = len(result.rows)
+    print(f"sweep: {n} cases, {n - result.failed} ok, {result.failed} failed, in {result.wall_time:.1f} s")
+    for row in result.rows:
+        if row["status"] != "ok":
+            print(f"  case {row['case']}: {row['message']}")
+    print(f"summary: {result.summary}")
+    return EXIT_FMU if result.failed else EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -603,6 +661,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_study(args)
         if args.command == "hover-study":
             return cmd_hover_study(args)
+        if args.command == "sweep":
+            return cmd_sweep(args)
     except SystemExit as e:   # parser.error inside a command
         return int(e.code or 0)
     except MasterError as e:

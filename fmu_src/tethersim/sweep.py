@@ -1,0 +1,243 @@
+"""Sweeps: one system run over the product of parameter lists, each case isolated in its own process.
+
+    from tethersim.sweep import parse_vary, run_sweep
+    result = run_sweep("models/Hovering.ssd", [parse_vary("current_x=0.1,0.3"), parse_vary("cable.length=40:100:4")],
+                       "results/sweep")
+
+The cases are the product of the varied lists; a name is anything `tethersim run --set` takes
+(`component.variable` or a system connector). Each case runs in a fresh Python process (`python -m
+tethersim.sweep --case ...`), up to `workers` at a time, so that a case whose FMU aborts the process, or
+that hangs past `timeout`, costs that case alone: its row says failed with the signal or the timeout,
+and the next case gets a new process. Written into the output folder:
+
+    runs/case_<i>.csv, .json          the master's results and metadata of case i
+    runs/case_<i>.result.json          what the case's process reported (status, message, wall time,
+                                       final values); a case with one is finished (`resume` skips it)
+    summary.csv                        one row per case: case, the varied names, status (ok / failed),
+                                       message, wall_time, then the final value of every recorded output
+                                       as component.variable, numbers written as the result CSVs write
+                                       them (%.17g, so that a row round-trips)
+    sweep.json                         the system, the varied lists, the settings, the wall time
+"""
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Vary", "parse_vary", "cases", "SweepSettings", "SweepResult", "run_sweep"]
+
+
+@dataclass(frozen=True)
+class Vary:
+    """One varied name and its values."""
+
+    name: str
+    values: tuple
+
+
+def parse_vary(text: str) -> Vary:
+    """NAME=V1,V2,... or NAME=START:STOP:N (N values, both ends included); ValueError with the text."""
+    name, eq, spec = text.partition("=")
+    name = name.strip()
+    if not eq or not name or not spec.strip():
+        raise ValueError(f"--vary {text!r}: write NAME=V1,V2,... or NAME=START:STOP:N")
+    try:
+        if ":" in spec:
+            parts = spec.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1 or (n == 1 and start != stop):
+                raise ValueError
+            values = tuple(start + (stop - start) * i / (n - 1) for i in range(n)) if n > 1 else (start,)
+        else:
+            values = tuple(float(v) for v in spec.split(","))
+    except ValueError:
+        raise ValueError(f"--vary {text!r}: write NAME=V1,V2,... or NAME=START:STOP:N (N >= 2 values)") from None
+    bad = [v for v in values if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"--vary {text!r}: {bad[0]!r} is not a finite number")
+    return Vary(name, values)
+
+
+def cases(varies) -> list[dict]:
+    """The product of the varied lists, in order (the last name varies fastest)."""
+    names = [v.name for v in varies]
+    if len(set(names)) != len(names):
+        raise ValueError(f"a name is varied twice: {names}")
+    return [dict(zip(names, combo)) for combo in itertools.product(*(v.values for v in varies))]
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """stop_time, step_size, inputs (time tables; () = none, None = the system's), overrides (fixed over
+    every case); workers (default: the cores); timeout [s] per case (None: none); resume: skip the cases
+    that already have a result."""
+
+    stop_time: float | None = None
+    step_size: float | None = None
+    inputs: tuple | None = None
+    overrides: dict = field(default_factory=dict)
+    workers: int | None = None
+    timeout: float | None = None
+    resume: bool = False
+    progress: bool | None = None
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    out_dir: Path
+    summary: Path
+    rows: list            # one dict per case, as in summary.csv
+    failed: int
+    wall_time: float
+
+
+def _result_path(out: Path, index: int) -> Path:
+    return out / "runs" / f"case_{index:04d}.result.json"
+
+
+def _signal_name(code: int) -> str:
+    try:
+        return signal.Signals(code).name
+    except ValueError:
+        return f"signal {code}"
+
+
+def run_sweep(system, varies, out_dir, settings: SweepSettings = SweepSettings()) -> SweepResult:
+    """Run every case (module docstring); raises MasterError for a bad system file or name (checked on the
+    first case in this process before any worker starts), ValueError for bad varied lists."""
+    from .master import ConfigurationError, RunSettings, Simulation, read_system
+
+    wall0 = time.perf_counter()
+    system_path = Path(system)
+    out = Path(out_dir)
+    all_cases = cases(varies)
+    if not all_cases:
+        raise ConfigurationError("the sweep has no case")
+    workers = settings.workers or os.cpu_count() or 1
+    if workers < 1:
+        raise ConfigurationError(f"workers must be >= 1, got {workers}")
+    if settings.timeout is not None and not settings.timeout > 0:
+        raise ConfigurationError(f"timeout must be > 0, got {settings.timeout}")
+    # every name must exist and be settable: the master checks the overrides when it sets a run up
+    Simulation(read_system(system_path), RunSettings(overrides={**settings.overrides, **all_cases[0]},
+                                                     inputs=settings.inputs))
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    spec = {"system": str(system_path.resolve()), "stop_time": settings.stop_time, "step_size": settings.step_size,
+            "inputs": None if settings.inputs is None else [str(Path(p).resolve()) for p in settings.inputs],
+            "overrides": settings.overrides}
+    todo = [i for i in range(len(all_cases))
+            if not (settings.resume and _result_path(out, i).is_file())]
+    progress = sys.stderr.isatty() if settings.progress is None else settings.progress
+    running: dict[int, tuple[subprocess.Popen, float]] = {}
+    queue = list(todo)
+    done = 0
+    while queue or running:
+        while queue and len(running) < workers:
+            i = queue.pop(0)
+            case_spec = json.dumps({**spec, "index": i, "values": all_cases[i], "out": str(out.resolve())})
+            proc = subprocess.Popen([sys.executable, "-m", "tethersim.sweep", "--case", case_spec],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            running[i] = (proc, time.perf_counter())
+        time.sleep(0.02)
+        for i, (proc, start) in list(running.items()):
+            code = proc.poll()
+            elapsed = time.perf_counter() - start
+            if code is None and settings.timeout is not None and elapsed > settings.timeout:
+                proc.kill()
+                proc.wait()
+                _write_failure(out, i, f"timeout: still running after {settings.timeout:g} s, killed", elapsed)
+            elif code is None:
+                continue
+            elif not _result_path(out, i).is_file():
+                why = f"the case's process died: {_signal_name(-code)}" if code < 0 else \
+                    f"the case's process exited with status {code} without a result"
+                tail = (proc.stderr.read() or "").strip().splitlines()
+                _write_failure(out, i, why + (f" ({tail[-1][:200]})" if tail else ""), elapsed)
+            running.pop(i)
+            if proc.stderr is not None:
+                proc.stderr.close()
+            done += 1
+            if progress:
+                rate = (time.perf_counter() - wall0) / done
+                eta = rate * (len(todo) - done)
+                print(f"\rsweep: {done}/{len(todo)} cases, ETA {eta:.0f} s ", end="", file=sys.stderr, flush=True)
+    if progress:
+        print(file=sys.stderr)
+    rows = _summary_rows(out, all_cases, [v.name for v in varies])
+    summary = out / "summary.csv"
+    _write_summary(summary, rows, [v.name for v in varies])
+    wall = time.perf_counter() - wall0
+    failed = sum(1 for r in rows if r["status"] != "ok")
+    (out / "sweep.json").write_text(json.dumps({
+        "system": str(system_path), "vary": {v.name: list(v.values) for v in varies}, "cases": len(all_cases),
+        "ran": len(todo), "failed": failed, "workers": workers, "timeout": settings.timeout, **spec,
+        "wall_time": wall}, indent=2) + "\n")
+    return SweepResult(out, summary, rows, failed, wall)
+
+
+def _write_failure(out: Path, index: int, message: str, wall: float) -> None:
+    _result_path(out, index).write_text(json.dumps({"status": "failed", "message": message, "wall_time": wall,
+                                                    "final": {}}) + "\n")
+
+
+def _summary_rows(out: Path, all_cases: list, names: list) -> list:
+    rows = []
+    for i, values in enumerate(all_cases):
+        path = _result_path(out, i)
+        result = json.loads(path.read_text()) if path.is_file() else \
+            {"status": "failed", "message": "not run", "wall_time": None, "final": {}}
+        rows.append({"case": i, **values, "status": result["status"], "message": result["message"],
+                     "wall_time": result["wall_time"], **result["final"]})
+    return rows
+
+
+def _number(value) -> str:
+    return "" if value is None else ("%.17g" % value if isinstance(value, float) else str(value))
+
+
+def _write_summary(path: Path, rows: list, names: list) -> None:
+    fixed = ["case", *names, "status", "message", "wall_time"]
+    outputs = sorted({k for r in rows for k in r} - set(fixed))
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(fixed + outputs)
+        for r in rows:
+            writer.writerow([_number(r.get(c)) for c in fixed + outputs])
+
+
+def _run_case(spec: dict) -> int:
+    """The worker: one case through the master; writes its result JSON (also for a failed run)."""
+    from .master import MasterError, RunSettings, Simulation, read_system
+
+    out, index = Path(spec["out"]), spec["index"]
+    csv_path = out / "runs" / f"case_{index:04d}.csv"
+    start = time.perf_counter()
+    settings = RunSettings(stop_time=spec["stop_time"], step_size=spec["step_size"], output=csv_path,
+                           inputs=None if spec["inputs"] is None else tuple(Path(p) for p in spec["inputs"]),
+                           overrides={**spec["overrides"], **spec["values"]}, progress=False)
+    try:
+        result = Simulation(read_system(Path(spec["system"])), settings).run()
+        record = {"status": "ok", "message": "", "wall_time": result.wall_time,
+                  "final": {k: float(v) for k, v in result.final_values.items()}}
+    except MasterError as exc:
+        record = {"status": "failed", "message": str(exc).splitlines()[0], "wall_time": time.perf_counter() - start,
+                  "final": {}}
+    _result_path(out, index).write_text(json.dumps(record) + "\n")
+    return 0
+
+
+if __name__ == "__main__":   # a case's process (run_sweep starts it)
+    if len(sys.argv) == 3 and sys.argv[1] == "--case":
+        raise SystemExit(_run_case(json.loads(sys.argv[2])))
+    raise SystemExit("usage: python -m tethersim.sweep --case SPEC (started by tethersim sweep)")

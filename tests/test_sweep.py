@@ -1,0 +1,93 @@
+"""Sweeps (tethersim.sweep, `tethersim sweep`): the cases, the summary, resume, and isolation: a case
+whose FMU aborts the process or hangs costs that case alone (mock FMU TsMockFail, modes 5 and 6)."""
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+from mock_fmus.build import build_mocks_once
+from mock_fmus.systems import make_system
+
+from tethersim import cli, sweep
+from tethersim.master.results import read_csv
+
+pytestmark = pytest.mark.integration
+
+
+def test_vary_lists_and_their_product():
+    assert sweep.parse_vary("cable.length=40,60").values == (40.0, 60.0)
+    assert sweep.parse_vary("current_x=0:1:5").values == (0.0, 0.25, 0.5, 0.75, 1.0)
+    combos = sweep.cases([sweep.parse_vary("a.x=1,2"), sweep.parse_vary("b.y=3:4:2")])
+    assert combos == [{"a.x": 1.0, "b.y": 3.0}, {"a.x": 1.0, "b.y": 4.0}, {"a.x": 2.0, "b.y": 3.0},
+                      {"a.x": 2.0, "b.y": 4.0}]
+    for bad in ("a.x", "a.x=", "a.x=1:2", "a.x=1:2:0", "a.x=one", "a.x=1,nan"):
+        with pytest.raises(ValueError, match="--vary"):
+            sweep.parse_vary(bad)
+    with pytest.raises(ValueError, match="twice"):
+        sweep.cases([sweep.parse_vary("a.x=1"), sweep.parse_vary("a.x=2")])
+
+
+@pytest.fixture(scope="module")
+def fault_system(tmp_path_factory):
+    mocks = build_mocks_once(tmp_path_factory.mktemp("mocks"))
+    return make_system(tmp_path_factory.mktemp("sys") / "Fault.ssd", {"f": mocks["TsMockFail"]},
+                       parameters={"f.fail_time": 0.5}, stop_time=1.0, step_size=0.1)
+
+
+def summary(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_an_aborting_and_a_hanging_case_cost_only_themselves(fault_system, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    code = cli.main(["sweep", str(fault_system), "--vary", "f.mode=0,5,6,0", "--timeout", "8", "--workers", "2",
+                     "-o", str(out)])
+    assert code == cli.EXIT_FMU                                     # some failed
+    rows = summary(out / "summary.csv")
+    assert [r["status"] for r in rows] == ["ok", "failed", "failed", "ok"]
+    assert "SIGABRT" in rows[1]["message"] and "died" in rows[1]["message"]
+    assert rows[2]["message"].startswith("timeout") and "8 s" in rows[2]["message"]
+    # the cases after the failures ran in fresh processes and finished
+    assert float(rows[3]["f.y"]) == pytest.approx(1.0)
+    # the summary's numbers are the result files' last rows, to the last bit
+    header, data = read_csv(out / "runs" / "case_0000.csv")
+    assert float(rows[0]["f.y"]) == data[-1, header.index("f.y")]
+    printed = capsys.readouterr().out
+    assert "4 cases, 2 ok, 2 failed" in printed and "case 1:" in printed
+
+
+def test_resume_runs_only_the_cases_without_a_result(fault_system, tmp_path):
+    out = tmp_path / "sweep"
+    varies = [sweep.parse_vary("f.fail_time=2,3,4")]
+    first = sweep.run_sweep(fault_system, varies, out, sweep.SweepSettings(workers=2))
+    assert first.failed == 0 and len(first.rows) == 3
+    kept = (out / "runs" / "case_0000.result.json").stat().st_mtime_ns
+    (out / "runs" / "case_0001.result.json").unlink()              # as if the sweep was killed there
+    again = sweep.run_sweep(fault_system, varies, out, sweep.SweepSettings(workers=2, resume=True))
+    assert json.loads((out / "sweep.json").read_text())["ran"] == 1
+    assert (out / "runs" / "case_0000.result.json").stat().st_mtime_ns == kept
+    assert [r["status"] for r in again.rows] == ["ok", "ok", "ok"]
+
+
+def test_a_failing_case_is_a_row_with_the_masters_one_line(fault_system, tmp_path):
+    result = sweep.run_sweep(fault_system, [sweep.parse_vary("f.mode=1")], tmp_path / "s")
+    (row,) = result.rows
+    assert row["status"] == "failed" and "Discard" in row["message"] and "\n" not in row["message"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--vary", "f.mode"], "--vary"),
+    (["--vary", "f.mode=1", "--workers", "0"], "--workers must be >= 1"),
+])
+def test_command_line_mistakes_give_one_line(fault_system, argv, message, capsys):
+    assert cli.main(["sweep", str(fault_system), *argv]) == cli.EXIT_USAGE
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_an_unknown_name_is_refused_before_any_case_runs(fault_system, tmp_path, capsys):
+    assert cli.main(["sweep", str(fault_system), "--vary", "f.nothing=1,2", "-o", str(tmp_path / "s")]) == 1
+    assert "f.nothing" in capsys.readouterr().err
+    assert not (tmp_path / "s" / "runs").exists()
