@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import time
 
 import pytest
 from mock_fmus.build import build_mocks_once
@@ -41,12 +42,17 @@ def summary(path):
 
 
 def test_an_aborting_and_a_hanging_case_cost_only_themselves(fault_system, tmp_path, capsys):
+    """Six cases, one aborting its process, one hanging: four ok rows, two failed rows with the cause, a
+    non-zero exit, and the wall time bounded by the per-case timeout (the hang is the longest case)."""
     out = tmp_path / "sweep"
-    code = cli.main(["sweep", str(fault_system), "--vary", "f.mode=0,5,6,0", "--timeout", "8", "--workers", "2",
-                     "-o", str(out)])
+    start = time.perf_counter()
+    code = cli.main(["sweep", str(fault_system), "--vary", "f.mode=0,5,6,0,3,0", "--timeout", "8",
+                     "--workers", "2", "-o", str(out)])
+    wall = time.perf_counter() - start
     assert code == cli.EXIT_FMU                                     # some failed
+    assert wall < 8 + 20                                           # the timeout and the other five cases
     rows = summary(out / "summary.csv")
-    assert [r["status"] for r in rows] == ["ok", "failed", "failed", "ok"]
+    assert [r["status"] for r in rows] == ["ok", "failed", "failed", "ok", "ok", "ok"]
     assert "SIGABRT" in rows[1]["message"] and "died" in rows[1]["message"]
     assert rows[2]["message"].startswith("timeout") and "8 s" in rows[2]["message"]
     # the cases after the failures ran in fresh processes and finished
@@ -55,7 +61,7 @@ def test_an_aborting_and_a_hanging_case_cost_only_themselves(fault_system, tmp_p
     header, data = read_csv(out / "runs" / "case_0000.csv")
     assert float(rows[0]["f.y"]) == data[-1, header.index("f.y")]
     printed = capsys.readouterr().out
-    assert "4 cases, 2 ok, 2 failed" in printed and "case 1:" in printed
+    assert "6 cases, 4 ok, 2 failed" in printed and "case 1:" in printed
 
 
 def test_resume_runs_only_the_cases_without_a_result(fault_system, tmp_path):
@@ -91,3 +97,23 @@ def test_an_unknown_name_is_refused_before_any_case_runs(fault_system, tmp_path,
     assert cli.main(["sweep", str(fault_system), "--vary", "f.nothing=1,2", "-o", str(tmp_path / "s")]) == 1
     assert "f.nothing" in capsys.readouterr().err
     assert not (tmp_path / "s" / "runs").exists()
+
+
+# -- the real system ---------------------------------------------------------------------------------
+from test_master_system import models  # noqa: E402,F401  (fixture: the systems with FMUs built into a tmp folder)
+
+
+def test_a_case_is_the_single_run_of_its_values_bit_for_bit_and_a_bad_case_is_a_row(models, tmp_path):
+    out = tmp_path / "sweep"
+    code = cli.main(["sweep", str(models / "Hovering.ssd"), "--vary", "cable.diameter=0.0076,-1", "--vary",
+                     "current_x=0.2", "--stop-time", "3", "-o", str(out)])
+    assert code == cli.EXIT_FMU
+    rows = summary(out / "summary.csv")
+    assert [r["status"] for r in rows] == ["ok", "failed"] and "diameter" in rows[1]["message"]
+    single = tmp_path / "single.csv"
+    assert cli.main(["run", str(models / "Hovering.ssd"), "--set", "cable.diameter=0.0076", "--set",
+                     "current_x=0.2", "--stop-time", "3", "--progress", "off", "-o", str(single)]) == 0
+    h1, d1 = read_csv(out / "runs" / "case_0000.csv")
+    h2, d2 = read_csv(single)
+    assert h1 == h2 and (d1 == d2).all()
+    assert float(rows[0]["vehicle.x"]) == d2[-1, h2.index("vehicle.x")]
