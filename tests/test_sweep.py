@@ -117,3 +117,54 @@ def test_a_case_is_the_single_run_of_its_values_bit_for_bit_and_a_bad_case_is_a_
     h2, d2 = read_csv(single)
     assert h1 == h2 and (d1 == d2).all()
     assert float(rows[0]["vehicle.x"]) == d2[-1, h2.index("vehicle.x")]
+
+
+# -- on a Dask cluster -------------------------------------------------------------------------------
+needs_dask = pytest.mark.skipif(__import__("importlib").util.find_spec("distributed") is None,
+                                reason="the Dask scheduler needs the package distributed")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c
+
+
+@needs_dask
+def test_on_a_dask_cluster_the_same_rows_and_the_faults_isolated(fault_system, cluster, tmp_path):
+    varies = [sweep.parse_vary("f.mode=0,5,6,3")]
+    local = sweep.run_sweep(fault_system, varies, tmp_path / "local", sweep.SweepSettings(timeout=8))
+    remote = sweep.run_sweep(fault_system, varies, tmp_path / "dask",
+                             sweep.SweepSettings(timeout=8, scheduler=cluster.scheduler_address))
+    assert [r["status"] for r in remote.rows] == ["ok", "failed", "failed", "ok"]
+    assert "SIGABRT" in remote.rows[1]["message"] and remote.rows[2]["message"].startswith("timeout")
+    for a, b in zip(local.rows, remote.rows):
+        if a["status"] == "ok":
+            assert {k: v for k, v in a.items() if k != "wall_time"} == {k: v for k, v in b.items() if k != "wall_time"}
+    assert (tmp_path / "dask" / "runs" / "case_0000.csv").is_file()     # the results came back as data
+
+
+@needs_dask
+def test_on_a_dask_cluster_the_real_system_is_bit_for_bit_the_local_run(models, cluster, tmp_path):
+    varies = [sweep.parse_vary("current_x=0.1,0.3")]
+    settings = dict(stop_time=2.0)
+    local = sweep.run_sweep(models / "Hovering.ssd", varies, tmp_path / "local", sweep.SweepSettings(**settings))
+    remote = sweep.run_sweep(models / "Hovering.ssd", varies, tmp_path / "dask",
+                             sweep.SweepSettings(**settings, scheduler=cluster.scheduler_address))
+    for i in range(2):
+        h1, d1 = read_csv(tmp_path / "local" / "runs" / f"case_{i:04d}.csv")
+        h2, d2 = read_csv(tmp_path / "dask" / "runs" / f"case_{i:04d}.csv")
+        assert h1 == h2 and (d1 == d2).all()
+    assert local.failed == remote.failed == 0
+
+
+def test_an_unreachable_scheduler_is_one_line(fault_system, tmp_path, capsys):
+    if __import__("importlib").util.find_spec("distributed") is None:
+        pytest.skip("needs distributed")
+    code = cli.main(["sweep", str(fault_system), "--vary", "f.mode=0", "--scheduler", "tcp://127.0.0.1:9",
+                     "-o", str(tmp_path / "s")])
+    assert code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "cannot reach the Dask scheduler tcp://127.0.0.1:9" in err[-1]

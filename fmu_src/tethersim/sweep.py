@@ -81,7 +81,8 @@ def cases(varies) -> list[dict]:
 class SweepSettings:
     """stop_time, step_size, inputs (time tables; () = none, None = the system's), overrides (fixed over
     every case); workers (default: the cores); timeout [s] per case (None: none); resume: skip the cases
-    that already have a result."""
+    that already have a result; scheduler: the address of a Dask distributed scheduler to run the cases
+    on instead of local processes (needs the optional dask extra)."""
 
     stop_time: float | None = None
     step_size: float | None = None
@@ -91,6 +92,7 @@ class SweepSettings:
     timeout: float | None = None
     resume: bool = False
     progress: bool | None = None
+    scheduler: str | None = None
 
 
 @dataclass(frozen=True)
@@ -139,6 +141,31 @@ def run_sweep(system, varies, out_dir, settings: SweepSettings = SweepSettings()
     todo = [i for i in range(len(all_cases))
             if not (settings.resume and _result_path(out, i).is_file())]
     progress = sys.stderr.isatty() if settings.progress is None else settings.progress
+    if settings.scheduler is not None:
+        _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0)
+    else:
+        _run_locally(settings, spec, all_cases, todo, out, progress, wall0, workers)
+    rows = _summary_rows(out, all_cases, [v.name for v in varies])
+    summary = out / "summary.csv"
+    _write_summary(summary, rows, [v.name for v in varies])
+    wall = time.perf_counter() - wall0
+    failed = sum(1 for r in rows if r["status"] != "ok")
+    (out / "sweep.json").write_text(json.dumps({
+        "system": str(system_path), "vary": {v.name: list(v.values) for v in varies}, "cases": len(all_cases),
+        "ran": len(todo), "failed": failed, "workers": workers, "timeout": settings.timeout,
+        "scheduler": settings.scheduler, **spec, "wall_time": wall}, indent=2) + "\n")
+    return SweepResult(out, summary, rows, failed, wall)
+
+
+def _tick(progress: bool, done: int, total: int, wall0: float) -> None:
+    if progress:
+        eta = (time.perf_counter() - wall0) / done * (total - done)
+        print(f"\rsweep: {done}/{total} cases, ETA {eta:.0f} s ", end="" if done < total else "\n",
+              file=sys.stderr, flush=True)
+
+
+def _run_locally(settings, spec, all_cases, todo, out, progress, wall0, workers) -> None:
+    """Each case in a process of its own, `workers` at a time (see the module docstring)."""
     running: dict[int, tuple[subprocess.Popen, float]] = {}
     queue = list(todo)
     done = 0
@@ -168,22 +195,98 @@ def run_sweep(system, varies, out_dir, settings: SweepSettings = SweepSettings()
             if proc.stderr is not None:
                 proc.stderr.close()
             done += 1
-            if progress:
-                rate = (time.perf_counter() - wall0) / done
-                eta = rate * (len(todo) - done)
-                print(f"\rsweep: {done}/{len(todo)} cases, ETA {eta:.0f} s ", end="", file=sys.stderr, flush=True)
-    if progress:
-        print(file=sys.stderr)
-    rows = _summary_rows(out, all_cases, [v.name for v in varies])
-    summary = out / "summary.csv"
-    _write_summary(summary, rows, [v.name for v in varies])
-    wall = time.perf_counter() - wall0
-    failed = sum(1 for r in rows if r["status"] != "ok")
-    (out / "sweep.json").write_text(json.dumps({
-        "system": str(system_path), "vary": {v.name: list(v.values) for v in varies}, "cases": len(all_cases),
-        "ran": len(todo), "failed": failed, "workers": workers, "timeout": settings.timeout, **spec,
-        "wall_time": wall}, indent=2) + "\n")
-    return SweepResult(out, summary, rows, failed, wall)
+            _tick(progress, done, len(todo), wall0)
+
+
+def _bundle(spec: dict) -> dict:
+    """The files a case needs: the system, the parameter sets, FMUs and tables in its folder (and below),
+    the FMUs its components name wherever they are, and the input tables given; stored by path relative
+    to their common folder, so that the system's relative references hold where they are unpacked."""
+    from .master import read_system
+
+    system = Path(spec["system"]).resolve()
+    folder = system.parent
+    paths = {system}
+    for pattern in ("*.ssd", "*.ssp", "*.ssv", "*.fmu", "**/*.csv"):
+        paths |= {p.resolve() for p in folder.glob(pattern)
+                  if p.is_file() and "runs" not in p.relative_to(folder).parts[:-1]}
+    paths |= {Path(c.source).resolve() for c in read_system(system).components.values()}
+    inputs = [Path(t).resolve() for t in spec["inputs"] or ()]
+    paths |= set(inputs)
+    common = Path(os.path.commonpath([str(p.parent) for p in paths]))
+    return {"files": {str(p.relative_to(common)): p.read_bytes() for p in paths if p.is_file()},
+            "system": str(system.relative_to(common)),
+            "inputs": None if spec["inputs"] is None else [str(p.relative_to(common)) for p in inputs]}
+
+
+def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
+    """On a Dask worker: unpack the bundle into a temporary folder, run the case in a process of its own
+    (as locally: an abort or a hang costs the case), and return its record, CSV and JSON as data."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="tethersim_case_") as tmp:
+        root = Path(tmp) / "files"
+        for name, data in bundle["files"].items():
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / name).write_bytes(data)
+        root_out = Path(tmp) / "out"
+        local = dict(spec, system=str(root / bundle["system"]), out=str(root_out),
+                     inputs=None if bundle["inputs"] is None else [str(root / t) for t in bundle["inputs"]])
+        (root_out / "runs").mkdir(parents=True)
+        start = time.perf_counter()
+        try:
+            done = subprocess.run([sys.executable, "-m", "tethersim.sweep", "--case", json.dumps(local)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=timeout)
+            code, tail = done.returncode, (done.stderr or "").strip().splitlines()
+        except subprocess.TimeoutExpired:
+            code, tail = None, []
+        name = f"case_{spec['index']:04d}"
+        result_path = root_out / "runs" / f"{name}.result.json"
+        if code is None:
+            record = {"status": "failed", "message": f"timeout: still running after {timeout:g} s, killed",
+                      "wall_time": time.perf_counter() - start, "final": {}}
+        elif result_path.is_file():
+            record = json.loads(result_path.read_text())
+        else:
+            why = f"the case's process died: {_signal_name(-code)}" if code < 0 else \
+                f"the case's process exited with status {code} without a result"
+            record = {"status": "failed", "message": why + (f" ({tail[-1][:200]})" if tail else ""),
+                      "wall_time": time.perf_counter() - start, "final": {}}
+        files = {p.name: p.read_bytes() for p in (root_out / "runs").glob(f"{name}.*")
+                 if not p.name.endswith(".result.json")}
+        return {"record": record, "files": files}
+
+
+def _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0) -> None:
+    """The cases as tasks on a Dask distributed scheduler: the system's files go to the workers once, each
+    case's results come back as data (the workers need the package installed, no shared disk)."""
+    from .master import ConfigurationError
+
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ConfigurationError("--scheduler needs Dask: pip install 'tethersim[dask]' (dask[distributed])") from None
+    try:
+        client = Client(settings.scheduler, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise ConfigurationError(f"cannot reach the Dask scheduler {settings.scheduler}: {exc}") from None
+    try:
+        bundle = client.scatter(_bundle(spec), broadcast=True)
+        futures = {client.submit(_dask_case, bundle, {**spec, "index": i, "values": all_cases[i],
+                                                      "out": str(out.resolve())},
+                                 settings.timeout, pure=False, key=f"tethersim-case-{i}-{time.time_ns()}"): i
+                   for i in todo}
+        done = 0
+        for future in as_completed(futures):
+            i = futures[future]
+            answer = future.result()
+            for name, data in answer["files"].items():
+                (out / "runs" / name).write_bytes(data)
+            _result_path(out, i).write_text(json.dumps(answer["record"]) + "\n")
+            done += 1
+            _tick(progress, done, len(todo), wall0)
+    finally:
+        client.close()
 
 
 def _write_failure(out: Path, index: int, message: str, wall: float) -> None:
