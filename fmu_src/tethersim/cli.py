@@ -545,6 +545,8 @@ def add_hover_parser(subparsers):
     p.add_argument("--dynamic-cable", nargs="?", type=Path, const=True, default=False, metavar="FMU",
                    help=f"also run the dynamic cable (default {hover.DYNAMIC_FMU}) at each envelope speed")
     p.add_argument("--no-build", action="store_true", help="run the FMUs found in the models folder as they are")
+    p.add_argument("--workers", type=int, default=None, help="runs at a time (default: the cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on this Dask distributed scheduler")
     return p
 
 
@@ -562,7 +564,7 @@ def cmd_hover_study(args) -> int:
                              tolerance=args.tolerance, refine=args.refine, without_cable=not args.no_vehicle_only,
                              dynamic=args.dynamic_cable is not False,
                              dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
-                             build=not args.no_build)
+                             build=not args.no_build, workers=args.workers, scheduler=args.scheduler)
     result = hover.run_hover_study(args.output_dir, settings)
     print(result.envelope_md.read_text())
     print(f"hover study: {len(result.cases)} runs in {result.wall_time:.1f} s")

@@ -20,6 +20,10 @@ thrusters cannot give what the autopilot asks) and the share of time with a thru
 cable tension at both ends, and whether the tether rose above its top (with a buoyant tether in a weak
 current the solution lies partly above the surface, where the model is not valid: flagged).
 
+The runs go through tethersim.sweep (run_cases): every line of the envelope advances together, a round
+of the study runs the next speed of every line still open, in parallel (local processes, or a Dask
+scheduler), each run isolated in a process of its own.
+
 The operability envelope (envelope.csv): for each direction, cable length and case, the highest current in
 which the vehicle still holds station (a completed run, the position error after SETTLE_TIME within the
 tolerance and, over the run's last tenth, back within a tenth of it: not drifting off): the grid
@@ -79,7 +83,8 @@ class HoverSettings:
     stop_time [s] of each run (default 120); tolerance [m]: station held if the max position error after
     SETTLE_TIME stays below it; refine: bisection steps of the envelope after the grid (0: the grid alone);
     without_cable: also the vehicle alone; dynamic: also the dynamic cable at each envelope speed;
-    build: build the FMUs first when missing or out of date."""
+    build: build the FMUs first when missing or out of date; workers, scheduler: how the runs are spread
+    (tethersim.sweep: local processes, default the cores, or a Dask scheduler's address)."""
 
     models: Path | None = None
     depth: float = 30.0
@@ -94,6 +99,8 @@ class HoverSettings:
     dynamic: bool = False
     dynamic_cable: Path | None = None
     build: bool = True
+    workers: int | None = None
+    scheduler: str | None = None
 
 
 @dataclass(frozen=True)
@@ -169,24 +176,6 @@ def case_overrides(system, speed: float, direction: str, length: float | None, d
     return overrides
 
 
-def _run(system, overrides: dict, settings: HoverSettings, csv_path: Path):
-    """(metrics dict, wall time) of one run; a run the master stops keeps its rows and is 'failed'."""
-    from .master import MasterError, RunSettings, Simulation
-
-    run = RunSettings(stop_time=settings.stop_time, step_size=settings.step_size, output=csv_path, progress=False,
-                      inputs=(), overrides=overrides)
-    wall0 = time.perf_counter()
-    status, message = "completed", ""
-    try:
-        result = Simulation(system, run).run()
-        path = result.csv_path
-    except MasterError as exc:
-        status, message = "failed", str(exc).splitlines()[0]
-        path = getattr(exc, "csv_path", None) or csv_path
-    wall = time.perf_counter() - wall0
-    return metrics(path, system, overrides, settings.tolerance, status), status, message, wall
-
-
 def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: str) -> dict:
     """The case's numbers from its result CSV (see the module docstring); NaN where the run has no rows
     after SETTLE_TIME."""
@@ -231,27 +220,6 @@ def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: s
     return out
 
 
-def _envelope_line(run_case, speeds, refine: int):
-    """Runs along one line of the envelope; returns (highest held, first not held, number of runs)."""
-    held, not_held, runs = 0.0, None, 0
-    for speed in speeds:
-        runs += 1
-        if run_case(speed):
-            held = speed
-        else:
-            not_held = speed
-            break
-    if not_held is not None:
-        for _ in range(refine):
-            mid = 0.5 * (held + not_held)
-            runs += 1
-            if run_case(mid):
-                held = mid
-            else:
-                not_held = mid
-    return held, not_held, runs
-
-
 def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> HoverResult:
     """Run the hover study into out_dir (created); see the module docstring. Raises MasterError for a bad
     file or setting (a failing run is a case, not an error)."""
@@ -260,6 +228,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     from .interface import replace_component
     from .master import ConfigurationError, read_system
     from .study import StudySettings, dynamic_cable_fmu
+    from .sweep import SweepSettings, case_csv, run_cases
 
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
@@ -293,37 +262,89 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
 
     cases, envelope = [], []
+    run_settings = SweepSettings(stop_time=settings.stop_time, step_size=settings.step_size, inputs=(),
+                                 workers=settings.workers, scheduler=settings.scheduler, progress=False)
+    round_number = [0]
 
-    def runner(case, system, direction, length):
-        def run_case(speed):
-            name = f"{case}_{direction}_{speed:.4g}" + ("" if length is None else f"_L{length:g}")
+    def run_round(pending):
+        """Run the (case, direction, speed, length) of `pending` in parallel, a sweep per system; returns
+        their rows, in order."""
+        round_number[0] += 1
+        rows = [None] * len(pending)
+        by_case: dict[str, list] = {}
+        for k, (case, direction, speed, length) in enumerate(pending):
+            system = dynamic_system if case == DYNAMIC_CASE else systems[case]
             try:
                 overrides = case_overrides(system, speed, direction, length, settings.depth)
             except CableError as exc:   # no static cable solution to trim with: the run would fail the same way
                 m = metrics(Path("/nonexistent"), system, {}, settings.tolerance, "failed")
-                status, message, wall = "failed", f"trim: {type(exc).__name__}: {str(exc).split('; reproduce')[0]}", 0.0
-            else:
-                m, status, message, wall = _run(system, overrides, settings, out_dir / "runs" / f"{name}.csv")
-            row = {"case": case, "direction": direction, "current": speed, "length": length, "status": status,
-                   **m, "wall_time": wall, "message": message, "csv": f"runs/{name}.csv"}
+                rows[k] = {"case": case, "direction": direction, "current": speed, "length": length,
+                           "status": "failed", **m, "wall_time": 0.0, "csv": "",
+                           "message": f"trim: {type(exc).__name__}: {str(exc).split('; reproduce')[0]}"}
+                continue
+            by_case.setdefault(case, []).append((k, overrides))
+        for case, items in by_case.items():
+            system = dynamic_system if case == DYNAMIC_CASE else systems[case]
+            folder = out_dir / "runs" / f"round{round_number[0]}_{case}"
+            result = run_cases(system.path, [o for _, o in items], folder, run_settings)
+            for j, ((k, overrides), row) in enumerate(zip(items, result.rows)):
+                status = "completed" if row["status"] == "ok" else "failed"
+                csv_path = case_csv(folder, j)
+                m = metrics(csv_path, system, overrides, settings.tolerance, status)
+                _, direction, speed, length = pending[k]
+                rows[k] = {"case": case, "direction": direction, "current": speed, "length": length,
+                           "status": status, **m, "wall_time": row["wall_time"], "message": row["message"],
+                           "csv": str(csv_path.relative_to(out_dir))}
+        for row in rows:
             cases.append(row)
-            print(f"{CASE_LABELS[case]}, {direction} {speed:.3g} m/s" + ("" if length is None else f", {length:g} m")
-                  + f": {'held' if row['held'] else 'not held'} (max error {m['position_error_max']:.3g} m, "
-                  f"demand {m['thrust_demand_max']:.2f}) in {wall:.1f} s", file=sys.stderr)
-            return row["held"]
-        return run_case
+            print(f"{CASE_LABELS[row['case']]}, {row['direction']} {row['current']:.3g} m/s"
+                  + ("" if row["length"] is None else f", {row['length']:g} m")
+                  + f": {'held' if row['held'] else 'not held'} (max error {row['position_error_max']:.3g} m, "
+                  f"demand {row['thrust_demand_max']:.2f})", file=sys.stderr)
+        return rows
 
+    # every line of the envelope advances together: a round runs the next speed of every line still open
+    lines = []
     for direction in settings.directions:
-        lines = [("with_cable", float(L)) for L in settings.lengths]
+        for L in settings.lengths:
+            lines.append({"case": "with_cable", "direction": direction, "length": float(L)})
         if settings.without_cable:
-            lines.append(("without_cable", None))
-        for case, length in lines:
-            held, not_held, runs = _envelope_line(runner(case, systems[case], direction, length), speeds,
-                                                  settings.refine)
-            envelope.append({"case": case, "direction": direction, "length": length, "highest_current_held": held,
-                             "first_current_not_held": not_held, "runs": runs})
-            if dynamic_system is not None and case == "with_cable" and held > 0:
-                runner(DYNAMIC_CASE, dynamic_system, direction, length)(held)
+            lines.append({"case": "without_cable", "direction": direction, "length": None})
+    for line in lines:
+        line.update(held=0.0, not_held=None, runs=0, grid=0, refined=0)
+
+    def next_speed(line):
+        if line["not_held"] is None:
+            return speeds[line["grid"]] if line["grid"] < len(speeds) else None
+        if line["refined"] < settings.refine:
+            return 0.5 * (line["held"] + line["not_held"])
+        return None
+
+    while True:
+        open_lines = [(line, next_speed(line)) for line in lines]
+        open_lines = [(line, v) for line, v in open_lines if v is not None]
+        if not open_lines:
+            break
+        rows = run_round([(line["case"], line["direction"], v, line["length"]) for line, v in open_lines])
+        for (line, v), row in zip(open_lines, rows):
+            line["runs"] += 1
+            if line["not_held"] is None:
+                line["grid"] += 1
+            else:
+                line["refined"] += 1
+            if row["held"]:
+                line["held"] = v
+            else:
+                line["not_held"] = v
+    for line in lines:
+        envelope.append({"case": line["case"], "direction": line["direction"], "length": line["length"],
+                         "highest_current_held": line["held"], "first_current_not_held": line["not_held"],
+                         "runs": line["runs"]})
+    if dynamic_system is not None:
+        pending = [(DYNAMIC_CASE, e["direction"], e["highest_current_held"], e["length"]) for e in envelope
+                   if e["case"] == "with_cable" and e["highest_current_held"] > 0]
+        if pending:
+            run_round(pending)
 
     cases_csv, envelope_csv, envelope_md = out_dir / "cases.csv", out_dir / "envelope.csv", out_dir / "envelope.md"
     _write_csv(cases_csv, CASE_COLUMNS + ("csv",), cases)

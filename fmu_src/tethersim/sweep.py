@@ -33,7 +33,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Vary", "parse_vary", "cases", "SweepSettings", "SweepResult", "run_sweep"]
+__all__ = ["Vary", "parse_vary", "cases", "SweepSettings", "SweepResult", "run_sweep", "run_cases",
+           "case_csv"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,11 @@ class SweepResult:
     wall_time: float
 
 
+def case_csv(out_dir, index: int) -> Path:
+    """The results CSV of case `index` of a sweep written into out_dir."""
+    return Path(out_dir) / "runs" / f"case_{index:04d}.csv"
+
+
 def _result_path(out: Path, index: int) -> Path:
     return out / "runs" / f"case_{index:04d}.result.json"
 
@@ -116,16 +122,23 @@ def _signal_name(code: int) -> str:
 
 
 def run_sweep(system, varies, out_dir, settings: SweepSettings = SweepSettings()) -> SweepResult:
-    """Run every case (module docstring); raises MasterError for a bad system file or name (checked on the
-    first case in this process before any worker starts), ValueError for bad varied lists."""
+    """Run every case of the product of `varies` (module docstring); raises MasterError for a bad system
+    file or name (checked in this process before any case starts), ValueError for bad varied lists."""
+    return run_cases(system, cases(varies), out_dir, settings, {v.name: list(v.values) for v in varies})
+
+
+def run_cases(system, case_list, out_dir, settings: SweepSettings = SweepSettings(), vary=None) -> SweepResult:
+    """Run the given cases ({name: value} each, the same names in every case) as run_sweep does; `vary`
+    is only recorded in sweep.json. The studies run their runs through it (tethersim.hover)."""
     from .master import ConfigurationError, RunSettings, Simulation, read_system
 
     wall0 = time.perf_counter()
     system_path = Path(system)
     out = Path(out_dir)
-    all_cases = cases(varies)
+    all_cases = [dict(c) for c in case_list]
     if not all_cases:
         raise ConfigurationError("the sweep has no case")
+    names = list(all_cases[0])
     workers = settings.workers or os.cpu_count() or 1
     if workers < 1:
         raise ConfigurationError(f"workers must be >= 1, got {workers}")
@@ -145,13 +158,13 @@ def run_sweep(system, varies, out_dir, settings: SweepSettings = SweepSettings()
         _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0)
     else:
         _run_locally(settings, spec, all_cases, todo, out, progress, wall0, workers)
-    rows = _summary_rows(out, all_cases, [v.name for v in varies])
+    rows = _summary_rows(out, all_cases, names)
     summary = out / "summary.csv"
-    _write_summary(summary, rows, [v.name for v in varies])
+    _write_summary(summary, rows, names)
     wall = time.perf_counter() - wall0
     failed = sum(1 for r in rows if r["status"] != "ok")
     (out / "sweep.json").write_text(json.dumps({
-        "system": str(system_path), "vary": {v.name: list(v.values) for v in varies}, "cases": len(all_cases),
+        "system": str(system_path), "vary": vary, "cases": len(all_cases),
         "ran": len(todo), "failed": failed, "workers": workers, "timeout": settings.timeout,
         "scheduler": settings.scheduler, **spec, "wall_time": wall}, indent=2) + "\n")
     return SweepResult(out, summary, rows, failed, wall)
