@@ -24,7 +24,9 @@ examples:
   tethersim study --dynamic-cable                 the same, plus MoorDyn's lumped-mass cable (needs moordyn)
   tethersim hover-study                           station keeping over current x direction x cable length,
                                                   with and without the cable: the operability envelope
-  tethersim hover-study --lengths 30 60 --speeds 0.3 0.6 --directions head    a smaller one
+  tethersim hover-study --lengths 40 60 --speeds 0.3 0.6 --directions head    a smaller one
+  tethersim sweep --vary current_x=0.1:0.5:5 --vary cable.length=40,60,80 -o results/sweep
+                                                  15 cases, each in its own process, a summary row each
 
 Options left out mean the system's default experiment (SSP DefaultExperiment and its tethersim
 annotation: stop time, step, algorithm, input table). Exit codes: 0 success, 1 a file or setting
