@@ -303,3 +303,16 @@ def test_a_failed_build_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsy
     monkeypatch.setattr(project, "fmubuild_module", lambda: FailingBuild)
     line = one_line_error(capsys, 1, "build", "--out", str(tmp_path))
     assert "building the FMUs failed: UmbilicalCable: validation found 2 problem(s): (and 2 more lines" in line
+
+
+@pytest.mark.integration
+def test_run_with_a_models_folder_fills_it_builds_there_and_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    folder = tmp_path / "my_models"
+    assert cli.main(["run", "--models", str(folder), "--stop-time", "0.5", "--progress", "off"]) == cli.EXIT_OK
+    err = capsys.readouterr().err
+    assert f"building the FMUs into {folder}" in err
+    assert (folder / "Hovering.ssd").is_file() and (folder / "HoverController.fmu").is_file()
+    assert (tmp_path / "results" / "Hovering.csv").is_file()
+    assert cli.main(["run", "--models", str(folder), "--stop-time", "0.5", "--progress", "off"]) == cli.EXIT_OK
+    assert "building" not in capsys.readouterr().err                 # built once, up to date

@@ -101,6 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run a system (.ssd or .ssp)")
     p.set_defaults(subparser=p)
+    p.add_argument("--models", type=Path, default=None, metavar="DIR",
+                   help="the models folder for the default system and our FMUs (filled with our systems, "
+                        "parameter sets and tables when it lacks them; default: the checkout's models/ or, "
+                        "installed, ~/.cache/tethersim/<version>/models)")
     p.add_argument("system", nargs="?", type=Path, default=None,
                    help=f"system file (default: models/{DEFAULT_SYSTEM}); for systems in models/ the FMUs are "
                         "built first if missing or out of date")
@@ -268,7 +272,7 @@ def cmd_run(args, parser) -> int:
         parser.error(f"--stop-time ({args.stop_time:g}) must be after --start-time ({args.start_time:g})")
     if args.input and args.no_input:
         parser.error("--input and --no-input exclude each other")
-    system_path, system = project.read_system_building_ours(args.system, DEFAULT_SYSTEM)
+    system_path, system = project.read_system_building_ours(args.system, DEFAULT_SYSTEM, args.models)
     if args.replace:
         system = _replace_components(system, args.replace, parser)
     overrides = dict(args.set)

@@ -27,6 +27,13 @@ def models_dir() -> Path:
     return packaged_models()
 
 
+def _models_source() -> Path:
+    """The systems, parameter sets and tables this tethersim carries: the checkout's models/, else the
+    wheel's data package tethersim/_models."""
+    repo_models = Path(__file__).resolve().parents[2] / "models"
+    return repo_models if (repo_models / "Hovering.ssd").is_file() else Path(__file__).resolve().parent / "_models"
+
+
 def packaged_models(target: Path | None = None) -> Path:
     """The package's systems, parameter sets and manoeuvre tables (tethersim/_models of the wheel) copied
     to `target` (default: $TETHERSIM_MODELS, else ~/.cache/tethersim/<version>/models, or
@@ -40,7 +47,7 @@ def packaged_models(target: Path | None = None) -> Path:
         env = os.environ.get(MODELS_ENV)
         cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
         target = Path(env) if env else cache / "tethersim" / __version__ / "models"
-    source = Path(__file__).resolve().parent / "_models"
+    source = _models_source()
     for path in source.rglob("*"):
         if path.is_file() and path.suffix in (".ssd", ".ssv", ".csv", ".json"):
             dest = Path(target) / path.relative_to(source)
@@ -105,14 +112,16 @@ def ensure_built(models: Path, systems) -> None:
         build("build_all", models)
 
 
-def read_system_building_ours(path: Path | None, default_system: str):
-    """(path, SystemDescription) of `path` (default: models/<default_system>); for a system of the
-    project's models/ its FMUs are ours, so they are built first when missing or stale."""
+def read_system_building_ours(path: Path | None, default_system: str, models: Path | None = None):
+    """(path, SystemDescription) of `path` (default: <models>/<default_system>); for a system of the
+    models folder (`models`, filled with our systems first if it lacks them; default models_dir()) its
+    FMUs are ours, so they are built there first when missing or stale."""
     from .master import read_system
 
-    system_path = models_dir() / default_system if path is None else path
+    folder = models_dir() if models is None else packaged_models(Path(models))
+    system_path = folder / default_system if path is None else path
     system = read_system(system_path)
-    if system_path.resolve().parent == models_dir().resolve():
+    if system_path.resolve().parent == folder.resolve():
         fmus = [c.source for c in system.components.values()]
         if stale(system_path.parent, fmus):
             print(f"building the FMUs into {system_path.parent} ...", file=sys.stderr)
