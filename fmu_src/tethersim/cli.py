@@ -454,7 +454,7 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
-# -- the manoeuvre study's command line ----------------------------------------------------------------------------------------
+# -- the manoeuvre study's command line ----------------------------------------------------------------------
 def add_study_parser(subparsers):
     """Add the `study` subcommand to an argparse subparsers object; returns its parser."""
     p = subparsers.add_parser(
@@ -522,7 +522,7 @@ def cmd_study(args) -> int:
     return EXIT_FMU if result.failures else EXIT_OK
 
 
-# -- the hover study's command line --------------------------------------------------------------------------------------------
+# -- the hover study's command line --------------------------------------------------------------------------
 def add_hover_parser(subparsers):
     """Add the `hover-study` subcommand; returns its parser."""
     p = subparsers.add_parser(
