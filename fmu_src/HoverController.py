@@ -139,16 +139,12 @@ class HoverController(support.TethersimSlave):
         parameters = ["mode", *gain_names, *(n for n, _, _ in scalar), *trim_names, *geometry_names]
         for name, unit, text in WRENCH + THRUSTS + SATURATION:
             self.add_output(name, unit, text, depends_on=inputs, initial_depends_on=inputs + parameters)
-        self._state_names = tuple(n for n, _, _ in STATE)
         self._input_order = tuple(inputs)
-        self._setpoint_names = tuple(n for n, _, _ in SETPOINT)
-        self._ff_names = tuple(n for n, _, _ in FEEDFORWARD)
         self._gain_names = tuple(gain_names)
         self._scalar_names = tuple(n for n, _, _ in scalar)
         self._trim_names = tuple(trim_names)
         self._geometry_names = tuple(geometry_names)
-        self._wrench_names = tuple(n for n, _, _ in WRENCH)
-        self._thrust_names = tuple(n for n, _, _ in THRUSTS)
+        self._result_names = tuple(n for n, _, _ in WRENCH + THRUSTS + SATURATION)
 
     # -- hooks ---------------------------------------------------------------------------------------
     def _configure(self):
@@ -168,13 +164,7 @@ class HoverController(support.TethersimSlave):
         eta, nu, setpoint, ff = self._inputs()
         result = self._ctl.output(eta, nu, setpoint, ff)
         self._result = result
-        v = self._v
-        for n, x in zip(self._wrench_names, result.wrench):
-            v[n] = x
-        for n, x in zip(self._thrust_names, result.thrusts):
-            v[n] = x
-        v["thrust_demand"] = result.demand
-        v["saturated_thrusters"] = float(result.saturated)
+        self.publish(self._result_names, (*result.wrench, *result.thrusts, result.demand, result.saturated))
 
     def _advance(self, t, h):
         if self._dirty or self._result is None:

@@ -376,26 +376,23 @@ class Allocation:
         return self._allocate_saturated(np.asarray(tau, dtype=float), demand)
 
     def _allocate_saturated(self, tau: np.ndarray, demand: float) -> AllocationResult:
+        """allocate() where the least-norm thrusts exceed a limit (demand > 1): served by priority."""
         upper, lower = self.upper, self.lower
-        saturated = 0
-        scale = _FULL
-        if demand > 1.0:
-            f = np.zeros(self.n)
-            scale = [1.0] * 6
-            for axes in self.levels:
-                part = self.pinv[:, axes] @ tau[axes]
-                a = min(self._fit(f, part), 1.0)
-                f = f + a * part
-                if a < 1.0:
-                    f, a = self._redistribute(f, axes, tau, a)
-                for i in axes:
-                    scale[i] = a
-            f = np.clip(f, lower, upper)  # round-off only
-            saturated = int(np.count_nonzero((f >= upper * (1 - 1e-9)) | (f <= lower * (1 - 1e-9))))
-            scale = tuple(scale)
+        f = np.zeros(self.n)
+        scale = [1.0] * 6
+        for axes in self.levels:
+            part = self.pinv[:, axes] @ tau[axes]
+            a = min(self._fit(f, part), 1.0)
+            f = f + a * part
+            if a < 1.0:
+                f, a = self._redistribute(f, axes, tau, a)
+            for i in axes:
+                scale[i] = a
+        f = np.clip(f, lower, upper)  # round-off only
+        saturated = int(np.count_nonzero((f >= upper * (1 - 1e-9)) | (f <= lower * (1 - 1e-9))))
         if self.deadband > 0.0:
             f = np.where(np.abs(f) < self.deadband, 0.0, f)
-        return AllocationResult(tuple(f.tolist()), tuple((self.T @ f).tolist()), demand, saturated, scale)
+        return AllocationResult(tuple(f.tolist()), tuple((self.T @ f).tolist()), demand, saturated, tuple(scale))
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -446,16 +443,15 @@ class HoverController:
 
     def _latch(self, eta, setpoint) -> None:
         """Start the filter at the vehicle's pose (so a setpoint away from it is approached smoothly) and
-        the integral force at the trim, in NED at the start attitude."""
-        if self.ref is None:
-            ref = [float(eta[0]), float(eta[1]), float(eta[2]), float(eta[5])]
-            # axes the mode does not hold follow the setpoint as given (nothing to filter)
-            for i, axis in enumerate((0, 1, 2, 5)):
-                if not self.controlled[axis]:
-                    ref[i] = float(setpoint[i])
-            self.ref, self.ref_rate = ref, [0.0] * 4
-            r = np.array(self._rot(eta[3], eta[4], eta[5])).reshape(3, 3)
-            self.force_integral = (r @ np.array(self.params.trim[:3], dtype=float)).tolist()
+        the integral force at the trim, in NED at the start attitude (the first output or step)."""
+        ref = [float(eta[0]), float(eta[1]), float(eta[2]), float(eta[5])]
+        # axes the mode does not hold follow the setpoint as given (nothing to filter)
+        for i, axis in enumerate((0, 1, 2, 5)):
+            if not self.controlled[axis]:
+                ref[i] = float(setpoint[i])
+        self.ref, self.ref_rate = ref, [0.0] * 4
+        r = np.array(self._rot(eta[3], eta[4], eta[5])).reshape(3, 3)
+        self.force_integral = (r @ np.array(self.params.trim[:3], dtype=float)).tolist()
 
     # -- law -----------------------------------------------------------------------------------------------
     @staticmethod
@@ -479,7 +475,8 @@ class HoverController:
 
     def output(self, eta, nu, setpoint, feedforward) -> AllocationResult:
         """The delivered thrusts and wrench for the current state and inputs."""
-        self._latch(eta, setpoint)
+        if self.ref is None:
+            self._latch(eta, setpoint)
         R, eb, ea = self._body_errors(eta)
         kp, kd = self.kp, self.kd
         rr, fi, mi = self.ref_rate, self.force_integral, self.moment_integral
