@@ -63,8 +63,8 @@ FINAL_FRACTION = 0.1
 FINAL_TOLERANCE_FRACTION = 0.1
 CASE_COLUMNS = ("case", "direction", "current", "length", "status", "held", "position_error_rms",
                 "position_error_max", "position_error_final", "heading_error_max", "thrust_total_mean",
-                "thrust_peak", "thrust_demand_max", "saturated_time_share", "end_tension_mean", "end_tension_max", "top_tension_mean",
-                "top_tension_max", "tether_above_top", "wall_time", "message")
+                "thrust_peak", "thrust_demand_max", "saturated_time_share", "end_tension_mean", "end_tension_max",
+                "top_tension_mean", "top_tension_max", "tether_above_top", "wall_time", "message")
 CASE_UNITS = {"current": "m/s", "length": "m", "position_error_rms": "m", "position_error_max": "m",
               "position_error_final": "m",
               "heading_error_max": "deg", "thrust_total_mean": "N", "thrust_peak": "N", "end_tension_mean": "N",
@@ -176,27 +176,29 @@ def case_overrides(system, speed: float, direction: str, length: float | None, d
     return overrides
 
 
+def no_metrics() -> dict:
+    """The numbers of a case without rows after SETTLE_TIME (or without a run): NaN, not held."""
+    out = {k: float("nan") for k in CASE_COLUMNS[CASE_COLUMNS.index("position_error_rms"):
+                                                  CASE_COLUMNS.index("tether_above_top")]}
+    return out | {"tether_above_top": False, "held": False}
+
+
 def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: str) -> dict:
-    """The case's numbers from its result CSV (see the module docstring); NaN where the run has no rows
-    after SETTLE_TIME."""
+    """The case's numbers from its result CSV (see the module docstring); no_metrics() where the run has
+    no rows after SETTLE_TIME."""
     import numpy as np
 
     from .master.results import read_csv_rows
 
-    nan = float("nan")
-    out = {k: nan for k in ("position_error_rms", "position_error_max", "position_error_final", "heading_error_max",
-                            "thrust_total_mean",
-                            "thrust_peak", "thrust_demand_max", "saturated_time_share", "end_tension_mean",
-                            "end_tension_max", "top_tension_mean", "top_tension_max")}
-    out["tether_above_top"] = False
+    out = no_metrics()
     try:
         header, data, _ = read_csv_rows(Path(csv_path))
     except (OSError, ValueError):
-        return out | {"held": False}
+        return out
     col = {n: i for i, n in enumerate(header)}
     late = data[:, 0] >= data[0, 0] + SETTLE_TIME if len(data) else np.zeros(0, bool)
     if not late.any():
-        return out | {"held": False}
+        return out
     d = data[late]
     values = {**system.parameters, **overrides}
     ref = [float(values.get(f"controller.{n}_ref", 0.0)) for n in ("x", "y", "z", "psi")]
@@ -259,6 +261,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         lookup = StudySettings(models=models, dynamic=True, dynamic_cable=settings.dynamic_cable, build=settings.build)
         fmu = dynamic_cable_fmu(models, lookup).resolve()
         dynamic_system = replace_component(systems["with_cable"], "cable", fmu, where=f"--dynamic-cable {fmu}")
+        systems[DYNAMIC_CASE] = dynamic_system
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
 
     cases, envelope = [], []
@@ -273,18 +276,16 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         rows = [None] * len(pending)
         by_case: dict[str, list] = {}
         for k, (case, direction, speed, length) in enumerate(pending):
-            system = dynamic_system if case == DYNAMIC_CASE else systems[case]
             try:
-                overrides = case_overrides(system, speed, direction, length, settings.depth)
+                overrides = case_overrides(systems[case], speed, direction, length, settings.depth)
             except CableError as exc:   # no static cable solution to trim with: the run would fail the same way
-                m = metrics(Path("/nonexistent"), system, {}, settings.tolerance, "failed")
                 rows[k] = {"case": case, "direction": direction, "current": speed, "length": length,
-                           "status": "failed", **m, "wall_time": 0.0, "csv": "",
+                           "status": "failed", **no_metrics(), "wall_time": 0.0, "csv": "",
                            "message": f"trim: {type(exc).__name__}: {str(exc).split('; reproduce')[0]}"}
                 continue
             by_case.setdefault(case, []).append((k, overrides))
         for case, items in by_case.items():
-            system = dynamic_system if case == DYNAMIC_CASE else systems[case]
+            system = systems[case]
             folder = out_dir / "runs" / f"round{round_number[0]}_{case}"
             result = run_cases(system.path, [o for _, o in items], folder, run_settings)
             for j, ((k, overrides), row) in enumerate(zip(items, result.rows)):
@@ -311,7 +312,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         if settings.without_cable:
             lines.append({"case": "without_cable", "direction": direction, "length": None})
     for line in lines:
-        line.update(held=0.0, not_held=None, runs=0, grid=0, refined=0)
+        line.update(held=0.0, not_held=None, grid=0, refined=0)
 
     def next_speed(line):
         if line["not_held"] is None:
@@ -327,7 +328,6 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
             break
         rows = run_round([(line["case"], line["direction"], v, line["length"]) for line, v in open_lines])
         for (line, v), row in zip(open_lines, rows):
-            line["runs"] += 1
             if line["not_held"] is None:
                 line["grid"] += 1
             else:
@@ -339,7 +339,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     for line in lines:
         envelope.append({"case": line["case"], "direction": line["direction"], "length": line["length"],
                          "highest_current_held": line["held"], "first_current_not_held": line["not_held"],
-                         "runs": line["runs"]})
+                         "runs": line["grid"] + line["refined"]})
     if dynamic_system is not None:
         pending = [(DYNAMIC_CASE, e["direction"], e["highest_current_held"], e["length"]) for e in envelope
                    if e["case"] == "with_cable" and e["highest_current_held"] > 0]
@@ -354,7 +354,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     wall = time.perf_counter() - wall0
     summary = out_dir / "hover.json"
     summary.write_text(json.dumps({
-        "models": str(models), "systems": {c: SYSTEMS[c] for c in systems}, "depth": settings.depth,
+        "models": str(models), "systems": {c: SYSTEMS[c] for c in systems if c in SYSTEMS}, "depth": settings.depth,
         "speeds": list(speeds),
         "directions": {d: DIRECTIONS[d] for d in settings.directions}, "lengths": list(settings.lengths),
         "stop_time": settings.stop_time, "step_size": settings.step_size, "tolerance": settings.tolerance,

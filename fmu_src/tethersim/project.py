@@ -17,21 +17,25 @@ __all__ = ["MODELS_ENV", "models_dir", "packaged_models", "fmubuild_module", "bu
 MODELS_ENV = "TETHERSIM_MODELS"
 
 
+#: The models/ of a source checkout (absent, or without the systems, in an installed package).
+_REPO_MODELS = Path(__file__).resolve().parents[2] / "models"
+
+
+def _in_checkout() -> bool:
+    return (_REPO_MODELS / "Hovering.ssd").is_file()
+
+
 def models_dir() -> Path:
     """The models folder: the repository's models/ in a source checkout; in an installed package a
     writable copy of the packaged systems, parameter sets and manoeuvre tables (packaged_models), where
     the FMUs are then built."""
-    repo_models = Path(__file__).resolve().parents[2] / "models"
-    if (repo_models / "Hovering.ssd").is_file():
-        return repo_models
-    return packaged_models()
+    return _REPO_MODELS if _in_checkout() else packaged_models()
 
 
 def _models_source() -> Path:
     """The systems, parameter sets and tables this tethersim carries: the checkout's models/, else the
     wheel's data package tethersim/_models."""
-    repo_models = Path(__file__).resolve().parents[2] / "models"
-    return repo_models if (repo_models / "Hovering.ssd").is_file() else Path(__file__).resolve().parent / "_models"
+    return _REPO_MODELS if _in_checkout() else Path(__file__).resolve().parent / "_models"
 
 
 def packaged_models(target: Path | None = None) -> Path:

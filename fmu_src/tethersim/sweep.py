@@ -105,13 +105,35 @@ class SweepResult:
     wall_time: float
 
 
+def _case_name(index: int) -> str:
+    return f"case_{index:04d}"
+
+
 def case_csv(out_dir, index: int) -> Path:
     """The results CSV of case `index` of a sweep written into out_dir."""
-    return Path(out_dir) / "runs" / f"case_{index:04d}.csv"
+    return Path(out_dir) / "runs" / f"{_case_name(index)}.csv"
 
 
 def _result_path(out: Path, index: int) -> Path:
-    return out / "runs" / f"case_{index:04d}.result.json"
+    return Path(out) / "runs" / f"{_case_name(index)}.result.json"
+
+
+def _failed(message: str, wall: float | None) -> dict:
+    """The result record of a case that failed without a run to report it."""
+    return {"status": "failed", "message": message, "wall_time": wall, "final": {}}
+
+
+def _timed_out(timeout: float) -> str:
+    return f"timeout: still running after {timeout:g} s, killed"
+
+
+def _no_result(code: int, stderr: str | None) -> str:
+    """Why a case's process that ended (exit status `code`) left no result: the signal or the status, and
+    the last line it wrote to stderr."""
+    why = f"the case's process died: {_signal_name(-code)}" if code < 0 else \
+        f"the case's process exited with status {code} without a result"
+    tail = (stderr or "").strip().splitlines()
+    return why + (f" ({tail[-1][:200]})" if tail else "")
 
 
 def _signal_name(code: int) -> str:
@@ -196,14 +218,11 @@ def _run_locally(settings, spec, all_cases, todo, out, progress, wall0, workers)
             if code is None and settings.timeout is not None and elapsed > settings.timeout:
                 proc.kill()
                 proc.wait()
-                _write_failure(out, i, f"timeout: still running after {settings.timeout:g} s, killed", elapsed)
+                _write_result(out, i, _failed(_timed_out(settings.timeout), elapsed))
             elif code is None:
                 continue
             elif not _result_path(out, i).is_file():
-                why = f"the case's process died: {_signal_name(-code)}" if code < 0 else \
-                    f"the case's process exited with status {code} without a result"
-                tail = (proc.stderr.read() or "").strip().splitlines()
-                _write_failure(out, i, why + (f" ({tail[-1][:200]})" if tail else ""), elapsed)
+                _write_result(out, i, _failed(_no_result(code, proc.stderr.read()), elapsed))
             running.pop(i)
             if proc.stderr is not None:
                 proc.stderr.close()
@@ -247,26 +266,17 @@ def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
                      inputs=None if bundle["inputs"] is None else [str(root / t) for t in bundle["inputs"]])
         (root_out / "runs").mkdir(parents=True)
         start = time.perf_counter()
+        result_path = _result_path(root_out, spec["index"])
         try:
             done = subprocess.run([sys.executable, "-m", "tethersim.sweep", "--case", json.dumps(local)],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=timeout)
-            code, tail = done.returncode, (done.stderr or "").strip().splitlines()
         except subprocess.TimeoutExpired:
-            code, tail = None, []
-        name = f"case_{spec['index']:04d}"
-        result_path = root_out / "runs" / f"{name}.result.json"
-        if code is None:
-            record = {"status": "failed", "message": f"timeout: still running after {timeout:g} s, killed",
-                      "wall_time": time.perf_counter() - start, "final": {}}
-        elif result_path.is_file():
-            record = json.loads(result_path.read_text())
+            record = _failed(_timed_out(timeout), time.perf_counter() - start)
         else:
-            why = f"the case's process died: {_signal_name(-code)}" if code < 0 else \
-                f"the case's process exited with status {code} without a result"
-            record = {"status": "failed", "message": why + (f" ({tail[-1][:200]})" if tail else ""),
-                      "wall_time": time.perf_counter() - start, "final": {}}
-        files = {p.name: p.read_bytes() for p in (root_out / "runs").glob(f"{name}.*")
-                 if not p.name.endswith(".result.json")}
+            record = json.loads(result_path.read_text()) if result_path.is_file() else \
+                _failed(_no_result(done.returncode, done.stderr), time.perf_counter() - start)
+        files = {p.name: p.read_bytes() for p in result_path.parent.glob(f"{_case_name(spec['index'])}.*")
+                 if p != result_path}
         return {"record": record, "files": files}
 
 
@@ -295,24 +305,22 @@ def _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0) -> None:
             answer = future.result()
             for name, data in answer["files"].items():
                 (out / "runs" / name).write_bytes(data)
-            _result_path(out, i).write_text(json.dumps(answer["record"]) + "\n")
+            _write_result(out, i, answer["record"])
             done += 1
             _tick(progress, done, len(todo), wall0)
     finally:
         client.close()
 
 
-def _write_failure(out: Path, index: int, message: str, wall: float) -> None:
-    _result_path(out, index).write_text(json.dumps({"status": "failed", "message": message, "wall_time": wall,
-                                                    "final": {}}) + "\n")
+def _write_result(out: Path, index: int, record: dict) -> None:
+    _result_path(out, index).write_text(json.dumps(record) + "\n")
 
 
 def _summary_rows(out: Path, all_cases: list, names: list) -> list:
     rows = []
     for i, values in enumerate(all_cases):
         path = _result_path(out, i)
-        result = json.loads(path.read_text()) if path.is_file() else \
-            {"status": "failed", "message": "not run", "wall_time": None, "final": {}}
+        result = json.loads(path.read_text()) if path.is_file() else _failed("not run", None)
         rows.append({"case": i, **values, "status": result["status"], "message": result["message"],
                      "wall_time": result["wall_time"], **result["final"]})
     return rows
@@ -337,7 +345,7 @@ def _run_case(spec: dict) -> int:
     from .master import MasterError, RunSettings, Simulation, read_system
 
     out, index = Path(spec["out"]), spec["index"]
-    csv_path = out / "runs" / f"case_{index:04d}.csv"
+    csv_path = case_csv(out, index)
     start = time.perf_counter()
     settings = RunSettings(stop_time=spec["stop_time"], step_size=spec["step_size"], output=csv_path,
                            inputs=None if spec["inputs"] is None else tuple(Path(p) for p in spec["inputs"]),
@@ -347,9 +355,8 @@ def _run_case(spec: dict) -> int:
         record = {"status": "ok", "message": "", "wall_time": result.wall_time,
                   "final": {k: float(v) for k, v in result.final_values.items()}}
     except MasterError as exc:
-        record = {"status": "failed", "message": str(exc).splitlines()[0], "wall_time": time.perf_counter() - start,
-                  "final": {}}
-    _result_path(out, index).write_text(json.dumps(record) + "\n")
+        record = _failed(str(exc).splitlines()[0], time.perf_counter() - start)
+    _write_result(out, index, record)
     return 0
 
 
