@@ -239,7 +239,7 @@ GRADED_STEP_FRACTION = 1.0 / 96.0
 #: version it must report (bumped with every change of _integrate or _constant_load_position, in
 #: cable_kernel.c too), and the environment variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 2
+KERNEL_ABI = 3
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -414,14 +414,18 @@ class _Problem:
     Not changed once built: :meth:`replaced` makes a variant (the kernel's packed copy of the
     constants is built once per problem)."""
 
-    __slots__ = ("D", "L", "V", "G", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change", "max_steps",
+    __slots__ = ("D", "L", "Ls", "V", "G", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change", "max_steps",
                  "_packed")
 
     def replaced(self, **changes):
-        """A copy with the given fields (D, L, V, G, h_max) changed."""
+        """A copy with the given fields (D, L, V, G, h_max, Ls, ...) changed. A new L is also the new
+        length scale Ls of the graded step rules unless Ls is given (a segment of the cable keeps the
+        whole cable's, so that it takes the steps the whole cable would)."""
         other = _Problem.__new__(_Problem)
         for name in _Problem.__slots__:
             setattr(other, name, getattr(self, name))
+        if "L" in changes and "Ls" not in changes:
+            changes = dict(changes, Ls=changes["L"])
         for name, value in changes.items():
             setattr(other, name, value)
         other._packed = None
@@ -433,12 +437,12 @@ class _Problem:
             Vx, Vy, Vz = self.V
             Gx, Gy, Gz = self.G
             self._packed = _KernelProblem(self.L, self.w, self.cn, self.ct, self.iEA, Vx, Vy, Vz, self.h_max,
-                                          self.turn, self.load_change, Gx, Gy, Gz)
+                                          self.turn, self.load_change, Gx, Gy, Gz, self.Ls)
         return self._packed
 
     def __init__(self, params, settings, span, length, current, gradient=(0.0, 0.0, 0.0)):
         self.D = span
-        self.L = length
+        self.L = self.Ls = length
         self.V = current
         self.G = gradient
         self.w = float(params.wet_weight)
@@ -697,8 +701,8 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         g2 = Gx * Gx + Gy * Gy + Gz * Gz
         inv_g = 1.0 / math.sqrt(g2)
         s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2
-        h_floor = VELOCITY_STEP_FLOOR * prob.L
-        h_graded = GRADED_STEP_FRACTION * prob.L
+        h_floor = VELOCITY_STEP_FLOOR * prob.Ls
+        h_graded = GRADED_STEP_FRACTION * prob.Ls
     inv_hmax, inv_turn, max_steps = 1.0 / prob.h_max, 1.0 / prob.turn, prob.max_steps
     speed = math.sqrt(V0x * V0x + V0y * V0y + V0z * V0z)
     inv_eps = 1.0 / prob.load_change
@@ -805,7 +809,7 @@ class _StepLimit(Exception):
 
 #: ctypes types of the kernel's arguments: the problem (layout of the P_* enum in cable_kernel.c)
 #: and the output (T(L) x y z, r(L) x y z, s reached).
-_KernelProblem = ctypes.c_double * 14
+_KernelProblem = ctypes.c_double * 15
 _KernelOutput = ctypes.c_double * 7
 
 
@@ -1000,7 +1004,10 @@ class CableSolution:
             if i == n_points - 1:
                 Tx, Ty, Tz, rx, ry, rz = self._nodes[-1][1:]
             elif ds > 0.0:
-                Tx, Ty, Tz, dx, dy, dz, _ = _integrate(self._prob.replaced(L=ds, h_max=ds), Tx, Ty, Tz)
+                # the water velocity from this node on (V at s0; the graded step rules keep the whole cable's scale)
+                sub = self._prob.replaced(L=ds, h_max=ds, V=_add_scaled(self._prob.V, s0, self._prob.G),
+                                          Ls=self._prob.Ls)
+                Tx, Ty, Tz, dx, dy, dz, _ = _integrate(sub, Tx, Ty, Tz)
                 rx, ry, rz = rx + dx, ry + dy, rz + dz
             out_r[i] = (sx + rx, sy + ry, sz + rz)
             out_T[i] = (Tx, Ty, Tz)

@@ -19,7 +19,7 @@
  */
 #include <math.h>
 
-#define KERNEL_ABI 2
+#define KERNEL_ABI 3
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -28,8 +28,9 @@
 #define GRADED_STEP_FRACTION (1.0 / 96.0)
 
 /* Layout of the problem array (cable.py _kernel_problem): */
-/* V: water velocity relative to the cable at s = 0 [m/s]; G: its gradient along s [1/s] */
-enum { P_L, P_W, P_CN, P_CT, P_IEA, P_VX, P_VY, P_VZ, P_H_MAX, P_TURN, P_LOAD_CHANGE, P_GX, P_GY, P_GZ, P_COUNT };
+/* V: water velocity relative to the cable at s = 0 [m/s]; G: its gradient along s [1/s]; LS: the length [m]
+ * the step rules of the graded velocity scale with (the whole cable's, also for a segment of it) */
+enum { P_L, P_W, P_CN, P_CT, P_IEA, P_VX, P_VY, P_VZ, P_H_MAX, P_TURN, P_LOAD_CHANGE, P_GX, P_GY, P_GZ, P_LS, P_COUNT };
 
 typedef struct {
     double w, cn, ct, Vx, Vy, Vz;
@@ -121,8 +122,8 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
         double g2 = Gx * Gx + Gy * Gy + Gz * Gz;
         inv_g = 1.0 / sqrt(g2);
         s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2;
-        h_floor = VELOCITY_STEP_FLOOR * L;
-        h_graded = GRADED_STEP_FRACTION * L;
+        h_floor = VELOCITY_STEP_FLOOR * prob[P_LS];
+        h_graded = GRADED_STEP_FRACTION * prob[P_LS];
     }
     /* the water velocity at the step's start (ps), its middle (pm) and its end (pe) */
     Load ps = {prob[P_W], cn, ct, V0x, V0y, V0z};
