@@ -197,6 +197,20 @@ STAGE_ITERATIONS = 12
 COLLOCATION_TOLERANCE = 1.0e-6
 COLLOCATION_MAX_NODES = 2000
 COLLOCATION_NODES = 50
+#: Multiple shooting (the fallback of single shooting, see CableSolver._multiple_shooting): the segment
+#: counts tried in turn; the hybrid method's relative step tolerance, its evaluation limit, the largest
+#: weighted residual (relative to L) it may leave for the Newton polish, and the residual [L] it sees where a
+#: segment exceeds max_steps. A solve whose single-shooting miss sensitivity |d r(L)/d T(0)| |T| / L is below
+#: MULTIPLE_SHOOTING_HANDBACK hands the next (warm) solve back to single shooting.
+MULTIPLE_SHOOTING_SEGMENTS = (12, 24)
+MULTIPLE_SHOOTING_XTOL = 1.0e-12
+MULTIPLE_SHOOTING_MAX_EVALUATIONS = 400
+MULTIPLE_SHOOTING_ACCEPT = 1.0e-4
+MULTIPLE_SHOOTING_PENALTY = 1.0e3
+MULTIPLE_SHOOTING_HANDBACK = 100.0
+#: The finite-difference steps of a segment are relative to its start tension, but not below this fraction
+#: of the largest.
+MULTIPLE_SHOOTING_TENSION_FLOOR = 1.0e-6
 #: Initial guess: if the chord load (weight + drag on the straight chord) is below this fraction
 #: of the weight, the weight alone is used for the guess catenary.
 GUESS_MIN_LOAD_FRACTION = 1.0e-3
@@ -1302,22 +1316,27 @@ class CableSolver:
         warm = self._warm
         failure = None
         if warm is not None and warm["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
-            oriented = self._oriented(prob, warm["flip"])
-            try:
-                result = self._newton(oriented, *self._warm_guess(oriented), reproducer,
-                                      approach_iterations=WARM_DIRECT_ITERATIONS)
-                return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
-            except CableConvergenceError:
-                pass
-            try:
-                result = self._warm_continuation(oriented, warm["flip"], reproducer)
-                return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
-            except CableConvergenceError:
-                pass
+            if "ms" in warm:
+                try:
+                    return self._warm_multiple_shooting(prob, top_v, end_v, reproducer)
+                except CableConvergenceError:
+                    pass
+            else:
+                oriented = self._oriented(prob, warm["flip"])
+                try:
+                    result = self._newton(oriented, *self._warm_guess(oriented), reproducer,
+                                          approach_iterations=WARM_DIRECT_ITERATIONS)
+                    return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
+                except CableConvergenceError:
+                    pass
+                try:
+                    result = self._warm_continuation(oriented, warm["flip"], reproducer)
+                    return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
+                except CableConvergenceError:
+                    pass
             self._budget = int(self.settings.max_integrations)
             try:
-                return self._from_collocation(prob, _scale(-1.0, warm["TL"]) if warm["flip"] else warm["T0"],
-                                              top_v, end_v, reproducer)
+                return self._multiple_shooting(prob, top_v, end_v, reproducer, profiles=[self._warm_profile(warm)])
             except CableConvergenceError as exc:
                 failure = exc
             self._budget = int(self.settings.max_integrations)
@@ -1331,6 +1350,12 @@ class CableSolver:
                 return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
             except CableConvergenceError:
                 continue
+        self._budget = int(self.settings.max_integrations)
+        try:
+            return self._multiple_shooting(prob, top_v, end_v, reproducer)
+        except CableConvergenceError as exc:
+            failure = exc
+        self._budget = int(self.settings.max_integrations)
         for _, flip in candidates:
             oriented = self._oriented(prob, flip)
             try:
@@ -1346,6 +1371,24 @@ class CableSolver:
             return self._from_collocation(prob, self._initial_guess(prob, reproducer), top_v, end_v, reproducer)
         except CableConvergenceError as exc:
             raise CableConvergenceError(f"{failure} (then collocation of the whole profile: {exc})") from None
+
+    def _warm_profile(self, warm):
+        """M -> the start tensions of M segments along the last solution (from the top), for multiple shooting."""
+        if "ms" in warm:
+            X = warm["ms"]
+            return lambda M: np.array(X) if X.shape[0] == M else None
+        L, V, G = warm["key"][0:3]
+        last = _Problem(self.params, self.settings, warm["D"], L, V, G)
+        record = []
+        try:
+            _integrate_python(last, *warm["T0"], record)
+        except _StepLimit:
+            return lambda M: None
+        nodes = np.array(record)
+        s, T = nodes[:, 0] / L, nodes[:, 1:4]
+        if warm["flip"]:   # integrated from the vehicle end: T_phys(s) = -T(L - s)
+            s, T = 1.0 - s[::-1], -T[::-1]
+        return lambda M: np.array([np.interp(np.arange(M) / M, s, T[:, k]) for k in range(3)]).T
 
     def _from_collocation(self, prob, start, top_v, end_v, reproducer):
         """The solution polished by shooting (either orientation) from the collocation profile that
@@ -1369,6 +1412,340 @@ class CableSolver:
             return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
         raise failure
 
+    # -- multiple shooting ------------------------------------------------------------------
+    @staticmethod
+    def _segments(prob, M):
+        """The problem cut into M equal segments in s, each a problem integrated from its own start
+        (its water velocity V + s_k G, the whole cable's step-rule scale)."""
+        length = prob.L / M
+        return [prob.replaced(L=length, V=_add_scaled(prob.V, k * length, prob.G), Ls=prob.Ls, D=None)
+                for k in range(M)]
+
+    def _ms_sweep(self, segments, X, reproducer):
+        """Integrate every segment k from its start tension X[k] (M x 3 array): (M, 6) array of the
+        tension at its end and its displacement. One sweep counts as one integration of the budget."""
+        if self._budget is not None:
+            self._budget -= 1
+            if self._budget < 0:
+                raise CableConvergenceError(
+                    f"multiple shooting used its budget of max_integrations = {self.settings.max_integrations} "
+                    f"sweeps without converging; reproduce with: {reproducer}")
+        out = np.empty((len(segments), 6))
+        steps = 0
+        for k, seg in enumerate(segments):
+            try:
+                *out[k], n = _integrate(seg, X[k, 0], X[k, 1], X[k, 2])
+            except _StepLimit as exc:
+                n = exc.steps
+            steps += n
+            if steps >= seg.max_steps:   # max_steps bounds a sweep over all segments as it bounds one pass
+                raise CableConvergenceError(
+                    f"multiple shooting exceeded max_steps = {seg.max_steps} in segment {k} of {len(segments)}; "
+                    f"reproduce with: {reproducer}")
+        return out
+
+    @staticmethod
+    def _ms_residual(prob, X, out):
+        """Continuity of the tension at the M - 1 joints [N], then the miss of the far end [m]."""
+        return np.concatenate(((out[:-1, 0:3] - X[1:]).ravel(), out[:, 3:6].sum(axis=0) - np.array(prob.D)))
+
+    def _ms_jacobian(self, segments, X, out, relative_step, reproducer, central=False):
+        """(J, A_last): J the (3M, 3M) Jacobian of the residual in the start tensions, by finite
+        differences of each segment (3 or, central, 6 sweeps) with steps relative to each segment's own
+        start tension (near a fold it is far below the cable's largest); A_last = d(tension at the far
+        end)/d X[M-1]."""
+        M = len(segments)
+        J = np.zeros((3 * M, 3 * M))
+        A_last = np.empty((3, 3))
+        for k in range(M - 1):
+            J[3 * k:3 * k + 3, 3 * k + 3:3 * k + 6] = -np.eye(3)
+        norms = np.sqrt((X * X).sum(axis=1))
+        delta = relative_step * np.maximum(norms, MULTIPLE_SHOOTING_TENSION_FLOOR * norms.max())
+        for j in range(3):
+            Xp = X.copy()
+            Xp[:, j] += delta
+            if central:
+                Xm = X.copy()
+                Xm[:, j] -= delta
+                d = (self._ms_sweep(segments, Xp, reproducer) - self._ms_sweep(segments, Xm, reproducer)) \
+                    / (2.0 * delta[:, None])
+            else:
+                d = (self._ms_sweep(segments, Xp, reproducer) - out) / delta[:, None]
+            for k in range(M):
+                if k < M - 1:
+                    J[3 * k:3 * k + 3, 3 * k + j] = d[k, 0:3]
+                else:
+                    A_last[:, j] = d[k, 0:3]
+                J[3 * M - 3:, 3 * k + j] = d[k, 3:6]
+        return J, A_last
+
+    def _ms_converge(self, prob, segments, X, reproducer, J=None):
+        """Newton on the multiple-shooting equations from X (a close start), each step from a fresh
+        Jacobian unless J is given and keeps contracting, with a backtracking line search on the miss
+        weighted to metres. Converged as the single shooting: miss within position_tolerance and the
+        correction below force_tolerance of the force scale (or at the round-off floor), the last
+        correction applied and verified. Returns (X, out, J, iterations); CableConvergenceError if not."""
+        st = self.settings
+        M = len(segments)
+        scale = max(float(np.abs(X).max()), abs(prob.w) * prob.L)
+        weights = np.ones(3 * M)
+        weights[:3 * (M - 1)] = (prob.L / M) / scale     # a tension misfit as the miss it causes
+        out = self._ms_sweep(segments, X, reproducer)
+        R = self._ms_residual(prob, X, out)
+        merit = float(np.linalg.norm(R * weights))
+        fresh = J is None
+        for it in range(1, int(st.max_iterations) + 1):
+            if J is None:
+                J = self._ms_jacobian(segments, X, out, FD_RELATIVE_STEP, reproducer)[0]
+                fresh = True
+            try:
+                step = -np.linalg.solve(J, R).reshape(M, 3)
+            except np.linalg.LinAlgError:
+                raise CableConvergenceError(f"singular multiple-shooting Jacobian; reproduce with: {reproducer}") \
+                    from None
+            size = float(np.abs(step).max())
+            miss = float(np.linalg.norm(R[3 * M - 3:]))
+            if miss <= st.position_tolerance and size <= st.force_tolerance * scale:
+                Xc = X + step
+                outc = self._ms_sweep(segments, Xc, reproducer)
+                Rc = self._ms_residual(prob, Xc, outc)
+                if np.linalg.norm(Rc * weights) <= merit:
+                    return Xc, outc, J, it
+                return X, out, J, it - 1
+            alpha = 1.0
+            for _ in range(SHOOTING_LINE_SEARCH_HALVINGS):
+                Xn = X + alpha * step
+                try:
+                    outn = self._ms_sweep(segments, Xn, reproducer)
+                except CableConvergenceError:
+                    if self._budget is not None and self._budget < 0:
+                        raise
+                    alpha *= 0.5
+                    continue
+                Rn = self._ms_residual(prob, Xn, outn)
+                mn = float(np.linalg.norm(Rn * weights))
+                if mn <= (1.0 - LINE_SEARCH_ARMIJO * alpha) * merit:
+                    break
+                alpha *= 0.5
+            else:
+                if not fresh:
+                    J = None  # a stale Jacobian: take a fresh one and try again
+                    continue
+                if miss <= st.position_tolerance and size <= STALL_FORCE_FRACTION * scale:
+                    return X, out, J, it - 1  # the noise floor of the discrete map
+                raise CableConvergenceError(
+                    f"multiple shooting found no descent: miss {miss!r} m; reproduce with: {reproducer}")
+            if mn > BROYDEN_MIN_REDUCTION * merit:
+                J = None
+            else:
+                fresh = False
+            X, out, R, merit = Xn, outn, Rn, mn
+        raise CableConvergenceError(
+            f"multiple shooting did not converge in {st.max_iterations} iterations; reproduce with: {reproducer}")
+
+    def _ms_global(self, prob, segments, X0, reproducer):
+        """The multiple-shooting equations solved from a rough start X0 by MINPACK's hybrid Powell
+        method (scipy.optimize.root, method "hybr": a dogleg trust region, which leaves the local minima
+        of the miss where a line search stalls) with the finite-difference Jacobian; None if it fails."""
+        from scipy.optimize import root
+
+        M = len(segments)
+        scale = max(float(np.abs(X0).max()), abs(prob.w) * prob.L)
+        weights = np.ones(3 * M)
+        weights[:3 * (M - 1)] = (prob.L / M) / scale
+        penalty = np.full(3 * M, MULTIPLE_SHOOTING_PENALTY * prob.L)
+
+        def fun(x):
+            X = x.reshape(M, 3)
+            try:
+                return self._ms_residual(prob, X, self._ms_sweep(segments, X, reproducer)) * weights
+            except CableConvergenceError:
+                if self._budget is not None and self._budget < 0:
+                    raise
+                return penalty  # a segment beyond max_steps: a point the trust region steps back from
+
+        jacobians = [0]
+
+        def jac(x):
+            jacobians[0] += 1   # a Jacobian per iteration of the hybrid method: max_iterations bounds them
+            if jacobians[0] > self.settings.max_iterations:
+                raise CableConvergenceError(
+                    f"multiple shooting did not converge in max_iterations = {self.settings.max_iterations} "
+                    f"iterations of the hybrid method; reproduce with: {reproducer}")
+            X = x.reshape(M, 3)
+            try:
+                out = self._ms_sweep(segments, X, reproducer)
+                return self._ms_jacobian(segments, X, out, FD_RELATIVE_STEP, reproducer)[0] * weights[:, None]
+            except CableConvergenceError:
+                if self._budget is not None and self._budget < 0:
+                    raise
+                return np.eye(3 * M)
+
+        with np.errstate(all="ignore"):
+            sol = root(fun, X0.ravel(), jac=jac, method="hybr",
+                       options={"xtol": MULTIPLE_SHOOTING_XTOL, "maxfev": MULTIPLE_SHOOTING_MAX_EVALUATIONS})
+        X = sol.x.reshape(M, 3)
+        if not np.all(np.isfinite(X)):
+            return None
+        R = fun(sol.x)
+        if float(np.linalg.norm(R)) > MULTIPLE_SHOOTING_ACCEPT * prob.L:
+            return None
+        return X, jacobians[0]
+
+    @staticmethod
+    def _ms_start(prob, M, F):
+        """Start tensions of M segments from the catenary under the constant load F [N/m] (3 floats),
+        T(s) = T(0) - F s, or None when that catenary has no solution."""
+        F = np.asarray(F, float)
+        if not np.linalg.norm(F) > 0.0:
+            return None
+        try:
+            T0 = _catenary_T0(np.array(prob.D), F, prob.L, prob.iEA, "the multiple-shooting start")
+        except (CableConvergenceError, InfeasibleCableError):
+            return None
+        return T0[None, :] - np.outer(np.arange(M) * (prob.L / M), F)
+
+    def _multiple_shooting(self, prob, top_v, end_v, reproducer, profiles=()):
+        """Multiple shooting (from the top) on MULTIPLE_SHOOTING_SEGMENTS segments: the fallback where single
+        shooting is too ill-conditioned (folded and slack cables in strong currents, ends nearly together).
+
+        Each segment is integrated from its own start tension by the same integrator (the kernel when
+        loaded), the unknowns are the M start tensions, the equations the continuity of the tension at the
+        joints and the far end's position. Breaking the integration into segments bounds the growth of
+        perturbations along the cable (the factor 1e4-1e5 of single shooting through a fold), so the
+        Jacobian stays well conditioned. Starts, in order: ``profiles`` (M -> (M, 3) array or None), the
+        catenary under the load on a cable across the current (w e_z + c_n |V| V, V at mid-length: the
+        shape a current streams a slack cable into), the catenary under the weight. Each is solved by the
+        hybrid Powell method, then polished by Newton to the tolerances of single shooting."""
+        V_mid = _add_scaled(prob.V, 0.5 * prob.L, prob.G)
+        speed = _norm(V_mid)
+        loads = [_add((0.0, 0.0, prob.w), _scale(prob.cn * speed, V_mid)), (0.0, 0.0, prob.w)]
+        starts = list(profiles) + [lambda M, F=F: self._ms_start(prob, M, F) for F in loads]
+        failure = "no start profile"
+        for M in MULTIPLE_SHOOTING_SEGMENTS:
+            segments = self._segments(prob, M)
+            for start in starts:
+                X0 = start(M)
+                if X0 is None:
+                    continue
+                try:
+                    found = self._ms_global(prob, segments, X0, reproducer)
+                except CableConvergenceError as exc:
+                    if self._budget is not None and self._budget < 0:
+                        raise
+                    failure = str(exc)
+                    continue
+                if found is None:
+                    failure = f"the hybrid method did not converge on {M} segments"
+                    continue
+                X, hybrid_iterations = found
+                try:
+                    X, out, J, it = self._ms_converge(prob, segments, X, reproducer)
+                except CableConvergenceError as exc:
+                    if self._budget is not None and self._budget < 0:
+                        raise
+                    failure = str(exc)
+                    continue
+                return self._finish_ms(prob, segments, X, out, hybrid_iterations + it, top_v, end_v, reproducer)
+        raise CableConvergenceError(f"multiple shooting failed ({failure}); reproduce with: {reproducer}")
+
+    def _warm_multiple_shooting(self, prob, top_v, end_v, reproducer):
+        """Newton on the last solve's segments from its start tensions moved by the first-order prediction."""
+        warm = self._warm
+        X_last, S, J = warm["ms"], warm["S"], warm["J"]
+        M = X_last.shape[0]
+        X0 = X_last + (S @ np.subtract(prob.D, warm["D"])).reshape(M, 3)
+        segments = self._segments(prob, M)
+        X, out, J, it = self._ms_converge(prob, segments, X0, reproducer, J=J)
+        return self._finish_ms(prob, segments, X, out, it, top_v, end_v, reproducer, J=J)
+
+    def _finish_ms(self, prob, segments, X, out, iterations, top_v, end_v, reproducer, J=None):
+        """The solution of multiple shooting, and the warm start: the segments' start tensions with the
+        Jacobian and the sensitivity of the start tensions to the far end, S = dX/dD. After a cold solve
+        the Jacobian is taken by central differences at the solution (the stiffness and the damping come
+        from it); a warm solve keeps the one it converged with and takes the central one on demand. When
+        single shooting from the top is well conditioned there (the sensitivity of its miss, assembled from
+        the segments' Jacobians, below MULTIPLE_SHOOTING_HANDBACK), the next solve starts single shooting."""
+        M = X.shape[0]
+        scale = max(float(np.abs(X).max()), abs(prob.w) * prob.L)
+        E = np.zeros((3 * M, 3))
+        E[3 * M - 3:] = np.eye(3)   # the residual's derivative in the far end D is -E
+        cache = {}
+
+        def central():
+            if "J" not in cache:
+                cache["J"] = self._ms_jacobian(segments, X, out, STIFFNESS_FD_RELATIVE_STEP, reproducer,
+                                               central=True)
+            return cache["J"]
+
+        def stiffness():
+            Jc, A_last = central()
+            S = np.linalg.solve(Jc, E)
+            return -A_last @ S[3 * M - 3:]
+
+        def damping():
+            # d/d v_end at fixed start tensions moves the water velocity gradient G by -dv/L (from the top)
+            Jc, A_last = central()
+            dR, dTL = np.empty((3 * M, 3)), np.empty((3, 3))
+            for j in range(3):
+                moved = []
+                for sign in (1.0, -1.0):
+                    dv = [0.0, 0.0, 0.0]
+                    dv[j] = sign * VELOCITY_FD_STEP
+                    varied = self._segments(prob.replaced(G=_add_scaled(prob.G, -1.0 / prob.L, dv), Ls=prob.Ls), M)
+                    o = self._ms_sweep(varied, X, reproducer)
+                    moved.append((self._ms_residual(prob, X, o), o[-1, 0:3]))
+                (Rp, Tp), (Rm, Tm) = moved
+                dR[:, j] = (Rp - Rm) / (2.0 * VELOCITY_FD_STEP)
+                dTL[:, j] = (Tp - Tm) / (2.0 * VELOCITY_FD_STEP)
+            dX = -np.linalg.solve(Jc, dR)
+            return -(A_last @ dX[3 * M - 3:] + dTL)
+
+        def nodes():
+            record, s0, r0 = [], 0.0, np.zeros(3)
+            for k, seg in enumerate(segments):
+                part = []
+                _integrate_python(seg, X[k, 0], X[k, 1], X[k, 2], part)
+                record.extend((s0 + n[0], n[1], n[2], n[3], r0[0] + n[4], r0[1] + n[5], r0[2] + n[6])
+                              for n in part[:-1])
+                s0 += seg.L
+                r0 = r0 + np.array(part[-1][4:7])
+            last = part[-1]
+            record.append((prob.L, last[1], last[2], last[3], r0[0], r0[1], r0[2]))
+            return record
+
+        if J is None:
+            J = central()[0]
+            K = stiffness()
+            stiffness_fn = lambda: K  # noqa: E731
+        else:
+            stiffness_fn = stiffness
+        S = np.linalg.solve(J, E)
+        T0 = tuple(X[0].tolist())
+        TL = tuple(out[-1, 0:3].tolist())
+        # single shooting's Jacobian d r(L)/d T(0), from the segments' blocks
+        P, Jr = np.eye(3), np.zeros((3, 3))
+        for k in range(M):
+            Jr += J[3 * M - 3:, 3 * k:3 * k + 3] @ P
+            if k < M - 1:
+                P = J[3 * k:3 * k + 3, 3 * k:3 * k + 3] @ P
+        sensitivity = float(np.linalg.norm(Jr)) * scale / prob.L
+        X_frozen = X.copy()
+        X_frozen.setflags(write=False)
+        self._warm = {"key": self._key(prob), "flip": False, "D": prob.D, "T0": T0, "TL": TL, "ms": X_frozen,
+                      "J": J, "S": S}
+        if sensitivity <= MULTIPLE_SHOOTING_HANDBACK:
+            try:
+                self._warm = {"key": self._key(prob), "flip": False, "D": prob.D, "T0": T0, "TL": TL,
+                              "Jinv": self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)}
+            except CableConvergenceError:
+                pass
+        R = self._ms_residual(prob, X, out)
+        total_drag = (T0[0] - TL[0], T0[1] - TL[1], T0[2] - TL[2] - prob.w * prob.L)
+        return CableSolution(top_v, T0, TL, total_drag, float(np.linalg.norm(R[3 * M - 3:])), iterations,
+                             "multiple shooting", prob, nodes, stiffness_fn,
+                             damping_fn=damping if self.params.relative_drag else None)
+
     @staticmethod
     def _oriented(prob, flip):
         """The problem integrated from the top (flip False) or from the vehicle end (True): the
@@ -1380,8 +1757,11 @@ class CableSolver:
     def _sensitivity(self, prob, reproducer):
         """Dimensionless size of the shooting Jacobian |d r(L)/d T(0)| |T(0)| / L at the guess."""
         T0 = self._initial_guess(prob, reproducer)
-        TL, R = self._evaluate(prob, T0, reproducer)
-        Jr, _ = self._fd_jacobian(prob, T0, TL, R, reproducer)
+        try:
+            TL, R = self._evaluate(prob, T0, reproducer)
+            Jr, _ = self._fd_jacobian(prob, T0, TL, R, reproducer)
+        except CableConvergenceError:   # the guess's integration exceeds max_steps: try this orientation last
+            return math.inf
         scale = max(_norm(T0), abs(prob.w) * prob.L)
         value = _frobenius(Jr) * scale / prob.L
         return value if math.isfinite(value) else math.inf
