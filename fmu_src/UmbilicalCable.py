@@ -93,6 +93,12 @@ REFERENCE_OUTPUTS = (
     + tuple((f"end_ref_v{a}", "m/s", f"end velocity the force and its derivatives belong to, NED {a}")
             for a in _AXES)
 )
+#: The estimated discretisation error of the last solution's forces (the same equations solved again with
+#: every step halved: about 4 integrations, so computed only when read).
+ERROR_OUTPUTS = (
+    ("solver_error_estimate", "N", "estimated discretisation error of the end forces of the last solve (the "
+     "larger end; Richardson estimate from a solve at half the steps; 0: closed form)"),
+)
 #: The inputs the static solution depends on; the velocities only with relative drag.
 POSITION_INPUTS = ("top_x", "top_y", "top_z", "end_x", "end_y", "end_z", "current_x", "current_y", "current_z",
                    "length")
@@ -152,9 +158,11 @@ class UmbilicalCable(support.TethersimSlave):
         self._param_fields = _fields(core.CableParams, skip=("length",))
         self._setting_fields = _fields(core.SolverSettings)
         knowns = list(SOLVE_INPUTS) + [f.name for f in self._param_fields + self._setting_fields]
-        for name, unit, text in OUTPUTS + COUPLING_OUTPUTS + REFERENCE_OUTPUTS:
+        lazy = {**{name: "coupling" for name, _, _ in COUPLING_OUTPUTS},
+                **{name: "error" for name, _, _ in ERROR_OUTPUTS}}
+        for name, unit, text in OUTPUTS + COUPLING_OUTPUTS + REFERENCE_OUTPUTS + ERROR_OUTPUTS:
             self.add_output(name, unit, text, depends_on=SOLVE_INPUTS, initial_depends_on=knowns,
-                            lazy=(name, unit, text) in COUPLING_OUTPUTS)
+                            lazy=lazy.get(name, False))
         defaults = {**dataclasses.asdict(core.CableParams()), **dataclasses.asdict(core.SolverSettings())}
         for f in self._param_fields + self._setting_fields:
             if f.name not in PARAMETERS:
@@ -251,10 +259,19 @@ class UmbilicalCable(support.TethersimSlave):
                 f"those of a cable without inertia; the dynamic cable LumpedMassCable.fmu models this "
                 f"(warned once per run)")
 
-    def _fill_lazy_outputs(self):
-        """The stiffness and damping of the last solution (central differences of the shooting map:
-        6 integrations, 12 with relative drag, so only when a host reads them)."""
+    def _fill_lazy_outputs(self, group):
+        """The stiffness and damping of the last solution (group "coupling": central differences of the
+        shooting map, 6 integrations, 12 with relative drag), or its error estimate (group "error"); each
+        only when a host reads it."""
         sol = self._solution
+        if group == "error":
+            try:
+                value = math.nan if sol is None else sol.error_estimate
+            except core.CableError as exc:
+                value = math.nan
+                self.log_warning(f"no error estimate for the last solve ({exc}); published as NaN")
+            self.publish(("solver_error_estimate",), [value])
+            return
         if sol is None:
             values = [math.nan] * len(self._coupling_names)
         else:

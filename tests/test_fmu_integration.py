@@ -61,6 +61,8 @@ CABLE_OUTPUTS = [n for n, (c, _) in CABLE_INTERFACE.items() if c == "output"]
 #: The cable's outputs for stiffness-aware coupling (not in design.md's table; declared after it).
 CABLE_COUPLING_OUTPUTS = ([f"end_{kind}_{i}{j}" for kind in ("stiffness", "damping") for i in "xyz" for j in "xyz"]
                           + [f"end_ref_{a}" for a in ("x", "y", "z", "vx", "vy", "vz")])
+#: ... and the estimated discretisation error of the forces (declared last).
+CABLE_EXTRA_OUTPUTS = ["solver_error_estimate"]
 
 
 # The cores as this test module imported them (above). The session's FMUs are built from these bytes, so
@@ -237,7 +239,7 @@ def test_model_structure_declares_the_direct_dependencies(fmus):
     md = read_model_description(str(fmus["UmbilicalCable"]))
     for unknown in md.outputs:
         assert {d.name for d in unknown.dependencies} == CABLE_FEEDTHROUGH, unknown.variable.name
-    assert [u.variable.name for u in md.initialUnknowns] == CABLE_OUTPUTS + CABLE_COUPLING_OUTPUTS
+    assert [u.variable.name for u in md.initialUnknowns] == CABLE_OUTPUTS + CABLE_COUPLING_OUTPUTS + CABLE_EXTRA_OUTPUTS
     md = read_model_description(str(fmus["UnderwaterVehicle"]))
     assert [u.variable.name for u in md.outputs] == VEHICLE_OUTPUTS
     assert all(u.dependencies == [] for u in md.outputs)  # no direct feedthrough

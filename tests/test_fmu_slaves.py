@@ -473,3 +473,40 @@ def test_one_warning_per_run_when_the_buoyant_tether_rises_above_its_top():
     solver = cable.CableSolver()
     shape = solver.solve((0, 0, 0), (-0.2, 0, 29.9), (0.1, 0, 0)).shape(200)
     assert min(p[2] for p in shape) < -1.0                     # metres above the top
+
+
+def test_cable_error_estimate_is_the_cores_and_computed_only_when_read(monkeypatch):
+    """solver_error_estimate publishes the core's estimate of the last solve; a step whose estimate nobody
+    reads does not compute it (it costs about 4 integrations), and reading the stiffness does not either."""
+    d = Driver("UmbilicalCable")
+    current = (0.4, 0.1, 0.0)
+    d.init(end_x=25.0, end_z=30.0, current_x=current[0], current_y=current[1])
+    ref = cable.CableSolver().solve((0, 0, 0), (25.0, 0, 30.0), current)
+    expected = ref.error_estimate
+    calls = []
+    original = d.module.core.CableSolution.error_estimate.fget
+    monkeypatch.setattr(d.module.core.CableSolution, "error_estimate",
+                        property(lambda sol: calls.append(1) or original(sol)))
+    assert d.slave.do_step(0.0, 0.1) is True
+    d.get("end_force_x", "end_stiffness_xx")
+    assert calls == []
+    (estimate,) = d.get("solver_error_estimate")
+    assert calls == [1] and estimate == expected and 0.0 < estimate < 1e-3 * ref.end_tension
+    d.set(end_x=25.5)
+    assert d.slave.do_step(0.1, 0.1) is True
+    d.get("end_force_x")
+    assert calls == [1]
+
+
+def test_cable_fmu_solves_a_folded_cable_in_a_strong_current():
+    """The vehicle 2 m below the top with 58 m of slack tether in 0.8 m/s (the start of a dive): single
+    shooting cannot solve it from any start the solver has; the FMU steps with finite forces (multiple
+    shooting) and follows the vehicle down."""
+    d = Driver("UmbilicalCable")
+    d.init(end_z=2.0, current_x=0.8)
+    for k in range(5):
+        d.set(end_z=2.0 + 0.05 * k)
+        assert d.slave.do_step(0.1 * k, 0.1) is True
+        assert all(math.isfinite(v) for v in d.get("end_force_x", "end_force_y", "end_force_z"))
+    assert d.get("top_force_x")[0] > 0.0        # the current streams the cable downstream (+x)
+    assert not [m for m in d.messages() if m[0] != Fmi2Status.ok]

@@ -211,6 +211,9 @@ MULTIPLE_SHOOTING_HANDBACK = 100.0
 #: The finite-difference steps of a segment are relative to its start tension, but not below this fraction
 #: of the largest.
 MULTIPLE_SHOOTING_TENSION_FLOOR = 1.0e-6
+#: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
+#: 16/15 of its difference from the solution at h/2.
+RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
 #: Initial guess: if the chord load (weight + drag on the straight chord) is below this fraction
 #: of the weight, the weight alone is used for the guess catenary.
 GUESS_MIN_LOAD_FRACTION = 1.0e-3
@@ -813,6 +816,12 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
     return Tx, Ty, Tz, rx, ry, rz, steps
 
 
+def _refined(prob):
+    """The problem with every step of the step rule halved (and twice the step limit): for the error estimate."""
+    return prob.replaced(h_max=0.5 * prob.h_max, turn=0.5 * prob.turn, load_change=0.25 * prob.load_change,
+                         Ls=0.5 * prob.Ls, max_steps=2 * prob.max_steps)
+
+
 class _StepLimit(Exception):
     """Internal: the integrator reached max_steps (turned into CableConvergenceError)."""
 
@@ -928,7 +937,9 @@ class CableSolution:
                              (the integral of the solver's own discretisation)
     residual     [m]         miss of the vehicle end at the last integration
     iterations   [int]       Newton iterations of this solve (0: closed form needed none)
-    method       str         "catenary" (closed form) or "shooting"
+    method       str         "catenary" (closed form), "shooting" or "multiple shooting" (the
+                             fallback where single shooting is ill-conditioned: folded cables)
+    error_estimate [N]       estimated discretisation error of the forces (see the property)
     stiffness    (3, 3) [N/m] d(end_force)/d(end position), top end fixed; computed on first
                              access (closed form: analytic; shooting: finite-difference
                              Jacobian of the shooting map at the converged T(0)) and cached
@@ -943,13 +954,13 @@ class CableSolution:
 
     __slots__ = ("_end_force", "_top_force", "end_tension", "top_tension", "residual", "iterations",
                  "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn",
-                 "_damping", "_damping_fn")
+                 "_damping", "_damping_fn", "_error_estimate", "_error_fn")
 
     #: the lazily computed attributes, the only ones that may be filled in after construction
-    _LAZY = frozenset(("_stiffness", "_damping", "_nodes"))
+    _LAZY = frozenset(("_stiffness", "_damping", "_nodes", "_error_estimate"))
 
     def __init__(self, start, T0, TL, total_drag, residual, iterations, method, prob, nodes, stiffness_fn,
-                 flipped=False, damping_fn=None):
+                 flipped=False, damping_fn=None, error_fn=None):
         # start (3 floats) [m]: where the integration began (the top, or the vehicle end if
         # flipped); T0, TL (3 floats each): tension at the start and at the far end of the
         # integration; nodes: the step nodes (s, T, r) of that integration, or a function
@@ -975,6 +986,8 @@ class CableSolution:
         init(self, "_stiffness_fn", stiffness_fn)
         init(self, "_damping", None)
         init(self, "_damping_fn", damping_fn)
+        init(self, "_error_estimate", None)
+        init(self, "_error_fn", error_fn)
 
     def __setattr__(self, name, value):
         # immutable once built; only the lazily computed stiffness and nodes may be filled in
@@ -991,6 +1004,16 @@ class CableSolution:
         if self._stiffness is None:
             self._stiffness = _read_only_array(self._stiffness_fn())
         return self._stiffness
+
+    @property
+    def error_estimate(self):
+        """[N] Estimated discretisation error of the forces (the larger at the two ends), computed on first
+        access: the same equations solved once more with every step halved (one Newton step from this
+        solution with its Jacobian, two integrations at twice the steps), the difference scaled by
+        Richardson's 16/15 for the fourth-order integrator. 0.0 for the closed form (exact to round-off)."""
+        if self._error_estimate is None:
+            self._error_estimate = 0.0 if self._error_fn is None else float(self._error_fn())
+        return self._error_estimate
 
     @property
     def damping(self):
@@ -1740,11 +1763,18 @@ class CableSolver:
                               "Jinv": self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)}
             except CableConvergenceError:
                 pass
+        def error_estimate():
+            fine = [_refined(seg) for seg in segments]
+            dX = -np.linalg.solve(J, self._ms_residual(prob, X, self._ms_sweep(fine, X, reproducer))).reshape(M, 3)
+            moved = self._ms_sweep(fine, X + dX, reproducer)
+            return RICHARDSON_FOURTH_ORDER * max(float(np.linalg.norm(dX[0])),
+                                                 float(np.linalg.norm(moved[-1, 0:3] - out[-1, 0:3])))
+
         R = self._ms_residual(prob, X, out)
         total_drag = (T0[0] - TL[0], T0[1] - TL[1], T0[2] - TL[2] - prob.w * prob.L)
         return CableSolution(top_v, T0, TL, total_drag, float(np.linalg.norm(R[3 * M - 3:])), iterations,
                              "multiple shooting", prob, nodes, stiffness_fn,
-                             damping_fn=damping if self.params.relative_drag else None)
+                             damping_fn=damping if self.params.relative_drag else None, error_fn=error_estimate)
 
     @staticmethod
     def _oriented(prob, flip):
@@ -2003,8 +2033,16 @@ class CableSolver:
             if previous is not None and previous["key"] == self._key(prob) and previous["flip"] == flip:
                 updated = self._broyden(Jinv, _sub(T0, previous["T0"]), _sub(prob.D, previous["D"]))
                 Jinv = Jinv if updated is None else updated
+        def error_estimate():
+            # one Newton step of the refined map from this solution, with this solve's Jacobian
+            fine = _refined(prob)
+            TLf, Rf = self._evaluate(fine, T0, reproducer)
+            dT0 = _scale(-1.0, _matvec(Jinv, Rf))
+            TLf, _ = self._evaluate(fine, _add(T0, dT0), reproducer)
+            return RICHARDSON_FOURTH_ORDER * max(_norm(dT0), _norm(_sub(TLf, TL)))
+
         # all immutable (tuples): the warm start is stored without copies
         self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL, "Jinv": Jinv}
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
                              "shooting", prob, nodes, stiffness, flipped=flip,
-                             damping_fn=damping if self.params.relative_drag else None)
+                             damping_fn=damping if self.params.relative_drag else None, error_fn=error_estimate)

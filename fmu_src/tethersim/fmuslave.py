@@ -93,9 +93,11 @@ class TethersimSlave(Fmi2Slave):
                           (the core's state must then be unchanged)
     _core_state()         picklable deep copy of all hidden state that affects later outputs
     _restore_core_state(state)   the inverse, called after _configure()
-    and, if it declares lazy outputs (add_output(..., lazy=True): costly values that only some hosts
-    read), _fill_lazy_outputs(), which publishes them; it runs when a get asks for one of them after
-    lazy_outputs_stale() was called, and before the FMU state is saved.
+    and, if it declares lazy outputs (add_output(..., lazy=True or a group name): costly values that only
+    some hosts read), _fill_lazy_outputs(group), which publishes one group of them; it runs when a get
+    asks for an output of that group after lazy_outputs_stale() was called, and before the FMU state is
+    saved. Groups are filled independently (reading one does not pay for the others); lazy=True is the
+    group "lazy".
     """
 
     log_categories = {
@@ -132,8 +134,8 @@ class TethersimSlave(Fmi2Slave):
         self._broken: str | None = None
         self._dirty = True
         self._start_time = 0.0
-        self._lazy_vrs: set[int] = set()
-        self._lazy_stale = False
+        self._lazy_vrs: dict[int, str] = {}   # value reference -> its lazy group
+        self._lazy_stale: set[str] = set()    # the groups not yet filled since lazy_outputs_stale()
         self._over_working_load = False
         self._load_failure: str | None = None
         self._inputs_set: set[str] = set()   # the inputs the host has set (to tell start values from facts)
@@ -165,16 +167,17 @@ class TethersimSlave(Fmi2Slave):
         self.input_names.append(name)
 
     def add_output(self, name: str, unit: str, description: str, depends_on: Sequence[str] = (),
-                   initial_depends_on: Sequence[str] = (), lazy: bool = False) -> None:
+                   initial_depends_on: Sequence[str] = (), lazy: bool | str = False) -> None:
         """Continuous Real output [unit]; depends_on: the inputs it depends on directly (ModelStructure/
         Outputs), initial_depends_on: the inputs and parameters its initial value depends on; lazy: filled
-        by _fill_lazy_outputs() only when read (see the class docstring)."""
+        by _fill_lazy_outputs(group) only when read, group = lazy if it is a name, else "lazy" (see the
+        class docstring)."""
         vr = self._add(name, Fmi2Causality.output, description, _NAN, integer=False,
                        info={"unit": unit, "depends_on": tuple(depends_on),
                              "initial_depends_on": tuple(initial_depends_on)})
         self.output_names.append(name)
         if lazy:
-            self._lazy_vrs.add(vr)
+            self._lazy_vrs[vr] = lazy if isinstance(lazy, str) else "lazy"
 
     def add_parameter(self, name: str, unit: str | None, description: str, start, *, minimum=None,
                       maximum=None, integer: bool = False) -> None:
@@ -255,17 +258,24 @@ class TethersimSlave(Fmi2Slave):
     def _restore_core_state(self, state) -> None:
         raise NotImplementedError
 
-    def _fill_lazy_outputs(self) -> None:
+    def _fill_lazy_outputs(self, group: str) -> None:
         pass
 
     def lazy_outputs_stale(self) -> None:
-        """The lazy outputs no longer match the other outputs: _fill_lazy_outputs() when next read."""
-        self._lazy_stale = bool(self._lazy_vrs)
+        """The lazy outputs no longer match the other outputs: each group is filled when next read."""
+        if self._lazy_vrs:
+            self._lazy_stale = set(self._lazy_vrs.values())
 
-    def _complete_lazy_outputs(self) -> None:
-        if self._lazy_stale:
-            self._lazy_stale = False
-            self._fill_lazy_outputs()
+    def _complete_lazy_outputs(self, vrs=None) -> None:
+        """Fill the stale groups (those of the value references vrs, or all)."""
+        if vrs is None:
+            groups = sorted(self._lazy_stale)
+        else:
+            lazy = self._lazy_vrs
+            groups = sorted({lazy[vr] for vr in vrs if vr in lazy} & self._lazy_stale)
+        for group in groups:
+            self._lazy_stale.discard(group)
+            self._fill_lazy_outputs(group)
 
     # ---------------------------------------------------------------------------------------------------
     # Logging and failure helpers
@@ -303,7 +313,7 @@ class TethersimSlave(Fmi2Slave):
     def _nan_outputs(self) -> None:
         for n in self.output_names:
             self._v[n] = _NAN
-        self._lazy_stale = False
+        self._lazy_stale = set()
 
     def first_non_finite(self, names: Sequence[str]) -> str | None:
         """'name = value' of the first of `names` whose value is not finite, else None."""
@@ -450,8 +460,8 @@ class TethersimSlave(Fmi2Slave):
     def _get(self, vrs, by_vr: dict[int, str], kind: str, missing) -> list:
         if self._dirty:
             self._refresh()
-        if self._lazy_stale and not self._lazy_vrs.isdisjoint(vrs):
-            self._complete_lazy_outputs()
+        if self._lazy_stale:
+            self._complete_lazy_outputs(vrs)
         v = self._v
         try:
             return [v[by_vr[vr]] for vr in vrs]
@@ -538,7 +548,7 @@ class TethersimSlave(Fmi2Slave):
         self._over_working_load = state["over_working_load"]
         self._load_failure = state["load_failure"]
         self._inputs_set = set(state["inputs_set"])
-        self._lazy_stale = False  # a saved state is complete (see _get_fmu_state)
+        self._lazy_stale = set()  # a saved state is complete (see _get_fmu_state)
         self._configured = False
         if state["configured"]:
             self._configure()
