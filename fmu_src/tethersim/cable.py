@@ -57,7 +57,7 @@ orientation with the smaller shooting Jacobian at the initial guess first, then 
 
 Newton, warm start and stiffness: cold solves use full Newton with a forward-difference
 Jacobian (3 extra integrations per iteration) from the catenary guess, falling back to the
-other orientation and then to continuation in the current speed when the miss is not within
+other orientation and then to multiple shooting (below) when the miss is not within
 position_tolerance after COLD_DIRECT_ITERATIONS iterations. At convergence of a cold solve the
 Jacobians are recomputed by central differences: they give the stiffness
 ``K = d(end_force)/d(end) = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1`` and the warm start. A warm solve (same cable, length and current) predicts
@@ -86,13 +86,31 @@ Cost of a warm solve after a 1 cm move (benchmarks/bench_cable.py): the predicti
 steps costs ~17 us; the iteration itself runs on plain float tuples (numpy's ~1 us per call on
 3-vectors would be most of the time), so the Python part is a few tens of microseconds.
 
-Known gaps (README, tests/test_cable.py): cables that fold in the current, where shooting is badly
-conditioned or the static branch ends, can end in ``CableConvergenceError`` even after the
-collocation fallback: with normal drag c_n |V|^2 >= 0.3 w, slack spans (span/L < 0.5) and spans up
-to 0.9 L with the current within 50 degrees of the span line; in any current ends (nearly) together
-(span/L < 0.02). With relative drag the linear velocity profile streams slack cables into hairpins
-whose branch ends (the standard surge start past t = 2.9 s). Heavy slack cables with a tension
-minimum narrower than about 0.5 m are 6e-4 to 2e-3 off at the default step settings.
+Multiple shooting (the fallback): a cable that folds in the current (a slack cable streamed into a
+hairpin, the vehicle near its top in a strong current, ends nearly together, the current along the
+span) makes single shooting hopeless: through the fold the end miss is 1e4-1e5 m/N sensitive to T(0).
+The cable is then cut into MULTIPLE_SHOOTING_SEGMENTS (12, then 24, then 48) equal segments, each
+integrated from its own start tension by the same integrator (the kernel), and the start tensions are
+solved together: continuity at the joints and the far end's position. Breaking the integration bounds
+the growth of perturbations, so the Jacobian stays well conditioned. From rough starts (the catenary
+under the load on a cable across the current, the shape a current streams a slack cable into; the
+catenary under the weight; after a failed warm solve, the last solution's profile) MINPACK's hybrid
+Powell method (scipy.optimize.root "hybr", a dogleg trust region: a plain Newton line search stalls
+in local minima of the miss there) finds the solution, Newton then converges it like single shooting.
+Ends so close together that no start works are first moved MULTIPLE_SHOOTING_WIDENING L apart across
+the current and brought back by continuation. Warm solves continue on the segments and return to
+single shooting once it is well conditioned (MULTIPLE_SHOOTING_HANDBACK). The forces then differ from
+single shooting's at the discretisation level (another discrete map); solution.method says which.
+
+Every solution carries an ``error_estimate`` [N] (Richardson: the same equations once more at half
+the steps, one Newton step from the solution; computed when read): on the reference cases it
+matches the true error within a few per cent (tests/test_cable_domain.py).
+
+Known gaps (README, benchmarks/bench_cable_domain.py): ends within about 0.005 L of each other in a
+strong current can still end in ``CableConvergenceError`` (about 1 in 200 of the short-span regime).
+With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
+branch ends (the standard surge start past t = 2.9 s). Slack cables with a tension minimum narrower
+than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
 
 Optional compiled kernel: the shooting integration (:func:`_integrate` without recording, which
 is nearly all the time of a solve with current) can run in a C port, ``tethersim/cable_kernel.c``,
@@ -177,40 +195,37 @@ ROUNDOFF_MISS_FRACTION = 1.0e-15
 #: triggers a fresh finite-difference Jacobian.
 BROYDEN_MIN_REDUCTION = 0.5
 #: Cold shooting: Newton iterations from the catenary guess to bring the miss within
-#: position_tolerance before trying the other orientation and then continuation in the current
-#: speed (first step and smallest step of the current scale factor). Once the miss is within
-#: position_tolerance, the last iterations to the round-off floor are bounded by max_iterations.
+#: position_tolerance before trying the other orientation and then multiple shooting. Once the miss is
+#: within position_tolerance, the last iterations to the round-off floor are bounded by max_iterations.
 COLD_DIRECT_ITERATIONS = 20
 #: Warm shooting: Newton/Broyden iterations from the first-order prediction to bring the miss within
 #: position_tolerance (it takes 1-4 in a smooth run) before following the last solution instead.
 WARM_DIRECT_ITERATIONS = 10
+#: First step of a continuation parameter (0 -> 1; doubled after each success, halved after a failure).
 CONTINUATION_FIRST_STEP = 0.25
-CONTINUATION_MIN_STEP = 1.0 / 8.0
 #: Smallest step of the continuation from the last solution to a warm solve's problem (when the direct
 #: warm solve fails); each halving costs a few integrations, the budget max_integrations still bounds it.
 WARM_CONTINUATION_MIN_STEP = 1.0 / 64.0
 #: Newton iterations allowed per continuation stage to bring the miss within position_tolerance: a stage
 #: starts next to its solution, so one that needs more is a stage too long (halved) or a lost branch.
 STAGE_ITERATIONS = 12
-#: Collocation fallback (scipy solve_bvp on the whole profile, when every shooting path failed): its
-#: tolerance, largest mesh, and the mesh of an initial profile with too few integration nodes.
-COLLOCATION_TOLERANCE = 1.0e-6
-COLLOCATION_MAX_NODES = 2000
-COLLOCATION_NODES = 50
 #: Multiple shooting (the fallback of single shooting, see CableSolver._multiple_shooting): the segment
 #: counts tried in turn; the hybrid method's relative step tolerance, its evaluation limit, the largest
 #: weighted residual (relative to L) it may leave for the Newton polish, and the residual [L] it sees where a
 #: segment exceeds max_steps. A solve whose single-shooting miss sensitivity |d r(L)/d T(0)| |T| / L is below
 #: MULTIPLE_SHOOTING_HANDBACK hands the next (warm) solve back to single shooting.
-MULTIPLE_SHOOTING_SEGMENTS = (12, 24)
+MULTIPLE_SHOOTING_SEGMENTS = (12, 24, 48)
 MULTIPLE_SHOOTING_XTOL = 1.0e-12
 MULTIPLE_SHOOTING_MAX_EVALUATIONS = 400
+MULTIPLE_SHOOTING_ITERATIONS = 25
 MULTIPLE_SHOOTING_ACCEPT = 1.0e-4
 MULTIPLE_SHOOTING_PENALTY = 1.0e3
 MULTIPLE_SHOOTING_HANDBACK = 100.0
 #: The finite-difference steps of a segment are relative to its start tension, but not below this fraction
 #: of the largest.
 MULTIPLE_SHOOTING_TENSION_FLOOR = 1.0e-6
+#: Ends together: multiple shooting starts with the ends this fraction of L apart across the current.
+MULTIPLE_SHOOTING_WIDENING = 0.05
 #: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
 #: 16/15 of its difference from the solution at h/2.
 RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
@@ -822,6 +837,10 @@ def _refined(prob):
                          Ls=0.5 * prob.Ls, max_steps=2 * prob.max_steps)
 
 
+class _HybridLimit(Exception):
+    """Internal: the hybrid method of multiple shooting used its iterations from one start."""
+
+
 class _StepLimit(Exception):
     """Internal: the integrator reached max_steps (turned into CableConvergenceError)."""
 
@@ -975,8 +994,8 @@ class CableSolution:
         init(self, "_top_force", _read_only_array(top))
         init(self, "_end_force", _read_only_array(end))
         init(self, "_total_drag", _read_only_array(total_drag))
-        init(self, "top_tension", _norm(top))
-        init(self, "end_tension", _norm(end))
+        init(self, "top_tension", math.hypot(*top))   # hypot: no overflow of the squares (a 1e230 N tension)
+        init(self, "end_tension", math.hypot(*end))
         init(self, "residual", float(residual))
         init(self, "iterations", int(iterations))
         init(self, "method", method)
@@ -1243,57 +1262,6 @@ class CableSolver:
             columns_T.append(tuple((a - b) / width for a, b in zip(TLp, TL0)))
         return _from_columns(*columns_r), _from_columns(*columns_T)
 
-    def _collocation_guess(self, prob, T0_start, reproducer):
-        """T(0) [N] (3 floats) of the collocation solution (scipy solve_bvp) of the problem ``prob``
-        (integrated from its start, s = 0), or None when collocation fails.
-
-        The fallback where shooting cannot converge: with folds (a slack cable streamed into a hairpin
-        whose tension nearly vanishes) the end miss is 1e4-1e5 m/N sensitive to T(0), while collocation
-        solves the whole profile at once. Its T(0), accurate to about COLLOCATION_TOLERANCE, is then
-        polished by the shooting Newton, so the returned force is still the shooting's. The initial
-        profile is the integration from ``T0_start``, its positions bent linearly onto the far end."""
-        from scipy.integrate import solve_bvp
-
-        record = []
-        try:
-            _integrate_python(prob, *T0_start, record)
-        except _StepLimit:
-            return None
-        nodes = np.array(record)
-        s_nodes, keep = np.unique(nodes[:, 0], return_index=True)
-        nodes = nodes[keep]
-        if len(s_nodes) < 4:
-            s_nodes = np.linspace(0.0, prob.L, COLLOCATION_NODES)
-            nodes = np.array([np.interp(s_nodes, nodes[:, 0], nodes[:, k]) for k in range(7)]).T
-        D = np.array(prob.D)
-        r = nodes[:, 4:7] + np.outer(s_nodes / prob.L, D - nodes[-1, 4:7])
-        y0 = np.vstack((nodes[:, 1:4].T, r.T))
-        V0, G = np.array(prob.V), np.array(prob.G)
-        w, cn, ct, iEA = prob.w, prob.cn, prob.ct, prob.iEA
-
-        def fun(s_, y):
-            T = y[0:3]
-            n = np.maximum(np.sqrt(np.sum(T * T, axis=0)), TENSION_FLOOR)
-            t = T / n
-            V = V0[:, None] + G[:, None] * s_[None, :]
-            vt = np.sum(V * t, axis=0)
-            Vn = V - vt * t
-            f = cn * np.sqrt(np.sum(Vn * Vn, axis=0)) * Vn + ct * np.abs(vt) * vt * t
-            f[2] += w
-            return np.vstack((-f, (1.0 / n + iEA) * T))
-
-        def bc(ya, yb):
-            return np.concatenate((ya[3:6], yb[3:6] - D))
-
-        try:
-            with np.errstate(all="ignore"):
-                sol = solve_bvp(fun, bc, s_nodes, y0, tol=COLLOCATION_TOLERANCE, max_nodes=COLLOCATION_MAX_NODES)
-        except (ValueError, np.linalg.LinAlgError):
-            return None
-        if not sol.success or not np.all(np.isfinite(sol.y[:, 0])):
-            return None
-        return tuple(float(v) for v in sol.y[0:3, 0])
-
     def _initial_guess(self, prob, reproducer):
         """T(0) of the catenary under the load the current would exert on the straight chord."""
         D = np.array(prob.D)
@@ -1330,11 +1298,10 @@ class CableSolver:
         and more along the cable), so the orientation is chosen by the size of the shooting
         Jacobian at the initial guesses. Warm: Newton/Broyden from the first-order prediction in
         the last solve's orientation; if that fails, continuation from the last solution to this
-        problem; then collocation of the whole profile from the last solution, polished by shooting
-        in either orientation (_from_collocation). Cold: Newton from the catenary guess in each
-        orientation (best first), then continuation in the water velocity from the exact no-current
-        catenary, in each orientation, then collocation from the catenary guess. Each of the three
-        stages (warm, cold, last collocation) has its own budget of max_integrations.
+        problem; then multiple shooting from the last solution's profile (a warm start that was itself
+        multiple shooting continues on its segments first). Cold: Newton from the catenary guess in
+        each orientation (best first), then multiple shooting (_multiple_shooting). Each stage has its
+        own budget of max_integrations (a multiple-shooting sweep over all segments counts as one).
         """
         warm = self._warm
         failure = None
@@ -1377,23 +1344,9 @@ class CableSolver:
         try:
             return self._multiple_shooting(prob, top_v, end_v, reproducer)
         except CableConvergenceError as exc:
-            failure = exc
-        self._budget = int(self.settings.max_integrations)
-        for _, flip in candidates:
-            oriented = self._oriented(prob, flip)
-            try:
-                result = self._continuation(oriented, reproducer)
-            except CableConvergenceError as exc:
-                failure = exc
-                continue
-            return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
-        # collocation from the catenary guess: also where the last solution's branch has ended (a fold, past
-        # which the quasi-static solution jumps to another branch)
-        self._budget = int(self.settings.max_integrations)
-        try:
-            return self._from_collocation(prob, self._initial_guess(prob, reproducer), top_v, end_v, reproducer)
-        except CableConvergenceError as exc:
-            raise CableConvergenceError(f"{failure} (then collocation of the whole profile: {exc})") from None
+            if failure is None:
+                raise
+            raise CableConvergenceError(f"{exc} (after the warm start failed: {failure})") from None
 
     def _warm_profile(self, warm):
         """M -> the start tensions of M segments along the last solution (from the top), for multiple shooting."""
@@ -1412,28 +1365,6 @@ class CableSolver:
         if warm["flip"]:   # integrated from the vehicle end: T_phys(s) = -T(L - s)
             s, T = 1.0 - s[::-1], -T[::-1]
         return lambda M: np.array([np.interp(np.arange(M) / M, s, T[:, k]) for k in range(3)]).T
-
-    def _from_collocation(self, prob, start, top_v, end_v, reproducer):
-        """The solution polished by shooting (either orientation) from the collocation profile that
-        starts from T(0) = ``start`` (the unoriented problem); CableConvergenceError if neither works."""
-        T0 = self._collocation_guess(prob, start, reproducer)
-        if T0 is None:
-            raise CableConvergenceError("no collocation solution")
-        record = []
-        try:
-            _integrate_python(prob, *T0, record)   # its far-end tension starts the other orientation
-        except _StepLimit:
-            record = [(prob.L, -T0[0], -T0[1], -T0[2])]
-        failure = None
-        for flip, guess in ((False, T0), (True, _scale(-1.0, record[-1][1:4]))):
-            oriented = self._oriented(prob, flip)
-            try:
-                result = self._newton(oriented, guess, None, reproducer, approach_iterations=COLD_DIRECT_ITERATIONS)
-            except CableConvergenceError as exc:
-                failure = exc
-                continue
-            return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
-        raise failure
 
     # -- multiple shooting ------------------------------------------------------------------
     @staticmethod
@@ -1510,16 +1441,18 @@ class CableSolver:
         correction applied and verified. Returns (X, out, J, iterations); CableConvergenceError if not."""
         st = self.settings
         M = len(segments)
-        scale = max(float(np.abs(X).max()), abs(prob.w) * prob.L)
+        scale = max(float(np.abs(X).max()), abs(prob.w) * prob.L, TENSION_FLOOR)
         weights = np.ones(3 * M)
         weights[:3 * (M - 1)] = (prob.L / M) / scale     # a tension misfit as the miss it causes
         out = self._ms_sweep(segments, X, reproducer)
         R = self._ms_residual(prob, X, out)
         merit = float(np.linalg.norm(R * weights))
         fresh = J is None
+        central = False   # forward differences, central ones once they gave no descent
         for it in range(1, int(st.max_iterations) + 1):
             if J is None:
-                J = self._ms_jacobian(segments, X, out, FD_RELATIVE_STEP, reproducer)[0]
+                J = self._ms_jacobian(segments, X, out, STIFFNESS_FD_RELATIVE_STEP if central else FD_RELATIVE_STEP,
+                                      reproducer, central=central)[0]
                 fresh = True
             try:
                 step = -np.linalg.solve(J, R).reshape(M, 3)
@@ -1551,8 +1484,11 @@ class CableSolver:
                     break
                 alpha *= 0.5
             else:
-                if not fresh:
-                    J = None  # a stale Jacobian: take a fresh one and try again
+                if not fresh or not central:
+                    # a stale Jacobian, or forward differences across the kinks of the discrete map (a fold
+                    # takes many short steps): take a fresh one, central at the second attempt, and try again
+                    central = fresh
+                    J = None
                     continue
                 if miss <= st.position_tolerance and size <= STALL_FORCE_FRACTION * scale:
                     return X, out, J, it - 1  # the noise floor of the discrete map
@@ -1573,7 +1509,7 @@ class CableSolver:
         from scipy.optimize import root
 
         M = len(segments)
-        scale = max(float(np.abs(X0).max()), abs(prob.w) * prob.L)
+        scale = max(float(np.abs(X0).max()), abs(prob.w) * prob.L, TENSION_FLOOR)
         weights = np.ones(3 * M)
         weights[:3 * (M - 1)] = (prob.L / M) / scale
         penalty = np.full(3 * M, MULTIPLE_SHOOTING_PENALTY * prob.L)
@@ -1590,11 +1526,9 @@ class CableSolver:
         jacobians = [0]
 
         def jac(x):
-            jacobians[0] += 1   # a Jacobian per iteration of the hybrid method: max_iterations bounds them
-            if jacobians[0] > self.settings.max_iterations:
-                raise CableConvergenceError(
-                    f"multiple shooting did not converge in max_iterations = {self.settings.max_iterations} "
-                    f"iterations of the hybrid method; reproduce with: {reproducer}")
+            jacobians[0] += 1   # a Jacobian per iteration of the hybrid method
+            if jacobians[0] > limit:
+                raise _HybridLimit
             X = x.reshape(M, 3)
             try:
                 out = self._ms_sweep(segments, X, reproducer)
@@ -1604,9 +1538,15 @@ class CableSolver:
                     raise
                 return np.eye(3 * M)
 
-        with np.errstate(all="ignore"):
-            sol = root(fun, X0.ravel(), jac=jac, method="hybr",
-                       options={"xtol": MULTIPLE_SHOOTING_XTOL, "maxfev": MULTIPLE_SHOOTING_MAX_EVALUATIONS})
+        # each start gets MULTIPLE_SHOOTING_ITERATIONS iterations (a converging one takes 5-20), and none more
+        # than max_iterations
+        limit = min(MULTIPLE_SHOOTING_ITERATIONS, int(self.settings.max_iterations))
+        try:
+            with np.errstate(all="ignore"):
+                sol = root(fun, X0.ravel(), jac=jac, method="hybr",
+                           options={"xtol": MULTIPLE_SHOOTING_XTOL, "maxfev": MULTIPLE_SHOOTING_MAX_EVALUATIONS})
+        except _HybridLimit:
+            return None
         X = sol.x.reshape(M, 3)
         if not np.all(np.isfinite(X)):
             return None
@@ -1645,7 +1585,8 @@ class CableSolver:
         loads = [_add((0.0, 0.0, prob.w), _scale(prob.cn * speed, V_mid)), (0.0, 0.0, prob.w)]
         starts = list(profiles) + [lambda M, F=F: self._ms_start(prob, M, F) for F in loads]
         failure = "no start profile"
-        for M in MULTIPLE_SHOOTING_SEGMENTS:
+        for M in MULTIPLE_SHOOTING_SEGMENTS:   # each segment count, and the continuation, has its own budget
+            self._budget = int(self.settings.max_integrations)
             segments = self._segments(prob, M)
             for start in starts:
                 X0 = start(M)
@@ -1670,7 +1611,65 @@ class CableSolver:
                     failure = str(exc)
                     continue
                 return self._finish_ms(prob, segments, X, out, hybrid_iterations + it, top_v, end_v, reproducer)
-        raise CableConvergenceError(f"multiple shooting failed ({failure}); reproduce with: {reproducer}")
+        self._budget = int(self.settings.max_integrations)
+        try:
+            X, out, it = self._ms_span_continuation(prob, loads[0], reproducer)
+        except CableConvergenceError as exc:
+            if self._budget is not None and self._budget < 0:
+                raise
+            raise CableConvergenceError(f"multiple shooting failed ({failure}; then continuation from a wider "
+                                        f"span: {exc}); reproduce with: {reproducer}") from None
+        M = MULTIPLE_SHOOTING_SEGMENTS[1]
+        return self._finish_ms(prob, self._segments(prob, M), X, out, it, top_v, end_v, reproducer)
+
+    def _ms_span_continuation(self, prob, load, reproducer):
+        """Multiple shooting with the ends first moved apart, across the current, then brought back.
+
+        Ends (nearly) together in a current make a hairpin whose plane only the small span and the weight
+        fix: no start profile is close enough for the hybrid method. With the ends MULTIPLE_SHOOTING_WIDENING
+        L apart across the current the hairpin is well defined; the span then follows the straight path to
+        the true one (Newton from the last stage's solution moved by its first-order prediction, the step
+        halved on failure). Returns (X, out, iterations) on MULTIPLE_SHOOTING_SEGMENTS[1] segments."""
+        M = MULTIPLE_SHOOTING_SEGMENTS[1]
+        D = np.array(prob.D)
+        V = np.array(_add_scaled(prob.V, 0.5 * prob.L, prob.G))
+        across = np.cross(V, (0.0, 0.0, 1.0)) if np.linalg.norm(V[:2]) > 0.0 else np.array([1.0, 0.0, 0.0])
+        across /= np.linalg.norm(across)
+        if float(D @ across) < 0.0:
+            across = -across
+        wide = D + MULTIPLE_SHOOTING_WIDENING * prob.L * across
+
+        def stage(mu):
+            return prob.replaced(D=tuple((wide + mu * (D - wide)).tolist()))
+
+        first = stage(0.0)
+        segments = self._segments(first, M)
+        X0 = self._ms_start(first, M, load)   # the catenary across the current (see _multiple_shooting)
+        if X0 is None:
+            raise CableConvergenceError("no start profile for the widened span")
+        found = self._ms_global(first, segments, X0, reproducer)
+        if found is None:
+            raise CableConvergenceError("the hybrid method did not converge on the widened span")
+        X, out, J, total = self._ms_converge(first, segments, found[0], reproducer)
+        E = np.zeros((3 * M, 3))
+        E[3 * M - 3:] = np.eye(3)
+        mu, dmu = 0.0, CONTINUATION_FIRST_STEP
+        while mu < 1.0:
+            trial = min(1.0, mu + dmu)
+            target = stage(trial)
+            predicted = X + (np.linalg.solve(J, E) @ ((trial - mu) * (D - wide))).reshape(M, 3)
+            try:
+                Xn, outn, Jn, it = self._ms_converge(target, self._segments(target, M), predicted, reproducer)
+            except CableConvergenceError:
+                if self._budget is not None and self._budget < 0:
+                    raise
+                dmu *= 0.5
+                if dmu < WARM_CONTINUATION_MIN_STEP:
+                    raise
+                continue
+            X, out, J, mu, total = Xn, outn, Jn, trial, total + it
+            dmu = min(2.0 * dmu, 1.0)
+        return X, out, total
 
     def _warm_multiple_shooting(self, prob, top_v, end_v, reproducer):
         """Newton on the last solve's segments from its start tensions moved by the first-order prediction."""
@@ -1690,7 +1689,7 @@ class CableSolver:
         single shooting from the top is well conditioned there (the sensitivity of its miss, assembled from
         the segments' Jacobians, below MULTIPLE_SHOOTING_HANDBACK), the next solve starts single shooting."""
         M = X.shape[0]
-        scale = max(float(np.abs(X).max()), abs(prob.w) * prob.L)
+        scale = max(float(np.abs(X).max()), abs(prob.w) * prob.L, TENSION_FLOOR)
         E = np.zeros((3 * M, 3))
         E[3 * M - 3:] = np.eye(3)   # the residual's derivative in the far end D is -E
         cache = {}
@@ -1795,14 +1794,6 @@ class CableSolver:
         scale = max(_norm(T0), abs(prob.w) * prob.L)
         value = _frobenius(Jr) * scale / prob.L
         return value if math.isfinite(value) else math.inf
-
-    def _continuation(self, prob, reproducer):
-        """Solve with the water velocity scaled by lam = 0 -> 1, from the exact no-current catenary."""
-        V, G = prob.V, prob.G
-        T0 = tuple(_catenary_T0(np.array(prob.D), np.array([0.0, 0.0, prob.w]), prob.L, prob.iEA,
-                                reproducer).tolist())
-        return self._follow(lambda lam: prob.replaced(V=_scale(lam, V), G=_scale(lam, G)), T0, None,
-                            CONTINUATION_MIN_STEP, reproducer)
 
     def _warm_continuation(self, prob, flip, reproducer):
         """Solve ``prob`` (in orientation ``flip``) by following the last solution along the straight
