@@ -515,29 +515,13 @@ def test_fine_steps_resolve_a_sharp_bottom(end, current, length, w, EA):
 
 
 # --- property test over the admissible domain ------------------------------------------------
-#: The part of the domain excluded from the property test (the known gap, cable.py "Known gap"):
-#: cables that fold in the current. With a current whose normal drag on a length across it,
-#: c_n |V|^2, is at least FOLD_DRAG_TO_WEIGHT times the wet weight w:
-#:   - slack spans, span/L below FOLD_SPAN_FRACTION (the drag folds the slack into hairpins), and
-#:   - spans up to ALONG_SPAN_FRACTION with the current within ALONG_SPAN_ANGLE of the span line
-#:     (the slack streams into a downstream hairpin);
-#: and in any current the ends (nearly) together, span/L below TOGETHER_SPAN_FRACTION (the cable
-#: hangs doubled, folded at its bottom). There a solve can end in CableConvergenceError.
-#: Measured without exclusion (this test's distribution, speeds to 2 m/s; cable.py with the continuation
-#: and collocation fallbacks of commit dbfd4b2):
-#:   - 2643 uniform cases with current: 134 failures, all with span/L < 0.41 and c_n |V|^2 >= 0.33 w
-#:     (some at 0.15 m/s already for span/L < 0.1); none with span/L >= 0.5 in ~1400 cases of any
-#:     direction of the current;
-#:   - 3475 cases with span/L in [0.5, 0.95], the current within 50 deg of the span line and
-#:     c_n |V|^2 >= w: 8 failures (0.2 %), span/L <= 0.81, angle <= 37.2 deg, c_n |V|^2 >= 1.9 w;
-#:   - 1500 cases with span/L in [0, 0.06] and c_n |V|^2 < 0.3 w: 12 failures, all span/L < 0.0032.
-#: The failures are sparse near the boundaries (0.2 % of the along-span band), so the thresholds hold a
-#: margin: ALONG_SPAN_ANGLE 50 deg against 37 deg, ALONG_SPAN_FRACTION 0.9 against 0.81,
-#: TOGETHER_SPAN_FRACTION 0.02 against 0.0032. Hypothesis, 2000 examples of this test: no failure.
-FOLD_DRAG_TO_WEIGHT = 0.3
-FOLD_SPAN_FRACTION = 0.5
-ALONG_SPAN_FRACTION = 0.9
-ALONG_SPAN_ANGLE = 50.0   # [deg]
+#: The part of the domain excluded from the property test (the known gap, cable.py "Known gaps"): in a
+#: current, ends (nearly) together, span/L below TOGETHER_SPAN_FRACTION (a hairpin whose plane only the tiny
+#: span and the weight fix). There a solve can still end in CableConvergenceError. Measured without any
+#: exclusion (this test's distribution, speeds to 2 m/s, /tmp scans of 600 + 1500 cases, cable.py with
+#: multiple shooting): 4 failures in 2100, all with span/L < 0.0067; the old exclusion (slack spans and spans
+#: along the current with drag >= 0.3 w, 788 of the 2100) is solved everywhere else. Before multiple
+#: shooting the same distribution failed in 134 of 2643 uniform cases (all span/L < 0.41).
 TOGETHER_SPAN_FRACTION = 0.02
 #: The fastest current of the domain [m/s] (the strongest of CURRENT_CASES).
 MAX_CURRENT_SPEED = 2.0
@@ -556,19 +540,9 @@ PROPERTY_EQUILIBRIUM_TOLERANCE = 1e-4
 finite = dict(allow_nan=False, allow_infinity=False)
 
 
-def folds_in_the_current(params, frac, end, current):
-    """The property test's exclusion (FOLD_DRAG_TO_WEIGHT, FOLD_SPAN_FRACTION, ALONG_SPAN_FRACTION,
-    ALONG_SPAN_ANGLE, TOGETHER_SPAN_FRACTION); frac = span/L, end the span [m], current [m/s]."""
-    if not np.any(current):   # as the solver decides (a current of 1e-300 m/s is a current: shooting)
-        return False
-    if frac < TOGETHER_SPAN_FRACTION:
-        return True
-    speed = float(np.linalg.norm(current))
-    cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
-    if cn * speed ** 2 < FOLD_DRAG_TO_WEIGHT * params.wet_weight:
-        return False
-    along = abs(float(end @ current)) >= math.cos(math.radians(ALONG_SPAN_ANGLE)) * float(np.linalg.norm(end)) * speed
-    return frac < FOLD_SPAN_FRACTION or (frac < ALONG_SPAN_FRACTION and along)
+def ends_together_in_a_current(frac, current):
+    """The property test's exclusion (TOGETHER_SPAN_FRACTION); frac = span/L, current [m/s]."""
+    return bool(np.any(current)) and frac < TOGETHER_SPAN_FRACTION   # as the solver decides: 1e-300 m/s is a current
 
 
 @hsettings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
@@ -590,12 +564,13 @@ def test_property_converges_or_infeasible_exactly_when_no_solution(length, frac,
                                                                     EA, speed, caz, cel):
     """Converges (small residual, finite forces, the equilibrium of cable_equilibrium) or raises
     InfeasibleCableError exactly when EA = 0 and L <= span (1 + INEXTENSIBLE_TAUT_MARGIN), the
-    documented no-solution set, everywhere but folds_in_the_current."""
+    documented no-solution set, everywhere but ends_together_in_a_current (folded and slack cables
+    included: multiple shooting)."""
     params = CableParams(length=length, wet_weight=w, EA=0.0 if inextensible else EA)
     span = frac * length
     end = span * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     current = speed * np.array([math.cos(cel) * math.cos(caz), math.cos(cel) * math.sin(caz), math.sin(cel)])
-    assume(not folds_in_the_current(params, frac, end, current))
+    assume(not ends_together_in_a_current(frac, current))
     infeasible = inextensible and length <= float(np.linalg.norm(end)) * (1 + INEXTENSIBLE_TAUT_MARGIN)
     solver = CableSolver(params)
     if infeasible:

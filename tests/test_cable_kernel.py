@@ -219,6 +219,7 @@ SOLVE_CASES = [
     ((30.0, 0.0, 40.0), (0.2, -0.1, 0.0), 0.0),
     ((47.0, 0.0, 36.0), (0.5, 0.5, 0.0), 1.0e5),
     ((10.0, -5.0, 30.0), (-0.4, 0.2, -0.1), 0.0),
+    ((0.0, 0.0, 2.0), (0.8, 0.0, 0.0), 1.0e5),   # folded: multiple shooting, cold and warm
 ]
 
 
@@ -226,7 +227,7 @@ def _solution_bits(sol, with_derived):
     out = [_bits(sol.end_force), _bits(sol.top_force), _bits(sol.end_tension), _bits(sol.top_tension),
            _bits(sol.residual), sol.iterations, sol.method, _bits(sol.total_drag)]
     if with_derived:
-        out += [_bits(sol.stiffness), _bits(sol.shape(17)), _bits(sol.tension_profile(9))]
+        out += [_bits(sol.stiffness), _bits(sol.shape(17)), _bits(sol.tension_profile(9)), _bits(sol.error_estimate)]
     return out
 
 

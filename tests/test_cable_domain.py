@@ -1,0 +1,114 @@
+"""The cable solver over the configurations a diving ROV meets, against checks that are not the solver.
+
+benchmarks/bench_cable_domain.py runs 1,000 configurations of tests/cable_domain.py's regimes and prints
+the figures; this file asserts on a sample of each regime, on the error estimate against an independent
+reference, and on multiple shooting (the fallback for folded cables): its equilibrium computed from the
+shape alone, its stiffness against differences of whole solves, its warm solves along a dive.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cable_domain import REGIMES, sample
+from cable_equilibrium import equilibrium_residuals
+from relative_drag_reference import reference_relative
+from tethersim.cable import CableParams, CableSolver, SolverSettings
+
+TOP = (0.0, 0.0, 0.0)
+#: Configurations per regime in the default test run (the benchmark runs 200).
+SAMPLE = 12
+#: Independent equilibrium of a solution, computed from its shape (tests/cable_equilibrium.py), relative
+#: to the force scale: the solver's discretisation at the default steps (at most 4.3e-6 on these
+#: samples where the tension minimum is wider than RESOLVED_BEND_LENGTH) and the quadrature's error.
+EQUILIBRIUM_TOLERANCE = 1e-4
+RESOLVED_BEND_LENGTH = 0.5
+
+
+def _bend_length(sol, params, current, profile):
+    cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
+    ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
+    return profile["min_tension"] / (abs(params.wet_weight) + (cn + ct) * float(np.dot(current, current)))
+
+
+@pytest.mark.parametrize("regime", REGIMES)
+def test_every_regime_solves_to_an_independent_equilibrium(regime):
+    """Every sampled configuration converges (finite forces, miss within the tolerance) and, where its
+    tension minimum is resolved by the steps, the equilibrium integrated along its shape closes."""
+    rng = np.random.default_rng([REGIMES.index(regime), 7])
+    methods = set()
+    for index in range(SAMPLE):
+        params, end, current = sample(regime, rng, index)
+        sol = CableSolver(params).solve(TOP, end, current)
+        methods.add(sol.method)
+        assert np.all(np.isfinite(sol.end_force)) and np.all(np.isfinite(sol.top_force)), (end, current)
+        assert sol.residual <= SolverSettings().position_tolerance
+        residuals, quadrature, profile = equilibrium_residuals(sol, params, current)
+        if _bend_length(sol, params, current, profile) >= RESOLVED_BEND_LENGTH:
+            assert max(residuals.values()) <= EQUILIBRIUM_TOLERANCE, (regime, index, sol.method, residuals)
+    if regime == "short":
+        assert "multiple shooting" in methods   # the fallback is what this regime exercises
+
+
+#: (end [m], current [m/s], wet weight [N/m]): ordinary, strong and 3-D currents, slack and folded cables
+#: (the vehicle 2 m below the top in 0.5 m/s, a hairpin streamed along the span).
+ESTIMATE_CASES = [
+    ((20.0, 0.0, 40.0), (0.3, 0.0, 0.0), -0.034),
+    ((40.0, 30.0, 10.0), (1.0, 0.5, 0.2), 0.10),
+    ((0.0, 10.0, 50.0), (0.0, 0.3, 0.3), -0.034),
+    ((35.0, 9.0, 25.0), (0.4, 0.0, 0.0), 0.10),
+    ((5.0, 3.0, 10.0), (0.0, 0.9, 0.0), -0.034),
+    ((0.0, 0.0, 2.0), (0.5, 0.0, 0.0), -0.034),
+]
+
+
+@pytest.mark.parametrize("end, current, w", ESTIMATE_CASES)
+def test_error_estimate_tracks_the_error_against_an_independent_reference(end, current, w):
+    """error_estimate (Richardson from the solver's own equations at half the steps) against the true
+    error, measured with tests/relative_drag_reference.py (DOP853 at rtol 1e-12 + root finding, own
+    accuracy about 1e-12 of the force). Measured ratios estimate/error: 0.94-1.00."""
+    params = CableParams(wet_weight=w, relative_drag=0)
+    sol = CableSolver(params).solve(TOP, end, current)
+    ref_end, ref_top = reference_relative(params, TOP, end, current, T0_guess=np.array(sol.top_force))
+    error = max(np.linalg.norm(sol.end_force - ref_end), np.linalg.norm(sol.top_force - ref_top))
+    assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (sol.method, sol.error_estimate, error)
+
+
+def test_multiple_shooting_stiffness_matches_differences_of_whole_solves():
+    """The stiffness of a folded cable (multiple shooting) against central differences of cold solves."""
+    end, current = np.array([0.0, 0.0, 2.0]), (0.8, 0.0, 0.0)
+    sol = CableSolver().solve(TOP, end, current)
+    assert sol.method == "multiple shooting"
+    K = np.empty((3, 3))
+    step = 1e-4
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = step
+        plus = CableSolver().solve(TOP, end + e, current)
+        minus = CableSolver().solve(TOP, end - e, current)
+        assert plus.method == minus.method == "multiple shooting"
+        K[:, j] = (plus.end_force - minus.end_force) / (2 * step)
+    assert np.abs(sol.stiffness - K).max() <= 1e-4 * np.abs(K).max(), (sol.stiffness, K)
+
+
+def test_warm_solves_follow_a_dive_from_the_folded_start():
+    """The vehicle dives from 2 m below the top to 40 m in 0.8 m/s, 0.2 m per solve, with the end drifting
+    downstream: every warm solve converges, agrees with a cold solve of the same point within a few error
+    estimates (another segmentation or single shooting: another discrete map), and once single shooting is
+    well conditioned the solves are single shooting again."""
+    current = (0.8, 0.0, 0.0)
+    warm = CableSolver()
+    methods = []
+    for k in range(190):
+        end = (0.1 * k, 0.0, 2.0 + 0.2 * k)
+        sol = warm.solve(TOP, end, current)
+        methods.append(sol.method)
+        if k % 19 == 0:
+            cold = CableSolver().solve(TOP, end, current)
+            gap = max(np.linalg.norm(sol.end_force - cold.end_force), np.linalg.norm(sol.top_force - cold.top_force))
+            assert gap <= 5.0 * max(sol.error_estimate, cold.error_estimate) + 1e-9, (k, sol.method, cold.method, gap)
+    assert methods[0] == "multiple shooting" and methods[-1] == "shooting"
+    assert methods.count("multiple shooting") < 190
