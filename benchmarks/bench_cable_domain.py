@@ -1,0 +1,108 @@
+"""The cable solver over the configurations a diving ROV meets: convergence, cost and accuracy by regime.
+
+    python benchmarks/bench_cable_domain.py [--per-regime N] [--reference K] [--seed S]
+
+For each regime of tests/cable_domain.py (ordinary, short span in a strong current, slack along the
+current, near-vertical, near-taut; half the default buoyant tether, half a sinking one, some
+inextensible) it solves N random configurations cold (default 200, so 1,000 in all), then each converged
+one warm after a 1 cm move of the vehicle end, and prints:
+
+  - the convergence rate and the failures (the end, the current and the error's first words);
+  - how many solutions needed multiple shooting (the fallback for folded cables);
+  - the median and worst cold and warm solve times [ms] (C kernel when built, see KERNEL);
+  - on K configurations per regime (default 8): the force error against the independent reference
+    tests/relative_drag_reference.py (DOP853 at rtol 1e-12 + root finding, started from the solver's
+    force; own accuracy about 1e-12), relative to max(|T|, |w| L), and the ratio of the solver's
+    error_estimate to that error. A reference that does not converge is counted, not hidden.
+
+The default test run asserts on a sample of the same regimes (tests/test_cable_domain.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))          # the regimes and the reference live with the tests
+
+from cable_domain import REGIMES, sample  # noqa: E402
+from relative_drag_reference import reference_relative  # noqa: E402
+from tethersim.cable import KERNEL_STATUS, CableError, CableSolver  # noqa: E402
+
+TOP = (0.0, 0.0, 0.0)
+MOVE = np.array([0.01, 0.0, 0.0])    # [m] the warm solve's move of the vehicle end
+
+
+def run_regime(regime, n, n_reference, seed):
+    rng = np.random.default_rng([REGIMES.index(regime), seed])
+    cold, warm, failures, fallback, errors, ratios, reference_failures = [], [], [], 0, [], [], 0
+    for index in range(n):
+        params, end, current = sample(regime, rng, index)
+        solver = CableSolver(params)
+        t = time.perf_counter()
+        try:
+            sol = solver.solve(TOP, end, current)
+        except CableError as exc:
+            failures.append((end, current, str(exc)[:70]))
+            continue
+        cold.append(time.perf_counter() - t)
+        fallback += sol.method == "multiple shooting"
+        t = time.perf_counter()
+        try:
+            solver.solve(TOP, np.array(end) + MOVE, current)
+            warm.append(time.perf_counter() - t)
+        except CableError as exc:
+            failures.append((tuple(np.array(end) + MOVE), current, "warm: " + str(exc)[:64]))
+        if index < n_reference:
+            try:
+                ref_end, ref_top = reference_relative(params, TOP, end, current, T0_guess=np.array(sol.top_force))
+            except Exception:   # noqa: BLE001 - the reference's own failure is a figure of this benchmark
+                reference_failures += 1
+                continue
+            scale = max(sol.top_tension, sol.end_tension, abs(params.wet_weight) * params.length)
+            error = max(np.linalg.norm(sol.end_force - ref_end), np.linalg.norm(sol.top_force - ref_top))
+            errors.append(error / scale)
+            if error > 0.0:
+                ratios.append(sol.error_estimate / error)
+    return {"n": n, "cold": cold, "warm": warm, "failures": failures, "fallback": fallback, "errors": errors,
+            "ratios": ratios, "reference_failures": reference_failures}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--per-regime", type=int, default=200)
+    parser.add_argument("--reference", type=int, default=8, help="configurations per regime checked against the reference")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args(argv)
+    print(f"cable kernel: {KERNEL_STATUS}")
+    print(f"{args.per_regime} configurations per regime, seed {args.seed}; times in ms")
+    header = (f"{'regime':10s} {'converged':>11s} {'multiple':>8s} {'cold med':>8s} {'cold max':>8s} "
+              f"{'warm med':>8s} {'warm max':>8s} {'ref n':>5s} {'err max':>8s} {'est/err':>11s}")
+    print(header)
+    total, converged, all_failures = 0, 0, []
+    for regime in REGIMES:
+        r = run_regime(regime, args.per_regime, args.reference, args.seed)
+        ok = r["n"] - sum(1 for f in r["failures"] if not f[2].startswith("warm"))
+        total += r["n"]
+        converged += ok
+        all_failures += [(regime, *f) for f in r["failures"]]
+        ms = lambda v, f: f"{1e3 * f(v):8.2f}" if v else f"{'-':>8s}"  # noqa: E731
+        ratio = f"{min(r['ratios']):.2f}-{max(r['ratios']):.2f}" if r["ratios"] else "-"
+        err = f"{max(r['errors']):8.1e}" if r["errors"] else f"{'-':>8s}"
+        print(f"{regime:10s} {ok:5d}/{r['n']:<5d} {r['fallback']:8d} {ms(r['cold'], statistics.median)} "
+              f"{ms(r['cold'], max)} {ms(r['warm'], statistics.median)} {ms(r['warm'], max)} "
+              f"{len(r['errors']):5d} {err} {ratio:>11s}"
+              + (f"  ({r['reference_failures']} reference failures)" if r["reference_failures"] else ""))
+    print(f"all: {converged}/{total} converged ({100.0 * converged / total:.1f} %)")
+    for regime, end, current, text in all_failures:
+        print(f"  failed [{regime}] end {np.round(end, 4).tolist()} current {np.round(current, 3).tolist()}: {text}")
+
+
+if __name__ == "__main__":
+    main()
