@@ -509,6 +509,17 @@ def test_default_steps_resolve_a_sharp_bottom(end, current, length, w, EA):
 
 
 @pytest.mark.parametrize("end,current,length,w,EA", SHARP_BOTTOM_CASES)
+def test_error_estimate_shows_the_sharp_bottom_gap(end, current, length, w, EA):
+    """Where the default steps do not resolve the bottom, the solution's error_estimate says so: it is the
+    same order as the true error against the reference (measured ratios 0.59, 1.04, 0.87)."""
+    params = CableParams(length=length, wet_weight=w, EA=EA)
+    sol = CableSolver(params).solve(TOP, end, current)
+    ref_end, ref_top = reference_shooting(params, TOP, end, current, sol.top_force)
+    error = max(np.linalg.norm(sol.end_force - ref_end), np.linalg.norm(sol.top_force - ref_top))
+    assert 0.4 * error <= sol.error_estimate <= 2.5 * error
+
+
+@pytest.mark.parametrize("end,current,length,w,EA", SHARP_BOTTOM_CASES)
 def test_fine_steps_resolve_a_sharp_bottom(end, current, length, w, EA):
     """The same cases with FINE steps agree with the reference: the gap is the step rule's."""
     assert _sharp_bottom_error(end, current, length, w, EA, FINE) <= DISCRETISATION_TOLERANCE

@@ -18,9 +18,10 @@ the reference:
     did not have).
 
 Optional variables (OPTIONAL_VARIABLE: the stiffness-aware coupling of design.md section 2, the
-cable's end stiffness and damping and the vehicle's inputs for them, and the top end's velocity) may be
-missing: the candidate then works as before they existed (the force held over a step, a top at rest),
-and `run --replace` drops their connections; each is listed as a note.
+cable's end stiffness and damping and the vehicle's inputs for them, the top end's velocity, and the
+cable's solver_error_estimate, a diagnostic nothing connects) may be missing: the candidate then works
+as before they existed (the force held over a step, a top at rest), and `run --replace` drops their
+connections; each is listed as a note.
 
 Each problem is one line naming the variable, what the reference has and what the candidate has.
 Notes (not failures) list reference parameters the candidate lacks (a parameter file binding them is
@@ -51,7 +52,8 @@ INTERFACE_CAUSALITIES = ("input", "output")
 #: velocities, which only drag relative to the cable's motion uses.
 IGNORABLE_DEPENDENCY = re.compile(r"(end|top)_v[xyz]")
 #: Interface variables a stand-in may lack (see the module docstring).
-OPTIONAL_VARIABLE = re.compile(r"(end|cable)_(stiffness|damping)_[xyz]{2}|(end|cable)_ref_v?[xyz]|top_v[xyz]")
+OPTIONAL_VARIABLE = re.compile(r"(end|cable)_(stiffness|damping)_[xyz]{2}|(end|cable)_ref_v?[xyz]|top_v[xyz]"
+                               r"|solver_error_estimate")
 
 
 def is_optional(name: str) -> bool:
