@@ -32,9 +32,11 @@ itself comes from the host's Python environment (like numpy).
 
 import dataclasses
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
 from pythonfmu import DefaultExperiment
 
 
@@ -100,6 +102,16 @@ OUTPUTS = (
     ("solver_residual", "m", "miss of the vehicle end (0: MoorDyn's coupled point sits at the input)"),
     ("solver_iterations", "1", "MoorDyn internal time steps of the last doStep"),
 )
+#: The cable's shape for viewers (tethersim animate), as UmbilicalCable has it: SHAPE_POINTS points equally
+#: spaced in unstretched arc length from the top (1) to the vehicle end, NED, and the tension there, linearly
+#: interpolated between MoorDyn's nodes (which are equally spaced in unstretched length too); computed only
+#: when read.
+SHAPE_POINTS = 20
+SHAPE_OUTPUTS = tuple(
+    (f"shape_{a}_{i}", "m", f"cable point {i} of {SHAPE_POINTS} (1: top, {SHAPE_POINTS}: vehicle end, equally spaced "
+     f"in unstretched arc length, between MoorDyn's nodes), NED {a}") for i in range(1, SHAPE_POINTS + 1) for a in "xyz"
+) + tuple((f"shape_tension_{i}", "N", f"tension at cable point {i} of {SHAPE_POINTS} (between MoorDyn's nodes)")
+          for i in range(1, SHAPE_POINTS + 1))
 #: The inputs the outputs depend on directly (as UmbilicalCable declares: the force responds at once to
 #: the end position through the stiff end segment; the end velocity only shapes the path in a step).
 FEEDTHROUGH = ("top_x", "top_y", "top_z", "end_x", "end_y", "end_z", "current_x", "current_y", "current_z",
@@ -147,8 +159,9 @@ class LumpedMassCable(support.TethersimSlave):
         for name, unit, text, start in INPUTS:
             self.add_input(name, unit, text, start)
         knowns = list(FEEDTHROUGH) + _CORE_FIELDS
-        for name, unit, text in OUTPUTS:
-            self.add_output(name, unit, text, depends_on=FEEDTHROUGH, initial_depends_on=knowns)
+        for name, unit, text in OUTPUTS + SHAPE_OUTPUTS:
+            self.add_output(name, unit, text, depends_on=FEEDTHROUGH, initial_depends_on=knowns,
+                            lazy="shape" if (name, unit, text) in SHAPE_OUTPUTS else False)
         for name in _CORE_FIELDS:
             if name not in PARAMETERS:
                 raise KeyError(f"no unit known for the lumped-cable parameter {name!r}: add it to LumpedMassCable.py")
@@ -157,6 +170,7 @@ class LumpedMassCable(support.TethersimSlave):
                                integer=unit is None)
         self.add_tension_rating()
         self._output_names = tuple(n for n, _, _ in OUTPUTS)
+        self._shape_names = tuple(n for n, _, _ in SHAPE_OUTPUTS)
 
     def _vector(self, group):
         return self.values(n for n, *_ in group)
@@ -227,7 +241,21 @@ class LumpedMassCable(support.TethersimSlave):
         end_tension, top_tension = float((end @ end) ** 0.5), float((top @ top) ** 0.5)
         self.publish(self._output_names, end.tolist() + top.tolist()
                      + [end_tension, top_tension, 0.0, float(cable.internal_steps)])
+        self.lazy_outputs_stale()
         self.rate_tension(max(end_tension, top_tension), self._params.EA, geometry=("end_x", "end_y", "end_z"))
+
+    def _fill_lazy_outputs(self, group):
+        """The shape (group "shape"): MoorDyn's node positions and tensions resampled at SHAPE_POINTS points."""
+        cable = self._cable
+        if cable is None:
+            self.publish(self._shape_names, [math.nan] * len(self._shape_names))
+            return
+        nodes, tensions = cable.node_positions(), cable.node_tensions()
+        at = [k * (len(nodes) - 1) / (SHAPE_POINTS - 1) for k in range(SHAPE_POINTS)]   # in node indices
+        index = list(range(len(nodes)))
+        points = [[float(np.interp(at_k, index, nodes[:, a])) for a in range(3)] for at_k in at]
+        self.publish(self._shape_names, [c for p in points for c in p]
+                     + [float(np.interp(at_k, index, tensions)) for at_k in at])
 
     def _forward_messages(self):
         cable = self._cable

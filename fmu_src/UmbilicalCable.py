@@ -99,6 +99,17 @@ ERROR_OUTPUTS = (
     ("solver_error_estimate", "N", "estimated discretisation error of the end forces of the last solve (the "
      "larger end; Richardson estimate from a solve at half the steps; 0: closed form)"),
 )
+#: The cable's shape for viewers (tethersim animate): SHAPE_POINTS points equally spaced in unstretched arc
+#: length from the top (point 1) to the vehicle end (point SHAPE_POINTS), NED, and the tension there. A
+#: fixed number (FMI 2 has no variable-size outputs): change it here and rebuild for another. Computed only
+#: when read (about 90 us: the last integration again, recording its steps, then one short integration
+#: per point, in the C kernel).
+SHAPE_POINTS = 20
+SHAPE_OUTPUTS = tuple(
+    (f"shape_{a}_{i}", "m", f"cable point {i} of {SHAPE_POINTS} (1: top, {SHAPE_POINTS}: vehicle end, equally spaced "
+     f"in unstretched arc length), NED {a}") for i in range(1, SHAPE_POINTS + 1) for a in _AXES
+) + tuple((f"shape_tension_{i}", "N", f"tension at cable point {i} of {SHAPE_POINTS}")
+          for i in range(1, SHAPE_POINTS + 1))
 #: The inputs the static solution depends on; the velocities only with relative drag.
 POSITION_INPUTS = ("top_x", "top_y", "top_z", "end_x", "end_y", "end_z", "current_x", "current_y", "current_z",
                    "length")
@@ -159,8 +170,9 @@ class UmbilicalCable(support.TethersimSlave):
         self._setting_fields = _fields(core.SolverSettings)
         knowns = list(SOLVE_INPUTS) + [f.name for f in self._param_fields + self._setting_fields]
         lazy = {**{name: "coupling" for name, _, _ in COUPLING_OUTPUTS},
-                **{name: "error" for name, _, _ in ERROR_OUTPUTS}}
-        for name, unit, text in OUTPUTS + COUPLING_OUTPUTS + REFERENCE_OUTPUTS + ERROR_OUTPUTS:
+                **{name: "error" for name, _, _ in ERROR_OUTPUTS},
+                **{name: "shape" for name, _, _ in SHAPE_OUTPUTS}}
+        for name, unit, text in OUTPUTS + COUPLING_OUTPUTS + REFERENCE_OUTPUTS + ERROR_OUTPUTS + SHAPE_OUTPUTS:
             self.add_output(name, unit, text, depends_on=SOLVE_INPUTS, initial_depends_on=knowns,
                             lazy=lazy.get(name, False))
         defaults = {**dataclasses.asdict(core.CableParams()), **dataclasses.asdict(core.SolverSettings())}
@@ -174,6 +186,7 @@ class UmbilicalCable(support.TethersimSlave):
         self._output_names = tuple(n for n, _, _ in OUTPUTS)
         self._coupling_names = tuple(n for n, _, _ in COUPLING_OUTPUTS)
         self._reference_names = tuple(n for n, _, _ in REFERENCE_OUTPUTS)
+        self._shape_names = tuple(n for n, _, _ in SHAPE_OUTPUTS)
         self._solve_inputs = SOLVE_INPUTS
         self._solution = None
         self._validity_warned = False
@@ -264,6 +277,19 @@ class UmbilicalCable(support.TethersimSlave):
         shooting map, 6 integrations, 12 with relative drag), or its error estimate (group "error"); each
         only when a host reads it."""
         sol = self._solution
+        if group == "shape":
+            names = self._shape_names
+            try:
+                if sol is None:
+                    raise core.CableError("no solution")
+                points, tensions = sol.profile(SHAPE_POINTS)
+                values = points.ravel().tolist() + [math.hypot(*t) for t in tensions.tolist()]
+            except core.CableError as exc:
+                values = [math.nan] * len(names)
+                if sol is not None:
+                    self.log_warning(f"no cable shape for the last solve ({exc}); published as NaN")
+            self.publish(names, values)
+            return
         if group == "error":
             try:
                 value = math.nan if sol is None else sol.error_estimate

@@ -116,16 +116,21 @@ def test_unloadable_kernel_falls_back_to_python(tmp_path):
     assert module.KERNEL is None and "unloadable" in module.KERNEL_STATUS
 
 
-def test_kernel_is_used_only_without_recording(fast, monkeypatch):
-    prob = fast._Problem(fast.CableParams(), fast.SolverSettings(), (20.0, 0.0, 40.0), 60.0, (0.3, 0.0, 0.0))
+def test_kernel_records_the_same_nodes_as_python(fast, reference, monkeypatch):
+    """The kernel runs with and without recording the step nodes (the shape), and records the same bits."""
     calls = []
     python = fast._integrate_python
     monkeypatch.setattr(fast, "_integrate_python", lambda *a: calls.append(a) or python(*a))
-    fast._integrate(prob, 1.0, 0.0, 5.0)
-    assert calls == []
-    record = []
-    fast._integrate(prob, 1.0, 0.0, 5.0, record)
-    assert len(calls) == 1 and len(record) > 2
+    records = []
+    for module in (fast, reference):
+        for G in ((0.0, 0.0, 0.0), (0.01, -0.002, 0.003)):   # uniform and graded water velocity
+            prob = module._Problem(module.CableParams(), module.SolverSettings(), (20.0, 0.0, 40.0), 60.0,
+                                   (0.3, 0.0, 0.0), G)
+            record = []
+            result = module._integrate(prob, 1.0, 0.0, 5.0, record)
+            records.append((_bits(result), [_bits(node) for node in record]))
+    assert calls == [] and len(records[0][1]) > 2
+    assert records[:2] == records[2:]
 
 
 # ---------------------------------------------------------------------------------------------------

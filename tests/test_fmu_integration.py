@@ -61,8 +61,9 @@ CABLE_OUTPUTS = [n for n, (c, _) in CABLE_INTERFACE.items() if c == "output"]
 #: The cable's outputs for stiffness-aware coupling (not in design.md's table; declared after it).
 CABLE_COUPLING_OUTPUTS = ([f"end_{kind}_{i}{j}" for kind in ("stiffness", "damping") for i in "xyz" for j in "xyz"]
                           + [f"end_ref_{a}" for a in ("x", "y", "z", "vx", "vy", "vz")])
-#: ... and the estimated discretisation error of the forces (declared last).
-CABLE_EXTRA_OUTPUTS = ["solver_error_estimate"]
+#: ... then the estimated discretisation error of the forces and the shape (20 points, declared last).
+CABLE_EXTRA_OUTPUTS = (["solver_error_estimate"] + [f"shape_{a}_{i}" for i in range(1, 21) for a in "xyz"]
+                       + [f"shape_tension_{i}" for i in range(1, 21)])
 
 
 # The cores as this test module imported them (above). The session's FMUs are built from these bytes, so

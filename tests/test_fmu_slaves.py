@@ -510,3 +510,27 @@ def test_cable_fmu_solves_a_folded_cable_in_a_strong_current():
         assert all(math.isfinite(v) for v in d.get("end_force_x", "end_force_y", "end_force_z"))
     assert d.get("top_force_x")[0] > 0.0        # the current streams the cable downstream (+x)
     assert not [m for m in d.messages() if m[0] != Fmi2Status.ok]
+
+
+def test_cable_shape_outputs_are_the_cores_profile_and_computed_only_when_read(monkeypatch):
+    """shape_{x,y,z}_<i> and shape_tension_<i> (i = 1 top .. SHAPE_POINTS vehicle end) are the core's profile
+    of the last solution, at points equally spaced in arc length; not computed unless read."""
+    d = Driver("UmbilicalCable")
+    n = d.module.SHAPE_POINTS
+    current = (0.3, 0.0, 0.0)
+    d.init(end_x=20.0, end_z=30.0, current_x=current[0])
+    calls = []
+    original = d.module.core.CableSolution._profile
+    monkeypatch.setattr(d.module.core.CableSolution, "_profile",
+                        lambda sol, k: calls.append(k) or original(sol, k))
+    assert d.slave.do_step(0.0, 0.1) is True
+    d.get("end_force_x", "end_stiffness_xx", "solver_error_estimate")
+    assert calls == []
+    points = d.get(*[f"shape_{a}_{i}" for i in range(1, n + 1) for a in "xyz"])
+    tensions = d.get(*[f"shape_tension_{i}" for i in range(1, n + 1)])
+    assert calls == [n]
+    ref = cable.CableSolver().solve((0, 0, 0), (20.0, 0, 30.0), current)
+    assert points == ref.shape(n).ravel().tolist()
+    assert tensions == [math.hypot(*t) for t in ref.tension_profile(n).tolist()]
+    assert points[:3] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9) and points[-3:] == pytest.approx([20.0, 0.0, 30.0], abs=1e-6)
+    assert tensions[0] == pytest.approx(ref.top_tension) and tensions[-1] == pytest.approx(ref.end_tension)

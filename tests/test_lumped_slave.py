@@ -101,3 +101,25 @@ def test_the_lumped_cable_rates_its_tension_as_the_quasi_static_one_does(slave):
     assert errors and "exceeds its breaking load 30 N" in errors[-1]
     assert "strain" in errors[-1] and k < 200
     assert not slave.do_step(0.05 * (k + 1), 0.05)           # and it refuses to go on
+
+
+def test_shape_outputs_are_moordyns_nodes_resampled_from_top_to_end(slave):
+    """shape_* of the lumped cable: MoorDyn's nodes (equally spaced in unstretched length) resampled at
+    SHAPE_POINTS points; the first is the top, the last the vehicle end, and at rest in still water the shape
+    and tension are the quasi-static cable's (the catenary) to MoorDyn's discretisation."""
+    module = _load()
+    n = module.SHAPE_POINTS
+    vr = _vr(slave)
+    end = (30.0, 0.0, 40.0)
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
+    slave.set_real([vr[k] for k in ("end_x", "end_y", "end_z")], list(end))
+    slave.exit_initialization_mode()
+    assert slave.do_step(0.0, 0.05)
+    points = np.array(slave.get_real([vr[f"shape_{a}_{i}"] for i in range(1, n + 1) for a in "xyz"])).reshape(n, 3)
+    tension = np.array(slave.get_real([vr[f"shape_tension_{i}"] for i in range(1, n + 1)]))
+    assert np.allclose(points[0], (0.0, 0.0, 0.0), atol=1e-6) and np.allclose(points[-1], end, atol=1e-6)
+    ref = cable.CableSolver().solve((0.0, 0.0, 0.0), end)
+    assert np.abs(points - ref.shape(n)).max() <= 0.05                      # 5 cm of a 60 m cable
+    ref_tension = np.linalg.norm(ref.tension_profile(n), axis=1)
+    assert np.abs(tension - ref_tension).max() <= 0.02 * ref_tension.max()

@@ -112,15 +112,15 @@ With relative drag the linear velocity profile streams slack cables into hairpin
 branch ends (the standard surge start past t = 2.9 s). Slack cables with a tension minimum narrower
 than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
 
-Optional compiled kernel: the shooting integration (:func:`_integrate` without recording, which
-is nearly all the time of a solve with current) can run in a C port, ``tethersim/cable_kernel.c``,
+Optional compiled kernel: the shooting integration (:func:`_integrate`, which is nearly all the time
+of a solve with current; with or without recording the step nodes for the shape) can run in a C port, ``tethersim/cable_kernel.c``,
 written operation for operation in the order of the Python code and compiled without FMA
 contraction or fast-math, so its results are bit-identical to the pure-Python path
 (``tests/test_cable_kernel.py`` compares them with ==). It is found only beside this file, as
 ``KERNEL_FILENAME``, loaded by path with ctypes (so two FMUs or builds never share one), and used
 when present, loadable and of this file's ``KERNEL_ABI``, unless the environment variable
-``TETHERSIM_CABLE_KERNEL=0`` is set. Otherwise, and always when the step nodes are recorded (for
-the shape), the pure-Python integrator runs: it is the reference and the fallback. ``KERNEL`` is
+``TETHERSIM_CABLE_KERNEL=0`` is set. Otherwise the pure-Python integrator runs: it is the reference
+and the fallback. ``KERNEL`` is
 the path of the loaded library or None; ``KERNEL_STATUS`` says why. ``python build_fmu.py`` (or
 ``tethersim build``) compiles it beside this file and into the UmbilicalCable FMU's resources/
 (``tethersim/kernelbuild.py``); without a C compiler nothing changes but the speed.
@@ -135,6 +135,7 @@ import copy
 import ctypes
 import math
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -271,7 +272,7 @@ GRADED_STEP_FRACTION = 1.0 / 96.0
 #: version it must report (bumped with every change of _integrate or _constant_load_position, in
 #: cable_kernel.c too), and the environment variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 3
+KERNEL_ABI = 5
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -704,12 +705,20 @@ def _integrate(prob, T0x, T0y, T0z, record=None):
 
     Returns (T(L) x, y, z [N], r(L) - r(0) x, y, z [m], steps). ``record`` (a list) receives
     (s, Tx, Ty, Tz, rx, ry, rz) at the start of every step and at s = L (for the shape).
-    Raises _StepLimit after prob.max_steps steps short of L. Runs the compiled kernel when it is
-    loaded and nothing is recorded, else :func:`_integrate_python`; the results are the same bits.
+    Raises _StepLimit after prob.max_steps steps short of L (what was recorded is then unspecified).
+    Runs the compiled kernel when it is loaded, else :func:`_integrate_python`; the results and the
+    recorded nodes are the same bits.
     """
-    if record is None and _kernel_integrate is not None and prob.max_steps <= KERNEL_MAX_STEPS:
+    if _kernel_integrate is not None and prob.max_steps <= KERNEL_MAX_STEPS:
         out = _KernelOutput()
-        steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out)
+        if record is None:
+            steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out, None)
+        else:
+            nodes = _record_buffer(prob.max_steps)
+            steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out, nodes)
+            if steps >= 0:
+                flat = nodes[:7 * (steps + 1)]
+                record.extend(zip(*[iter(flat)] * 7))
         if steps < 0:
             raise _StepLimit(prob.max_steps, out[6])
         return out[0], out[1], out[2], out[3], out[4], out[5], steps
@@ -837,6 +846,20 @@ def _refined(prob):
                          Ls=0.5 * prob.Ls, max_steps=2 * prob.max_steps)
 
 
+def _recorded_nodes(prob, T0x, T0y, T0z):
+    """The step nodes (s, T x y z, r x y z) of the integration from T(0) as an (n, 7) array (the kernel's
+    buffer copied, or the pure-Python record); raises _StepLimit like _integrate."""
+    if _kernel_integrate is not None and prob.max_steps <= KERNEL_MAX_STEPS:
+        out, buffer = _KernelOutput(), _record_buffer(prob.max_steps)
+        steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out, buffer)
+        if steps < 0:
+            raise _StepLimit(prob.max_steps, out[6])
+        return np.ctypeslib.as_array(buffer)[:7 * (steps + 1)].reshape(-1, 7).copy()
+    record = []
+    _integrate_python(prob, T0x, T0y, T0z, record)
+    return np.array(record, dtype=float)
+
+
 class _HybridLimit(Exception):
     """Internal: the hybrid method of multiple shooting used its iterations from one start."""
 
@@ -853,10 +876,25 @@ class _StepLimit(Exception):
 #: and the output (T(L) x y z, r(L) x y z, s reached).
 _KernelProblem = ctypes.c_double * 15
 _KernelOutput = ctypes.c_double * 7
+_DOUBLE_POINTER = ctypes.POINTER(ctypes.c_double)
+#: The kernel's node buffers, per thread (ctypes releases the GIL during the call: a host such as libcosim
+#: may step two instances at once) and per size.
+_RECORD_BUFFERS = threading.local()
+
+
+def _record_buffer(max_steps):
+    """This thread's node buffer for max_steps steps (7 (max_steps + 1) doubles), allocated once per size."""
+    buffers = getattr(_RECORD_BUFFERS, "by_size", None)
+    if buffers is None:
+        buffers = _RECORD_BUFFERS.by_size = {}
+    buffer = buffers.get(max_steps)
+    if buffer is None:
+        buffer = buffers[max_steps] = (ctypes.c_double * (7 * (max_steps + 1)))()
+    return buffer
 
 
 def _load_kernel(path):
-    """(integrate function or None, status text) for the kernel library at ``path``."""
+    """((integrate, profile) functions or None, status text) for the kernel library at ``path``."""
     if os.environ.get(KERNEL_ENVIRONMENT_VARIABLE) == "0":
         return None, f"disabled by {KERNEL_ENVIRONMENT_VARIABLE}=0"
     if not path.is_file():
@@ -864,20 +902,26 @@ def _load_kernel(path):
     try:
         library = ctypes.CDLL(str(path))  # by path: a library elsewhere can never stand in for it
         abi, integrate = library.tethersim_cable_kernel_abi, library.tethersim_cable_integrate
+        profile = library.tethersim_cable_profile
     except (OSError, AttributeError) as exc:
         return None, f"unloadable ({path}): {exc}"
     abi.argtypes, abi.restype = (), ctypes.c_int
     if abi() != KERNEL_ABI:
         return None, f"ABI {abi()} of {path} differs from this module's KERNEL_ABI {KERNEL_ABI}: rebuild it"
     integrate.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.c_double, ctypes.c_double,
-                          ctypes.c_double, ctypes.POINTER(ctypes.c_double))
+                          ctypes.c_double, ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double))
     integrate.restype = ctypes.c_longlong
-    return integrate, f"loaded from {path}"
+    profile.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.POINTER(ctypes.c_double),
+                        ctypes.c_longlong, ctypes.POINTER(ctypes.c_double), ctypes.c_longlong,
+                        ctypes.POINTER(ctypes.c_double))
+    profile.restype = ctypes.c_longlong
+    return (integrate, profile), f"loaded from {path}"
 
 
-_kernel_integrate, KERNEL_STATUS = _load_kernel(Path(__file__).resolve().with_name(KERNEL_FILENAME))
+_kernel_functions, KERNEL_STATUS = _load_kernel(Path(__file__).resolve().with_name(KERNEL_FILENAME))
+_kernel_integrate, _kernel_profile = _kernel_functions if _kernel_functions is not None else (None, None)
 #: Path of the loaded kernel library, or None when the pure-Python integrator runs (KERNEL_STATUS: why).
-KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_integrate is not None else None
+KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_functions is not None else None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -968,6 +1012,7 @@ class CableSolution:
                              velocity at the converged T(0)) and cached
     shape(n_points)          (n, 3) [m] positions from top to end, equally spaced in s
     tension_profile(n_points) (n, 3) [N] T(s) at the same points
+    profile(n_points)        both at once
     The force vectors are read-only numpy arrays; no attribute can be rebound.
     """
 
@@ -1047,29 +1092,50 @@ class CableSolution:
         L = self._prob.L
         if callable(self._nodes):
             self._nodes = self._nodes()
-        s_nodes = [nd[0] for nd in self._nodes]
+        node_array = self._nodes   # (n, 7): s, T x y z, r x y z
         sx, sy, sz = self._start
         out_r = np.empty((n_points, 3))
         out_T = np.empty((n_points, 3))
-        j = 0
-        for i, s in enumerate(np.linspace(0.0, L, n_points)):
-            while j + 1 < len(s_nodes) - 1 and s_nodes[j + 1] <= s:
-                j += 1
-            s0, Tx, Ty, Tz, rx, ry, rz = self._nodes[j]
-            ds = float(s - s0)
-            if i == n_points - 1:
-                Tx, Ty, Tz, rx, ry, rz = self._nodes[-1][1:]
-            elif ds > 0.0:
-                # the water velocity from this node on (V at s0; the graded step rules keep the whole cable's scale)
-                sub = self._prob.replaced(L=ds, h_max=ds, V=_add_scaled(self._prob.V, s0, self._prob.G),
-                                          Ls=self._prob.Ls)
-                Tx, Ty, Tz, dx, dy, dz, _ = _integrate(sub, Tx, Ty, Tz)
-                rx, ry, rz = rx + dx, ry + dy, rz + dz
-            out_r[i] = (sx + rx, sy + ry, sz + rz)
-            out_T[i] = (Tx, Ty, Tz)
+        prob = self._prob
+        points = np.linspace(0.0, L, n_points)
+        if _kernel_profile is not None and prob.max_steps <= KERNEL_MAX_STEPS:
+            # the same loop in the kernel (tethersim_cable_profile), same bits: a Python loop of 20 kernel calls
+            # cost 150 us, most of a warm solve
+            nodes = np.ascontiguousarray(node_array, dtype=float)
+            values = np.empty((n_points, 6))
+            if _kernel_profile(prob.kernel_problem(), prob.max_steps, nodes.ctypes.data_as(_DOUBLE_POINTER), len(nodes),
+                               np.ascontiguousarray(points).ctypes.data_as(_DOUBLE_POINTER),
+                               n_points, values.ctypes.data_as(_DOUBLE_POINTER)) < 0:
+                raise CableConvergenceError("a piece of the shape exceeded max_steps")
+            out_T, out_r = values[:, 0:3], values[:, 3:6] + np.array([sx, sy, sz])
+        else:
+            Vx0, Vy0, Vz0 = prob.V
+            Gx, Gy, Gz = prob.G
+            node_list = [tuple(node) for node in node_array.tolist()]
+            s_nodes = [node[0] for node in node_list]
+            j = 0
+            for i, s in enumerate(points):
+                while j + 1 < len(s_nodes) - 1 and s_nodes[j + 1] <= s:
+                    j += 1
+                s0, Tx, Ty, Tz, rx, ry, rz = node_list[j]
+                ds = float(s - s0)
+                if i == n_points - 1:
+                    Tx, Ty, Tz, rx, ry, rz = node_list[-1][1:]
+                elif ds > 0.0:
+                    # the water velocity from this node on (V at s0; the graded step rules keep the whole
+                    # cable's scale)
+                    sub = prob.replaced(L=ds, h_max=ds, V=(Vx0 + s0 * Gx, Vy0 + s0 * Gy, Vz0 + s0 * Gz), Ls=prob.Ls)
+                    Tx, Ty, Tz, dx, dy, dz, _ = _integrate(sub, Tx, Ty, Tz)
+                    rx, ry, rz = rx + dx, ry + dy, rz + dz
+                out_r[i] = (sx + rx, sy + ry, sz + rz)
+                out_T[i] = (Tx, Ty, Tz)
         if self._flipped:  # back to top -> end order and the tension direction of that order
             return out_r[::-1].copy(), -out_T[::-1]
         return out_r, out_T
+
+    def profile(self, n_points=50):
+        """(shape, tension_profile) of n_points, in one pass (see those two)."""
+        return self._profile(n_points)
 
     def shape(self, n_points=50):
         """(n_points, 3) [m, NED] cable positions from the top to the vehicle end."""
@@ -1207,7 +1273,7 @@ class CableSolver:
         TL = T0 - F * prob.L
         r = np.array(_constant_load_position(*T0.tolist(), *F.tolist(), prob.L, prob.iEA))
         residual = float(np.linalg.norm(r - prob.D))
-        nodes = [(0.0, *T0.tolist(), 0.0, 0.0, 0.0), (prob.L, *TL.tolist(), *r.tolist())]
+        nodes = np.array([(0.0, *T0.tolist(), 0.0, 0.0, 0.0), (prob.L, *TL.tolist(), *r.tolist())])
 
         def stiffness():
             return -np.linalg.inv(_constant_load_jacobian(T0, F, prob.L, prob.iEA))
@@ -1724,17 +1790,19 @@ class CableSolver:
             return -(A_last @ dX[3 * M - 3:] + dTL)
 
         def nodes():
-            record, s0, r0 = [], 0.0, np.zeros(3)
+            # every segment's step nodes, shifted to its start along s and in space
+            parts, s0, r0 = [], 0.0, np.zeros(3)
             for k, seg in enumerate(segments):
-                part = []
-                _integrate_python(seg, X[k, 0], X[k, 1], X[k, 2], part)
-                record.extend((s0 + n[0], n[1], n[2], n[3], r0[0] + n[4], r0[1] + n[5], r0[2] + n[6])
-                              for n in part[:-1])
+                part = _recorded_nodes(seg, X[k, 0], X[k, 1], X[k, 2])
+                shifted = part[:-1].copy()
+                shifted[:, 0] += s0
+                shifted[:, 4:7] += r0
+                parts.append(shifted)
                 s0 += seg.L
-                r0 = r0 + np.array(part[-1][4:7])
+                r0 = r0 + part[-1, 4:7]
             last = part[-1]
-            record.append((prob.L, last[1], last[2], last[3], r0[0], r0[1], r0[2]))
-            return record
+            parts.append([[prob.L, last[1], last[2], last[3], r0[0], r0[1], r0[2]]])
+            return np.vstack(parts)
 
         if J is None:
             J = central()[0]
@@ -1958,9 +2026,7 @@ class CableSolver:
 
         def nodes():
             # the step nodes of the last evaluation: the same integration again, now recorded
-            record = []
-            _integrate(prob, T0[0], T0[1], T0[2], record)
-            return record
+            return _recorded_nodes(prob, T0[0], T0[1], T0[2])
 
         cache = {}
         # the derivatives are taken at T(0) rounded to LINEARISATION_QUANTUM (a power-of-two grid): two

@@ -1,6 +1,6 @@
 /* Optional compiled kernel of the cable core's shooting integrator (tethersim/cable.py).
  *
- * A C99 port of cable.py's _integrate() without recording (record=None), with the load function
+ * A C99 port of cable.py's _integrate() (the step nodes recorded when asked), with the load function
  * (the water velocity V + s G relative to the cable, taken at each RK4 stage's s when G != 0),
  * the step rule, _constant_load_position() and the TENSION_FLOOR guards, written operation for
  * operation in the order of the Python code, so that its results are BITWISE equal to the
@@ -19,7 +19,7 @@
  */
 #include <math.h>
 
-#define KERNEL_ABI 3
+#define KERNEL_ABI 5
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -106,12 +106,14 @@ __attribute__((visibility("default"))) int tethersim_cable_kernel_abi(void)
     return KERNEL_ABI;
 }
 
-/* Integrate from s = 0 with T(0) = (T0x, T0y, T0z) [N] to s = L (cable.py _integrate, record=None).
+/* Integrate from s = 0 with T(0) = (T0x, T0y, T0z) [N] to s = L (cable.py _integrate).
  * prob: P_COUNT doubles (layout above). out: 7 doubles, T(L) x y z [N], r(L) - r(0) x y z [m], and
- * the s [m] reached. Returns the number of steps, or -1 when max_steps steps did not reach L (then
- * out[6] is the s reached after max_steps steps and out[0..5] are unspecified). */
+ * the s [m] reached. record: NULL, or room for 7 (max_steps + 1) doubles that receive
+ * (s, Tx, Ty, Tz, rx, ry, rz) at the start of every step and at s = L (cable.py's record list).
+ * Returns the number of steps, or -1 when max_steps steps did not reach L (then out[6] is the s
+ * reached after max_steps steps and out[0..5] and record are unspecified). */
 __attribute__((visibility("default"))) long long tethersim_cable_integrate(
-    const double *prob, long long max_steps, double T0x, double T0y, double T0z, double *out)
+    const double *prob, long long max_steps, double T0x, double T0y, double T0z, double *out, double *record)
 {
     const double L = prob[P_L], cn = prob[P_CN], ct = prob[P_CT], iEA = prob[P_IEA];
     const double V0x = prob[P_VX], V0y = prob[P_VY], V0z = prob[P_VZ];
@@ -138,6 +140,16 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     double s = 0.0, rx = 0.0, ry = 0.0, rz = 0.0;
     long long steps = 0;
     for (;;) {
+        if (record) {
+            double *node = record + 7 * steps;
+            node[0] = s;
+            node[1] = Tx;
+            node[2] = Ty;
+            node[3] = Tz;
+            node[4] = rx;
+            node[5] = ry;
+            node[6] = rz;
+        }
         if (graded) {
             ps = pe;
             speed = sqrt(ps.Vx * ps.Vx + ps.Vy * ps.Vy + ps.Vz * ps.Vz);
@@ -220,6 +232,16 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
             return -1;
         }
     }
+    if (record) {
+        double *node = record + 7 * steps;
+        node[0] = L;
+        node[1] = Tx;
+        node[2] = Ty;
+        node[3] = Tz;
+        node[4] = rx;
+        node[5] = ry;
+        node[6] = rz;
+    }
     out[0] = Tx;
     out[1] = Ty;
     out[2] = Tz;
@@ -228,4 +250,60 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     out[5] = rz;
     out[6] = s;
     return steps;
+}
+
+/* The shape at n_points arc lengths s_points (increasing, s_points[n_points - 1] = L) from the step nodes
+ * of an integration (cable.py CableSolution._profile, operation for operation): each point is reached by
+ * one integration of length ds = s - s0 (h_max = ds, the water velocity V + s0 G) from the last node s0
+ * before it; the last point is the last node. nodes: 7 doubles per node as recorded by
+ * tethersim_cable_integrate. out: 6 doubles per point, T x y z [N] and r x y z [m] (relative to the
+ * start). Returns 0, or -1 if a piece exceeded max_steps. */
+__attribute__((visibility("default"))) long long tethersim_cable_profile(
+    const double *prob, long long max_steps, const double *nodes, long long n_nodes, const double *s_points,
+    long long n_points, double *out)
+{
+    double piece_prob[P_COUNT], piece[7];
+    for (int k = 0; k < P_COUNT; k++)
+        piece_prob[k] = prob[k];
+    long long j = 0;
+    for (long long i = 0; i < n_points; i++) {
+        const double s = s_points[i];
+        while (j + 1 < n_nodes - 1 && nodes[7 * (j + 1)] <= s)
+            j += 1;
+        const double *node = nodes + 7 * j;
+        const double s0 = node[0];
+        double Tx = node[1], Ty = node[2], Tz = node[3], rx = node[4], ry = node[5], rz = node[6];
+        const double ds = s - s0;
+        if (i == n_points - 1) {
+            const double *last = nodes + 7 * (n_nodes - 1);
+            Tx = last[1];
+            Ty = last[2];
+            Tz = last[3];
+            rx = last[4];
+            ry = last[5];
+            rz = last[6];
+        } else if (ds > 0.0) {
+            piece_prob[P_L] = ds;
+            piece_prob[P_H_MAX] = ds;
+            piece_prob[P_VX] = prob[P_VX] + s0 * prob[P_GX];
+            piece_prob[P_VY] = prob[P_VY] + s0 * prob[P_GY];
+            piece_prob[P_VZ] = prob[P_VZ] + s0 * prob[P_GZ];
+            if (tethersim_cable_integrate(piece_prob, max_steps, Tx, Ty, Tz, piece, 0) < 0)
+                return -1;
+            Tx = piece[0];
+            Ty = piece[1];
+            Tz = piece[2];
+            rx = rx + piece[3];
+            ry = ry + piece[4];
+            rz = rz + piece[5];
+        }
+        double *o = out + 6 * i;
+        o[0] = Tx;
+        o[1] = Ty;
+        o[2] = Tz;
+        o[3] = rx;
+        o[4] = ry;
+        o[5] = rz;
+    }
+    return 0;
 }

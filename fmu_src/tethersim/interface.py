@@ -19,7 +19,7 @@ the reference:
 
 Optional variables (OPTIONAL_VARIABLE: the stiffness-aware coupling of design.md section 2, the
 cable's end stiffness and damping and the vehicle's inputs for them, the top end's velocity, and the
-cable's solver_error_estimate, a diagnostic nothing connects) may be missing: the candidate then works
+cable's solver_error_estimate and shape points, diagnostics nothing connects) may be missing: the candidate then works
 as before they existed (the force held over a step, a top at rest), and `run --replace` drops their
 connections; each is listed as a note.
 
@@ -53,7 +53,7 @@ INTERFACE_CAUSALITIES = ("input", "output")
 IGNORABLE_DEPENDENCY = re.compile(r"(end|top)_v[xyz]")
 #: Interface variables a stand-in may lack (see the module docstring).
 OPTIONAL_VARIABLE = re.compile(r"(end|cable)_(stiffness|damping)_[xyz]{2}|(end|cable)_ref_v?[xyz]|top_v[xyz]"
-                               r"|solver_error_estimate")
+                               r"|solver_error_estimate|shape_([xyz]|tension)_\d+")
 
 
 def is_optional(name: str) -> bool:

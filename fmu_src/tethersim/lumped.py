@@ -479,6 +479,13 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
         pts = [self._md.GetLineNodePos(self._line, i) for i in range(n + 1)]
         return np.array([[p[0], -p[1], -(p[2] + DEPTH_OFFSET)] for p in pts], float)
 
+    def node_tensions(self) -> np.ndarray:
+        """(n_segments + 1,) [N] tension magnitudes at the nodes from the top to the vehicle end (MoorDyn's
+        GetLineNodeTen: the end segments' tensions at the end nodes, the mean of the two adjacent segments'
+        inside)."""
+        n = int(self.params.n_segments)
+        return np.array([float(np.linalg.norm(self._md.GetLineNodeTen(self._line, i))) for i in range(n + 1)])
+
     def step(self, h: float, top, end, end_velocity, length: float | None = None,
              current=None) -> None:
         """Advance h [s] with the ends reaching top, end [m, NED] (end moving at end_velocity [m/s])
