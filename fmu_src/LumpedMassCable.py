@@ -251,11 +251,10 @@ class LumpedMassCable(support.TethersimSlave):
             self.publish(self._shape_names, [math.nan] * len(self._shape_names))
             return
         nodes, tensions = cable.node_positions(), cable.node_tensions()
-        at = [k * (len(nodes) - 1) / (SHAPE_POINTS - 1) for k in range(SHAPE_POINTS)]   # in node indices
-        index = list(range(len(nodes)))
-        points = [[float(np.interp(at_k, index, nodes[:, a])) for a in range(3)] for at_k in at]
-        self.publish(self._shape_names, [c for p in points for c in p]
-                     + [float(np.interp(at_k, index, tensions)) for at_k in at])
+        at = np.linspace(0.0, len(nodes) - 1.0, SHAPE_POINTS)      # the points, in node indices
+        index = np.arange(len(nodes), dtype=float)
+        points = np.column_stack([np.interp(at, index, nodes[:, a]) for a in range(3)])
+        self.publish(self._shape_names, points.ravel().tolist() + np.interp(at, index, tensions).tolist())
 
     def _forward_messages(self):
         cable = self._cable
