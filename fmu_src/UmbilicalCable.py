@@ -236,7 +236,9 @@ class UmbilicalCable(support.TethersimSlave):
         self.rate_tension(max(sol.end_tension, sol.top_tension), self._solver.params.EA,
                           f" (top = {list(top)}, end = {list(end)}, length = {length!r} m)", ("end_x", "end_y", "end_z"))
         limit = self._solver.settings.max_iterations
-        if sol.iterations > ITERATION_WARNING_FRACTION * limit:
+        # (multiple shooting counts the iterations of its hybrid method from several starts; each start has
+        # its own bound, so the count says nothing about being close to failing)
+        if sol.method == "shooting" and sol.iterations > ITERATION_WARNING_FRACTION * limit:
             self.log_warning(f"cable solve needed {sol.iterations} of max_iterations = {limit} Newton iterations "
                              f"(top = {top}, end = {end}, current = {current}, length = {length})")
 

@@ -109,7 +109,7 @@ matches the true error within a few per cent (tests/test_cable_domain.py).
 Known gaps (README, benchmarks/bench_cable_domain.py): ends within about 0.005 L of each other in a
 strong current can still end in ``CableConvergenceError`` (about 1 in 200 of the short-span regime).
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
-branch ends (the standard surge start past t = 2.9 s). Slack cables with a tension minimum narrower
+branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Slack cables with a tension minimum narrower
 than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
 
 Optional compiled kernel: the shooting integration (:func:`_integrate`, which is nearly all the time
@@ -379,8 +379,9 @@ class CableParams:
         (benchmarks/bench_relative_vs_lumped.py, end moving with the top fixed, against the lumped-mass
         cable): at v = u* the end force is 5-10 % off along the current and 11-25 % across or down with
         relative drag (20-67 % without), growing about as v / u*; the linear profile of relative_drag =
-        1 streams a slack cable into hairpins whose quasi-static branch ends near 3-5 u* (the standard
-        surge stops at t = 2.9 s, end at 0.80 m/s; the heave at 1.4 s, 0.35 m/s). There the lumped-mass
+        1 streams a slack cable into hairpins whose quasi-static branch ends near 5-9 u* (the open-loop surge
+        stops at t = 3.9 s, end at 0.78 m/s; the heave, which stopped at 1.4 s before multiple shooting,
+        runs through). There the lumped-mass
         cable (LumpedMassCable) is the model."""
         cn = 0.5 * self.rho_water * self.diameter * self.cd_normal
         return math.inf if cn == 0.0 else math.sqrt(abs(self.wet_weight) / cn)
