@@ -194,6 +194,7 @@ def test_the_study_writes_its_tables_from_the_runs(study_result):
     assert len(rows) == len(study_result.cases) == sum(e["runs"] for e in study_result.envelope)
     for row in rows:   # every number is the run's: recompute one from its CSV
         if row["status"] == "completed":
+            assert (out / row["csv"]).with_suffix(".html").is_file()     # its 3-D replay (tethersim.animate)
             header, data = read_csv(out / row["csv"])
             late = data[:, 0] >= hover.SETTLE_TIME
             x, y, z = (data[late, header.index(f"vehicle.{a}")] for a in "xyz")
@@ -204,6 +205,8 @@ def test_the_study_writes_its_tables_from_the_runs(study_result):
             assert (row["held"] == "True") == (error <= 0.5 and drift <= 0.05)
     md = study_result.envelope_md.read_text()
     assert "| 60 m |" in md and "| none |" in md
+    assert len(study_result.animations) == json.loads(study_result.summary.read_text())["animations"] == \
+        sum(1 for row in rows if row["csv"])
 
 
 @pytest.mark.skipif(importlib.util.find_spec("moordyn") is None, reason="the dynamic cable needs moordyn")

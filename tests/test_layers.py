@@ -18,7 +18,7 @@ LAYERS = [
     {"cable", "vehicle", "lumped", "controller"},
     {"fmuslave", "fmubuild", "cfmubuild", "kernelbuild", "pythonenv"},
     {"master"},
-    {"interface", "interop", "project", "compare"},
+    {"interface", "interop", "project", "compare", "animate"},
     {"study", "hover", "sweep"},
     {"cli"},
 ]

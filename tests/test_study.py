@@ -40,11 +40,14 @@ def test_every_promised_file_is_written(result):
             assert meta["status"] == "completed" and meta["stop_time"] == STOP
             assert meta["inputs"][0].endswith(f"{m}_pilot.csv")    # the table as the pilot's command
             assert meta["overrides"]["controller.mode"] == 1        # stabilise
+            assert (out / "runs" / f"{m}_{case}.html").is_file()    # its 3-D replay (tethersim.animate)
     assert sorted(p.name for p in result.figures) == sorted(FIGURES)
     assert result.table_csv.is_file() and result.table_md.is_file()
     summary = json.loads(result.summary.read_text())
     assert summary["stop_time"] == STOP and set(summary["runs"]) == {f"{m}_{c}" for m in study.MANOEUVRES
                                                                      for c in study.CASES}
+    assert sorted(summary["animations"]) == sorted(str(p.relative_to(out)) for p in result.animations) == \
+        sorted(str(Path(p).with_suffix(".html")) for p in summary["runs"].values())
     # the shapes' cable solves (from the recorded end positions) reproduce the recorded cable force;
     # 3.5e-8 N measured on the 60 s study (solver tolerance), so 1e-5 N leaves room
     assert summary["shape_force_mismatch"] < 1e-5

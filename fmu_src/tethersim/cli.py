@@ -19,6 +19,8 @@ examples:
   tethersim info models/UmbilicalCable.fmu        variables, units, dependencies
   tethersim validate models/TetheredVehicle.ssd   schema, FMUs, wiring, units, loops
   tethersim plot results/TetheredVehicle.csv --variables vehicle.x vehicle.u
+  tethersim animate results/Hovering.csv          a 3-D replay of the run: results/Hovering.html, one page
+                                                  that opens offline (--gif run.gif: also a GIF)
   tethersim study                                 surge, heave, sway, turning with and without the cable:
                                                   figures and a table of the differences in results/study/
   tethersim study --dynamic-cable                 the same, plus MoorDyn's lumped-mass cable (needs moordyn)
@@ -170,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variables", nargs="+", default=None, metavar="COMPONENT.VARIABLE",
                    help="columns to plot (default: all)")
 
+    add_animate_parser(sub)
     add_study_parser(sub)
     add_hover_parser(sub)
     add_sweep_parser(sub)
@@ -454,6 +457,75 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
+# -- animate ------------------------------------------------------------------------------------------
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def add_animate_parser(subparsers):
+    """Add the `animate` subcommand; returns its parser."""
+    from .animate import VEHICLE_SIZE
+
+    p = subparsers.add_parser(
+        "animate", help="a 3-D replay of a run from its results CSV: one HTML page (offline), optionally a GIF",
+        description="Replay a run in 3-D from its results CSV (and the JSON beside it): the vehicle as a box of "
+                    "its size oriented by phi, theta, psi, its path, the cable's shape coloured by tension (a "
+                    "dashed straight line when the shape was not recorded), the current, the NED axes; a time "
+                    "slider, play/pause and speed. The page needs no network; open it at a time with "
+                    "#t=SECONDS after its address.")
+    p.set_defaults(subparser=p)
+    p.add_argument("results", type=Path, help="results CSV of a run (tethersim run, study, hover-study, sweep)")
+    p.add_argument("--output", "-o", type=Path, default=None, help="the page (default: beside the CSV, .html)")
+    p.add_argument("--gif", type=Path, default=None, metavar="GIF",
+                   help="also write this GIF (at most 150 frames unless --every)")
+    p.add_argument("--every", type=_positive_int, default=None, metavar="K",
+                   help="keep every K-th row and the last (default: every row in the page, at most 150 frames "
+                        "in the GIF)")
+    p.add_argument("--speed", type=_positive, default=None, metavar="X",
+                   help="playback speed, a multiple of real time (default: 1 in the page; the GIF plays 10 frames "
+                        "a second)")
+    p.add_argument("--vehicle-size", type=_positive, nargs=3, default=list(VEHICLE_SIZE), metavar=("L", "W", "H"),
+                   help="the vehicle's box [m]: length, width, height (default: the BlueROV2's "
+                        f"{' '.join(f'{v:g}' for v in VEHICLE_SIZE)})")
+    return p
+
+
+def cmd_animate(args) -> int:
+    """Handler of `tethersim animate`: 0, or 1 (a bad file, as the other commands) with one line for a result
+    file that cannot be replayed."""
+    from .animate import AnimateError, load_results, write_gif, write_html
+    from .master.results import cut_note
+
+    try:
+        table = load_results(args.results)
+        html = write_html(table, args.output, every=args.every or 1, speed=args.speed or 1.0,
+                          vehicle_size=args.vehicle_size)
+        print(f"replay: {html} ({html.stat().st_size / 1e6:.2f} MB)")
+        if args.gif is not None:
+            gif = write_gif(table, args.gif, every=args.every, speed=args.speed,
+                            vehicle_size=args.vehicle_size)
+            print(f"gif: {gif} ({gif.stat().st_size / 1e6:.2f} MB)")
+    except AnimateError as e:
+        return _error(str(e), EXIT_ERROR)
+    note = cut_note(table.path, table.data, table.cut)
+    if note is not None:
+        print(note, file=sys.stderr)
+    return EXIT_OK
+
+
 # -- the manoeuvre study's command line ----------------------------------------------------------------------
 def add_study_parser(subparsers):
     """Add the `study` subcommand to an argparse subparsers object; returns its parser."""
@@ -486,6 +558,8 @@ def add_study_parser(subparsers):
     p.add_argument("--no-build", action="store_true",
                    help="run the FMUs found in the models folder as they are (default: build them there first "
                         "when missing or out of date)")
+    p.add_argument("--no-animations", action="store_true",
+                   help="skip each run's 3-D replay page (runs/<run>.html, as tethersim animate writes)")
     return p
 
 
@@ -505,7 +579,7 @@ def cmd_study(args) -> int:
                              shape_instants=args.shapes, build=not args.no_build,
                              dynamic=args.dynamic_cable is not False,
                              dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
-                             piloted=not args.open_loop)
+                             piloted=not args.open_loop, animations=not args.no_animations)
     try:
         result = study.run_study(args.output_dir, settings)
     except FMUStatusError as e:
@@ -519,6 +593,8 @@ def cmd_study(args) -> int:
     print(f"table: {result.table_csv}, {result.table_md}")
     print("figures: " + ", ".join(str(p) for p in result.figures))
     print(f"runs: {result.out_dir / 'runs'}")
+    if result.animations:
+        print(f"replays: {len(result.animations)} pages, e.g. {result.animations[0]}")
     return EXIT_FMU if result.failures else EXIT_OK
 
 
@@ -553,6 +629,8 @@ def add_hover_parser(subparsers):
     p.add_argument("--no-build", action="store_true", help="run the FMUs found in the models folder as they are")
     p.add_argument("--workers", type=int, default=None, help="runs at a time (default: the cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on this Dask distributed scheduler")
+    p.add_argument("--no-animations", action="store_true",
+                   help="skip each run's 3-D replay page (beside its results, as tethersim animate writes)")
     return p
 
 
@@ -570,12 +648,15 @@ def cmd_hover_study(args) -> int:
                              tolerance=args.tolerance, refine=args.refine, without_cable=not args.no_vehicle_only,
                              dynamic=args.dynamic_cable is not False,
                              dynamic_cable=args.dynamic_cable if isinstance(args.dynamic_cable, Path) else None,
-                             build=not args.no_build, workers=args.workers, scheduler=args.scheduler)
+                             build=not args.no_build, workers=args.workers, scheduler=args.scheduler,
+                             animations=not args.no_animations)
     result = hover.run_hover_study(args.output_dir, settings)
     print(result.envelope_md.read_text())
     print(f"hover study: {len(result.cases)} runs in {result.wall_time:.1f} s")
     print(f"cases: {result.cases_csv}; envelope: {result.envelope_csv}, {result.envelope_md}")
     print("figures: " + ", ".join(str(p) for p in result.figures))
+    if result.animations:
+        print(f"replays: {len(result.animations)} pages beside the runs' results, e.g. {result.animations[0]}")
     return EXIT_OK
 
 
@@ -667,6 +748,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_validate(args)
         if args.command == "plot":
             return cmd_plot(args)
+        if args.command == "animate":
+            return cmd_animate(args)
         if args.command == "study":
             return cmd_study(args)
         if args.command == "hover-study":

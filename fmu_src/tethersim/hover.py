@@ -22,7 +22,9 @@ current the solution lies partly above the surface, where the model is not valid
 
 The runs go through tethersim.sweep (run_cases): every line of the envelope advances together, a round
 of the study runs the next speed of every line still open, in parallel (local processes, or a Dask
-scheduler), each run isolated in a process of its own.
+scheduler), each run isolated in a process of its own. Each run's 3-D replay page (tethersim.animate) is
+written beside its results CSV from the rows its metrics are read from (HoverSettings.animations;
+--no-animations).
 
 The operability envelope (envelope.csv): for each direction, cable length and case, the highest current in
 which the vehicle still holds station (a completed run, the position error after SETTLE_TIME within the
@@ -84,7 +86,8 @@ class HoverSettings:
     SETTLE_TIME stays below it; refine: bisection steps of the envelope after the grid (0: the grid alone);
     without_cable: also the vehicle alone; dynamic: also the dynamic cable at each envelope speed;
     build: build the FMUs first when missing or out of date; workers, scheduler: how the runs are spread
-    (tethersim.sweep: local processes, default the cores, or a Dask scheduler's address)."""
+    (tethersim.sweep: local processes, default the cores, or a Dask scheduler's address); animations: write
+    each run's 3-D replay page beside its results (tethersim.animate)."""
 
     models: Path | None = None
     depth: float = 30.0
@@ -101,6 +104,7 @@ class HoverSettings:
     build: bool = True
     workers: int | None = None
     scheduler: str | None = None
+    animations: bool = True
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,7 @@ class HoverResult:
     envelope_md: Path
     summary: Path
     wall_time: float
+    animations: tuple = ()   # the replay pages, one beside each run's results CSV
 
 
 # -- the trimmed equilibrium ---------------------------------------------------------------------------------
@@ -183,18 +188,21 @@ def no_metrics() -> dict:
     return out | {"tether_above_top": False, "held": False}
 
 
-def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: str) -> dict:
-    """The case's numbers from its result CSV (see the module docstring); no_metrics() where the run has
-    no rows after SETTLE_TIME."""
+def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: str, table=None) -> dict:
+    """The case's numbers from its result CSV (see the module docstring), or from `table`, (header, data)
+    already read from it; no_metrics() where the run has no rows after SETTLE_TIME."""
     import numpy as np
 
     from .master.results import read_csv_rows
 
     out = no_metrics()
-    try:
-        header, data, _ = read_csv_rows(Path(csv_path))
-    except (OSError, ValueError):
-        return out
+    if table is not None:
+        header, data = table
+    else:
+        try:
+            header, data, _ = read_csv_rows(Path(csv_path))
+        except (OSError, ValueError):
+            return out
     col = {n: i for i, n in enumerate(header)}
     late = data[:, 0] >= data[0, 0] + SETTLE_TIME if len(data) else np.zeros(0, bool)
     if not late.any():
@@ -222,10 +230,23 @@ def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: s
     return out
 
 
+def replay_table(csv_path: Path):
+    """The results of a run as read for its replay page (tethersim.animate.load_results), or None with a line
+    on stderr when there are none to replay (a run that failed before its first row)."""
+    from .animate import AnimateError, load_results
+
+    try:
+        return load_results(csv_path)
+    except AnimateError as exc:
+        print(f"no replay of {csv_path}: {exc}", file=sys.stderr)
+        return None
+
+
 def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> HoverResult:
     """Run the hover study into out_dir (created); see the module docstring. Raises MasterError for a bad
     file or setting (a failing run is a case, not an error)."""
     from . import project
+    from .animate import AnimateError, write_html
     from .cable import CableError
     from .interface import replace_component
     from .master import ConfigurationError, read_system
@@ -268,6 +289,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     run_settings = SweepSettings(stop_time=settings.stop_time, step_size=settings.step_size, inputs=(),
                                  workers=settings.workers, scheduler=settings.scheduler, progress=False)
     round_number = [0]
+    animations, animation_time = [], [0.0]
 
     def run_round(pending):
         """Run the (case, direction, speed, length) of `pending` in parallel, a sweep per system; returns
@@ -291,7 +313,16 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
             for j, ((k, overrides), row) in enumerate(zip(items, result.rows)):
                 status = "completed" if row["status"] == "ok" else "failed"
                 csv_path = case_csv(folder, j)
-                m = metrics(csv_path, system, overrides, settings.tolerance, status)
+                table = replay_table(csv_path) if settings.animations else None
+                m = metrics(csv_path, system, overrides, settings.tolerance, status,
+                            None if table is None else (table.header, table.data))
+                if table is not None:   # its replay page, from the rows read once for both
+                    t0 = time.perf_counter()
+                    try:
+                        animations.append(write_html(table))
+                    except AnimateError as exc:
+                        print(f"no replay of {csv_path}: {exc}", file=sys.stderr)
+                    animation_time[0] += time.perf_counter() - t0
                 _, direction, speed, length = pending[k]
                 rows[k] = {"case": case, "direction": direction, "current": speed, "length": length,
                            "status": status, **m, "wall_time": row["wall_time"], "message": row["message"],
@@ -360,9 +391,11 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         "stop_time": settings.stop_time, "step_size": settings.step_size, "tolerance": settings.tolerance,
         "settle_time": SETTLE_TIME, "refine": settings.refine, "runs": len(cases), "case_units": CASE_UNITS,
         "figures": [p.name for p in figures], "wall_time": wall,
+        "animations": len(animations), "animation_wall_time": animation_time[0],
         "dynamic_cable": None if dynamic_system is None else str(dynamic_system.components["cable"].source),
     }, indent=2) + "\n")
-    return HoverResult(out_dir, cases, envelope, figures, cases_csv, envelope_csv, envelope_md, summary, wall)
+    return HoverResult(out_dir, cases, envelope, figures, cases_csv, envelope_csv, envelope_md, summary, wall,
+                       tuple(animations))
 
 
 def _write_csv(path: Path, columns, rows) -> None:

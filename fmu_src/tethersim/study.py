@@ -14,6 +14,8 @@ holds the attitude, and the Munk moment and the tether's pull pitch and turn the
 Written into the output folder:
 
     runs/<manoeuvre>_{with,without}_cable.csv/.json   the master's results and metadata
+    runs/<manoeuvre>_{with,without}_cable.html        each run's 3-D replay (tethersim.animate; off with
+                                                       StudySettings.animations = False, --no-animations)
     trajectories_3d.png, plan_view.png, speeds.png, euler_angles.png, cable_tension.png,
     cable_shapes.png                                   the comparison figures
     differences.csv, differences.md                    the table of the differences (long form)
@@ -92,7 +94,7 @@ class StudySettings:
     FMUs into `models` first when missing or out of date; dynamic: also run the dynamic-cable case (module
     docstring) with the cable FMU dynamic_cable (None: `models`/DYNAMIC_FMU, built when missing or out of
     date if `build`); piloted: fly the tables through the autopilot in stabilise mode (module docstring),
-    False: open loop."""
+    False: open loop; animations: write each run's 3-D replay page beside its results."""
 
     models: Path | None = None
     manoeuvres: tuple[str, ...] = MANOEUVRES
@@ -104,6 +106,7 @@ class StudySettings:
     dynamic: bool = False
     dynamic_cable: Path | None = None
     piloted: bool = True
+    animations: bool = True
 
 
 @dataclass(frozen=True)
@@ -111,7 +114,8 @@ class StudyResult:
     """runs: {(manoeuvre, case): results CSV}; figures: PNG paths; table_csv, table_md: the differences;
     rows: the table as dicts (TABLE_COLUMNS, + DYNAMIC_COLUMNS with the dynamic case; None for an empty
     cell); wall_time [s] of the whole study; cases: the case names run; dynamic_cable: the cable FMU of the
-    dynamic case (None without it); failures: the runs an FMU stopped (their numbers are up to the stop)."""
+    dynamic case (None without it); failures: the runs an FMU stopped (their numbers are up to the stop);
+    animations: the replay pages written (tethersim.animate), one per run."""
 
     out_dir: Path
     runs: dict
@@ -124,6 +128,7 @@ class StudyResult:
     cases: tuple = tuple(CASES)
     dynamic_cable: Path | None = None
     failures: dict = dataclasses.field(default_factory=dict)   # run name -> the one line of why it stopped
+    animations: tuple = ()
 
 
 # -- runs ------------------------------------------------------------------------------------------------
@@ -191,6 +196,22 @@ def _run_one(system, table: Path, settings: StudySettings, csv_path: Path, overr
         record += [f"cable.{n}" for n in CABLE_INPUTS]
     record += [f"vehicle.tau_{n}" for n in "XYZKMN"] + [f"vehicle.current_{a}" for a in "xyz"]
     return Simulation(system, dataclasses.replace(base, record=tuple(dict.fromkeys(record)))).run()
+
+
+def replay_pages(csv_paths) -> tuple[tuple, float]:
+    """(the replay pages written, one beside each results CSV, .html; wall time [s] it took). A run that
+    cannot be replayed (a failure before its first row) gets a line on stderr and no page: the study goes
+    on without it."""
+    from .animate import AnimateError, write_html
+
+    wall0 = time.perf_counter()
+    pages = []
+    for csv_path in csv_paths:
+        try:
+            pages.append(write_html(csv_path))
+        except AnimateError as exc:
+            print(f"no replay of {csv_path}: {exc}", file=sys.stderr)
+    return tuple(pages), time.perf_counter() - wall0
 
 
 def load_run(csv_path: Path) -> dict:
@@ -660,6 +681,8 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
             run_times[f"{m}_{case}"] = result.wall_time
             print(f"{m} {CASE_LABELS[case]}: {result.steps} steps, {result.wall_time:.1f} s", file=sys.stderr)
 
+    animations, animation_time = replay_pages(csvs.values()) if settings.animations else ((), 0.0)
+
     rows = []
     for m in settings.manoeuvres:
         dynamic = run_metrics(runs[m, DYNAMIC_CASE]) if dynamic_fmu is not None else None
@@ -708,6 +731,7 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
         "shape_instants": {m: [t for t, _, _ in shapes[m]] for m in ms},
         "shape_force_mismatch": mismatch,
         "run_wall_times": run_times, "wall_time": wall, "failures": failures,
+        "animations": [str(p.relative_to(out_dir)) for p in animations], "animation_wall_time": animation_time,
     }, indent=2) + "\n")
     return StudyResult(out_dir, csvs, figures, table_csv, table_md, summary, rows, wall, tuple(systems), dynamic_fmu,
-                       failures)
+                       failures, animations)
