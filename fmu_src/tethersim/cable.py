@@ -230,6 +230,10 @@ MULTIPLE_SHOOTING_WIDENING = 0.05
 #: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
 #: 16/15 of its difference from the solution at h/2.
 RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
+#: The single-shooting estimate's chord-Newton steps on the refined map: at most this many, stopping once a
+#: step is below ESTIMATE_CONTRACTION of the first (the estimate needs two digits, not the round-off floor).
+ESTIMATE_ITERATIONS = 4
+ESTIMATE_CONTRACTION = 1.0e-2
 #: Initial guess: if the chord load (weight + drag on the straight chord) is below this fraction
 #: of the weight, the weight alone is used for the guess catenary.
 GUESS_MIN_LOAD_FRACTION = 1.0e-3
@@ -1832,11 +1836,35 @@ class CableSolver:
             except CableConvergenceError:
                 pass
         def error_estimate():
+            # the refined equations converged from this solution (a fold's segment can be far from linear
+            # there: one Newton step overshot a case 1000-fold), then Richardson
             fine = [_refined(seg) for seg in segments]
-            dX = -np.linalg.solve(J, self._ms_residual(prob, X, self._ms_sweep(fine, X, reproducer))).reshape(M, 3)
-            moved = self._ms_sweep(fine, X + dX, reproducer)
-            return RICHARDSON_FOURTH_ORDER * max(float(np.linalg.norm(dX[0])),
-                                                 float(np.linalg.norm(moved[-1, 0:3] - out[-1, 0:3])))
+            weights = np.ones(3 * M)
+            weights[:3 * (M - 1)] = (prob.L / M) / scale
+            Xf = X
+            outf = self._ms_sweep(fine, Xf, reproducer)
+            R = self._ms_residual(prob, Xf, outf)
+            merit, first = float(np.linalg.norm(R * weights)), None
+            for _ in range(2 * ESTIMATE_ITERATIONS):
+                # Newton with the refined map's own Jacobian and a backtracking line search, to its noise floor
+                Jf = self._ms_jacobian(fine, Xf, outf, FD_RELATIVE_STEP, reproducer)[0]
+                step = -np.linalg.solve(Jf, R).reshape(M, 3)
+                for halving in range(SHOOTING_LINE_SEARCH_HALVINGS):
+                    trial = Xf + 0.5 ** halving * step
+                    out_t = self._ms_sweep(fine, trial, reproducer)
+                    R_t = self._ms_residual(prob, trial, out_t)
+                    merit_t = float(np.linalg.norm(R_t * weights))
+                    if merit_t < merit:
+                        break
+                else:
+                    break   # the noise floor of the refined map
+                Xf, outf, R, merit = trial, out_t, R_t, merit_t
+                size = float(np.abs(step).max())
+                first = size if first is None else first
+                if size <= ESTIMATE_CONTRACTION * first:
+                    break
+            return RICHARDSON_FOURTH_ORDER * max(float(np.linalg.norm(Xf[0] - X[0])),
+                                                 float(np.linalg.norm(outf[-1, 0:3] - out[-1, 0:3])))
 
         R = self._ms_residual(prob, X, out)
         total_drag = (T0[0] - TL[0], T0[1] - TL[1], T0[2] - TL[2] - prob.w * prob.L)
@@ -2092,12 +2120,20 @@ class CableSolver:
                 updated = self._broyden(Jinv, _sub(T0, previous["T0"]), _sub(prob.D, previous["D"]))
                 Jinv = Jinv if updated is None else updated
         def error_estimate():
-            # one Newton step of the refined map from this solution, with this solve's Jacobian
+            # chord-Newton steps of the refined map from this solution, with this solve's Jacobian (one is
+            # enough where the map is nearly linear; up to ESTIMATE_ITERATIONS until the step is small)
             fine = _refined(prob)
-            TLf, Rf = self._evaluate(fine, T0, reproducer)
-            dT0 = _scale(-1.0, _matvec(Jinv, Rf))
-            TLf, _ = self._evaluate(fine, _add(T0, dT0), reproducer)
-            return RICHARDSON_FOURTH_ORDER * max(_norm(dT0), _norm(_sub(TLf, TL)))
+            T0f = T0
+            TLf, Rf = self._evaluate(fine, T0f, reproducer)
+            first = None
+            for _ in range(ESTIMATE_ITERATIONS):
+                step = _scale(-1.0, _matvec(Jinv, Rf))
+                T0f = _add(T0f, step)
+                TLf, Rf = self._evaluate(fine, T0f, reproducer)
+                first = _norm(step) if first is None else first
+                if _norm(step) <= ESTIMATE_CONTRACTION * first:
+                    break
+            return RICHARDSON_FOURTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
         # all immutable (tuples): the warm start is stored without copies
         self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL, "Jinv": Jinv}
