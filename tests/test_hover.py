@@ -196,6 +196,9 @@ def test_the_study_writes_its_tables_from_the_runs(study_result):
         if row["status"] == "completed":
             assert (out / row["csv"]).with_suffix(".html").is_file()     # its 3-D replay (tethersim.animate)
             header, data = read_csv(out / row["csv"])
+            # the shape for the replay is recorded, the error estimate (costly, read by nothing) is not
+            assert "cable.solver_error_estimate" not in header
+            assert row["case"] != "with_cable" or "cable.shape_x_20" in header
             late = data[:, 0] >= hover.SETTLE_TIME
             x, y, z = (data[late, header.index(f"vehicle.{a}")] for a in "xyz")
             error = np.sqrt(x ** 2 + y ** 2 + (z - 30.0) ** 2).max()

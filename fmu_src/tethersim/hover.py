@@ -249,7 +249,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     from .animate import AnimateError, write_html
     from .cable import CableError
     from .interface import replace_component
-    from .master import ConfigurationError, read_system
+    from .master import ConfigurationError, RunSettings, Simulation, read_system
     from .study import StudySettings, dynamic_cable_fmu
     from .sweep import SweepSettings, case_csv, run_cases
 
@@ -291,6 +291,14 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     round_number = [0]
     animations, animation_time = [], [0.0]
 
+    def recorded(system):
+        """Every output but the diagnostics the study neither reads nor draws: the cable's error estimate, and
+        its shape when no replay is written (measured: they more than doubled the study's time, 100 s -> 238 s,
+        and its 300 MB of results)."""
+        names = [f"{c}.{v}" for c, v in Simulation(system, RunSettings()).record]
+        return tuple(n for n in names if not n.endswith(".solver_error_estimate")
+                     and (settings.animations or ".shape_" not in n))
+
     def run_round(pending):
         """Run the (case, direction, speed, length) of `pending` in parallel, a sweep per system; returns
         their rows, in order."""
@@ -309,7 +317,8 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         for case, items in by_case.items():
             system = systems[case]
             folder = out_dir / "runs" / f"round{round_number[0]}_{case}"
-            result = run_cases(system.path, [o for _, o in items], folder, run_settings)
+            result = run_cases(system.path, [o for _, o in items], folder,
+                               dataclasses.replace(run_settings, record=recorded(system)))
             for j, ((k, overrides), row) in enumerate(zip(items, result.rows)):
                 status = "completed" if row["status"] == "ok" else "failed"
                 csv_path = case_csv(folder, j)

@@ -83,7 +83,8 @@ class SweepSettings:
     """stop_time, step_size, inputs (time tables; () = none, None = the system's), overrides (fixed over
     every case); workers (default: the cores); timeout [s] per case (None: none); resume: skip the cases
     that already have a result; scheduler: the address of a Dask distributed scheduler to run the cases
-    on instead of local processes (needs the optional dask extra)."""
+    on instead of local processes (needs the optional dask extra); record: the variables each case records
+    (None: every output, as `tethersim run`)."""
 
     stop_time: float | None = None
     step_size: float | None = None
@@ -94,6 +95,7 @@ class SweepSettings:
     resume: bool = False
     progress: bool | None = None
     scheduler: str | None = None
+    record: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -168,11 +170,11 @@ def run_cases(system, case_list, out_dir, settings: SweepSettings = SweepSetting
         raise ConfigurationError(f"timeout must be > 0, got {settings.timeout}")
     # every name must exist and be settable: the master checks the overrides when it sets a run up
     Simulation(read_system(system_path), RunSettings(overrides={**settings.overrides, **all_cases[0]},
-                                                     inputs=settings.inputs))
+                                                     inputs=settings.inputs, record=settings.record))
     (out / "runs").mkdir(parents=True, exist_ok=True)
     spec = {"system": str(system_path.resolve()), "stop_time": settings.stop_time, "step_size": settings.step_size,
             "inputs": None if settings.inputs is None else [str(Path(p).resolve()) for p in settings.inputs],
-            "overrides": settings.overrides}
+            "overrides": settings.overrides, "record": None if settings.record is None else list(settings.record)}
     todo = [i for i in range(len(all_cases))
             if not (settings.resume and _result_path(out, i).is_file())]
     progress = sys.stderr.isatty() if settings.progress is None else settings.progress
@@ -349,7 +351,8 @@ def _run_case(spec: dict) -> int:
     start = time.perf_counter()
     settings = RunSettings(stop_time=spec["stop_time"], step_size=spec["step_size"], output=csv_path,
                            inputs=None if spec["inputs"] is None else tuple(Path(p) for p in spec["inputs"]),
-                           overrides={**spec["overrides"], **spec["values"]}, progress=False)
+                           overrides={**spec["overrides"], **spec["values"]}, progress=False,
+                           record=None if spec.get("record") is None else tuple(spec["record"]))
     try:
         result = Simulation(read_system(Path(spec["system"])), settings).run()
         record = {"status": "ok", "message": "", "wall_time": result.wall_time,
