@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_cli import one_line_error as cli_one_line_error
 from synthetic_runs import CURRENT, TETHER_POINT, pose_at, write_run
 
 from tethersim import animate, cli
@@ -29,13 +30,8 @@ def run(tmp_path):
 
 
 def one_line_error(capsys, *argv, code=cli.EXIT_USAGE):
-    """main(argv): the exit code and exactly one line on stderr, no traceback; returns that line."""
-    assert cli.main(list(argv)) == code
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    return lines[0]
+    """main(argv): the exit code and exactly one line on stderr, no traceback (test_cli's check); that line."""
+    return cli_one_line_error(capsys, code, *argv)
 
 
 def embedded(page: str) -> dict:

@@ -101,6 +101,18 @@ static double inverse_tension(double n)
     return n > TENSION_FLOOR ? 1.0 / n : 0.0;
 }
 
+/* One recorded node: (s, T x y z, r x y z), the layout of cable.py's record tuples */
+static void record_node(double *node, double s, double Tx, double Ty, double Tz, double rx, double ry, double rz)
+{
+    node[0] = s;
+    node[1] = Tx;
+    node[2] = Ty;
+    node[3] = Tz;
+    node[4] = rx;
+    node[5] = ry;
+    node[6] = rz;
+}
+
 __attribute__((visibility("default"))) int tethersim_cable_kernel_abi(void)
 {
     return KERNEL_ABI;
@@ -140,16 +152,8 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     double s = 0.0, rx = 0.0, ry = 0.0, rz = 0.0;
     long long steps = 0;
     for (;;) {
-        if (record) {
-            double *node = record + 7 * steps;
-            node[0] = s;
-            node[1] = Tx;
-            node[2] = Ty;
-            node[3] = Tz;
-            node[4] = rx;
-            node[5] = ry;
-            node[6] = rz;
-        }
+        if (record)
+            record_node(record + 7 * steps, s, Tx, Ty, Tz, rx, ry, rz);
         if (graded) {
             ps = pe;
             speed = sqrt(ps.Vx * ps.Vx + ps.Vy * ps.Vy + ps.Vz * ps.Vz);
@@ -232,16 +236,8 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
             return -1;
         }
     }
-    if (record) {
-        double *node = record + 7 * steps;
-        node[0] = L;
-        node[1] = Tx;
-        node[2] = Ty;
-        node[3] = Tz;
-        node[4] = rx;
-        node[5] = ry;
-        node[6] = rz;
-    }
+    if (record)
+        record_node(record + 7 * steps, L, Tx, Ty, Tz, rx, ry, rz);
     out[0] = Tx;
     out[1] = Ty;
     out[2] = Tz;
