@@ -119,6 +119,16 @@ def test_a_case_is_the_single_run_of_its_values_bit_for_bit_and_a_bad_case_is_a_
     assert float(rows[0]["vehicle.x"]) == d2[-1, h2.index("vehicle.x")]
 
 
+def test_record_chooses_what_every_case_records(models, tmp_path):
+    out = tmp_path / "sweep"
+    assert cli.main(["sweep", str(models / "Hovering.ssd"), "--vary", "cable.length=50,60", "--stop-time", "1",
+                     "--record", "vehicle.x", "cable.end_tension", "-o", str(out)]) == cli.EXIT_OK
+    for k in range(2):
+        assert read_csv(out / "runs" / f"case_000{k}.csv")[0] == ["time", "vehicle.x", "cable.end_tension"]
+    assert {"vehicle.x", "cable.end_tension"} <= set(summary(out / "summary.csv")[0])
+    assert "cable.shape_x_1" not in summary(out / "summary.csv")[0]
+
+
 # -- on a Dask cluster -------------------------------------------------------------------------------
 needs_dask = pytest.mark.skipif(__import__("importlib").util.find_spec("distributed") is None,
                                 reason="the Dask scheduler needs the package distributed")

@@ -681,6 +681,9 @@ def add_sweep_parser(subparsers):
     p.add_argument("--workers", type=int, default=None, help="cases at a time (default: the cores)")
     p.add_argument("--timeout", type=_finite, default=None, help="seconds a case may take before it is killed")
     p.add_argument("--resume", action="store_true", help="skip the cases that already have a result in DIR")
+    p.add_argument("--record", nargs="+", default=None, metavar="COMPONENT.VARIABLE",
+                   help="variables each case records (default: all outputs; a large sweep may leave out the cable's "
+                        "shape_* and solver_error_estimate)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the cases on this Dask distributed scheduler (pip install 'tethersim[dask]')")
     p.add_argument("--output-dir", "-o", type=Path, default=Path("results") / "sweep")
@@ -705,7 +708,8 @@ def cmd_sweep(args) -> int:
     inputs = () if args.no_input else (tuple(args.input) if args.input else None)
     settings = SweepSettings(stop_time=args.stop_time, step_size=args.step, inputs=inputs,
                              overrides=dict(args.set), workers=args.workers, timeout=args.timeout,
-                             resume=args.resume, scheduler=args.scheduler)
+                             resume=args.resume, scheduler=args.scheduler,
+                             record=None if args.record is None else tuple(args.record))
     try:
         result = run_sweep(system_path, varies, args.output_dir, settings)
     except ValueError as exc:
