@@ -77,6 +77,20 @@ def test_resume_runs_only_the_cases_without_a_result(fault_system, tmp_path):
     assert [r["status"] for r in again.rows] == ["ok", "ok", "ok"]
 
 
+def test_the_progress_line_counts_the_cases_and_gives_an_eta(fault_system, tmp_path, capsys):
+    """On a terminal (progress=True) one line, rewritten in place: n/total cases and the ETA, ending at the
+    total with a newline; off a terminal (the default when stderr is not a tty) nothing."""
+    varies = [sweep.parse_vary("f.fail_time=2,3,4")]
+    sweep.run_sweep(fault_system, varies, tmp_path / "on", sweep.SweepSettings(workers=1, progress=True))
+    err = capsys.readouterr().err
+    ticks = [t for t in err.split("\r") if t.startswith("sweep:")]
+    assert [t.split()[1] for t in ticks] == ["1/3", "2/3", "3/3"]
+    assert all("cases, ETA" in t and t.rstrip().endswith(" s") for t in ticks) and err.endswith("\n")
+    assert ticks[-1].startswith("sweep: 3/3 cases, ETA 0 s")
+    sweep.run_sweep(fault_system, varies, tmp_path / "off", sweep.SweepSettings(workers=1))
+    assert "sweep:" not in capsys.readouterr().err
+
+
 def test_a_failing_case_is_a_row_with_the_masters_one_line(fault_system, tmp_path):
     result = sweep.run_sweep(fault_system, [sweep.parse_vary("f.mode=1")], tmp_path / "s")
     (row,) = result.rows
