@@ -231,7 +231,8 @@ MULTIPLE_SHOOTING_WIDENING = 0.05
 #: 16/15 of its difference from the solution at h/2.
 RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
 #: The single-shooting estimate's chord-Newton steps on the refined map: at most this many, stopping once a
-#: step is below ESTIMATE_CONTRACTION of the first (the estimate needs two digits, not the round-off floor).
+#: step has reduced the miss by ESTIMATE_CONTRACTION (the estimate needs two digits, not the round-off floor;
+#: where the map is nearly linear that is the first step: two refined integrations in all).
 ESTIMATE_ITERATIONS = 4
 ESTIMATE_CONTRACTION = 1.0e-2
 #: Initial guess: if the chord load (weight + drag on the straight chord) is below this fraction
@@ -2125,13 +2126,12 @@ class CableSolver:
             fine = _refined(prob)
             T0f = T0
             TLf, Rf = self._evaluate(fine, T0f, reproducer)
-            first = None
             for _ in range(ESTIMATE_ITERATIONS):
                 step = _scale(-1.0, _matvec(Jinv, Rf))
                 T0f = _add(T0f, step)
+                miss = _norm(Rf)
                 TLf, Rf = self._evaluate(fine, T0f, reproducer)
-                first = _norm(step) if first is None else first
-                if _norm(step) <= ESTIMATE_CONTRACTION * first:
+                if _norm(Rf) <= ESTIMATE_CONTRACTION * miss:   # the step took the miss down 100-fold: done
                     break
             return RICHARDSON_FOURTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
