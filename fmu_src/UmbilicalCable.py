@@ -76,7 +76,8 @@ OUTPUTS = (
     ("end_tension", "N", "tension magnitude at the vehicle end"),
     ("top_tension", "N", "tension magnitude at the top end"),
     ("solver_residual", "m", "miss of the vehicle end by the last solve (shooting residual)"),
-    ("solver_iterations", "1", "Newton iterations of the last solve (0: closed form)"),
+    ("solver_iterations", "1", "iterations of the last solve: Newton, and with multiple shooting (the fallback for "
+     "folded cables) also those of its hybrid method (0: closed form)"),
 )
 _AXES = "xyz"
 #: The linearisation of the end force for stiffness-aware coupling (computed only when read):
