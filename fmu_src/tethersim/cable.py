@@ -716,15 +716,13 @@ def _integrate(prob, T0x, T0y, T0z, record=None):
     recorded nodes are the same bits.
     """
     if _kernel_integrate is not None and prob.max_steps <= KERNEL_MAX_STEPS:
+        if record is not None:   # the kernel's recording (_recorded_nodes); its last node is s = L
+            nodes = _recorded_nodes(prob, T0x, T0y, T0z).tolist()
+            record.extend(map(tuple, nodes))
+            _, Tx, Ty, Tz, rx, ry, rz = nodes[-1]
+            return Tx, Ty, Tz, rx, ry, rz, len(nodes) - 1
         out = _KernelOutput()
-        if record is None:
-            steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out, None)
-        else:
-            nodes = _record_buffer(prob.max_steps)
-            steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out, nodes)
-            if steps >= 0:
-                flat = nodes[:7 * (steps + 1)]
-                record.extend(zip(*[iter(flat)] * 7))
+        steps = _kernel_integrate(prob.kernel_problem(), prob.max_steps, T0x, T0y, T0z, out, None)
         if steps < 0:
             raise _StepLimit(prob.max_steps, out[6])
         return out[0], out[1], out[2], out[3], out[4], out[5], steps
@@ -1505,6 +1503,14 @@ class CableSolver:
                 J[3 * M - 3:, 3 * k + j] = d[k, 3:6]
         return J, A_last
 
+    @staticmethod
+    def _ms_weights(prob, M, scale):
+        """Weights of the multiple-shooting residual: a tension misfit at a joint [N] counts as the miss it
+        causes over a segment [m], so that one norm measures both."""
+        weights = np.ones(3 * M)
+        weights[:3 * (M - 1)] = (prob.L / M) / scale
+        return weights
+
     def _ms_converge(self, prob, segments, X, reproducer, J=None):
         """Newton on the multiple-shooting equations from X (a close start), each step from a fresh
         Jacobian unless J is given and keeps contracting, with a backtracking line search on the miss
@@ -1514,8 +1520,7 @@ class CableSolver:
         st = self.settings
         M = len(segments)
         scale = max(float(np.abs(X).max()), abs(prob.w) * prob.L, TENSION_FLOOR)
-        weights = np.ones(3 * M)
-        weights[:3 * (M - 1)] = (prob.L / M) / scale     # a tension misfit as the miss it causes
+        weights = self._ms_weights(prob, M, scale)
         out = self._ms_sweep(segments, X, reproducer)
         R = self._ms_residual(prob, X, out)
         merit = float(np.linalg.norm(R * weights))
@@ -1582,8 +1587,7 @@ class CableSolver:
 
         M = len(segments)
         scale = max(float(np.abs(X0).max()), abs(prob.w) * prob.L, TENSION_FLOOR)
-        weights = np.ones(3 * M)
-        weights[:3 * (M - 1)] = (prob.L / M) / scale
+        weights = self._ms_weights(prob, M, scale)
         penalty = np.full(3 * M, MULTIPLE_SHOOTING_PENALTY * prob.L)
 
         def fun(x):
@@ -1840,8 +1844,7 @@ class CableSolver:
             # the refined equations converged from this solution (a fold's segment can be far from linear
             # there: one Newton step overshot a case 1000-fold), then Richardson
             fine = [_refined(seg) for seg in segments]
-            weights = np.ones(3 * M)
-            weights[:3 * (M - 1)] = (prob.L / M) / scale
+            weights = self._ms_weights(prob, M, scale)
             Xf = X
             outf = self._ms_sweep(fine, Xf, reproducer)
             R = self._ms_residual(prob, Xf, outf)

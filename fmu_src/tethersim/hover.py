@@ -299,6 +299,8 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
         return tuple(n for n in names if not n.endswith(".solver_error_estimate")
                      and (settings.animations or ".shape_" not in n))
 
+    records = {case: recorded(system) for case, system in systems.items()}   # once, not in every round
+
     def run_round(pending):
         """Run the (case, direction, speed, length) of `pending` in parallel, a sweep per system; returns
         their rows, in order."""
@@ -318,7 +320,7 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
             system = systems[case]
             folder = out_dir / "runs" / f"round{round_number[0]}_{case}"
             result = run_cases(system.path, [o for _, o in items], folder,
-                               dataclasses.replace(run_settings, record=recorded(system)))
+                               dataclasses.replace(run_settings, record=records[case]))
             for j, ((k, overrides), row) in enumerate(zip(items, result.rows)):
                 status = "completed" if row["status"] == "ok" else "failed"
                 csv_path = case_csv(folder, j)
