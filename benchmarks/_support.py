@@ -12,14 +12,14 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-CABLE_PY = REPO / "fmu_src" / "tethersim" / "cable.py"
+CABLE_PY = REPO / "fmu_src" / "tethersim" / "cores" / "cable.py"
 
 
 def prepare_models(folder: Path, lumped: bool = False) -> Path:
     """The project's systems, parameter sets and manoeuvres copied into ``folder`` and the FMUs built
     there (UnderwaterVehicle, UmbilicalCable; with ``lumped`` also the optional LumpedMassCable, which
     needs moordyn). Returns ``folder``."""
-    from tethersim import fmubuild
+    from tethersim.fmus import build as fmubuild
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

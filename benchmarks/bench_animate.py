@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     parser.add_argument("--every", type=int, nargs="+", default=[1, 4, 20], help="decimations of the page")
     parser.add_argument("--no-gif", action="store_true")
     args = parser.parse_args(argv)
-    from tethersim import animate
+    from tethersim.analysis import animate
 
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -80,7 +80,7 @@ def _rounded(replay):
     """The replay's numbers as a JSON page would hold them, rounded to the same quanta (for the comparison)."""
     import numpy as np
 
-    q = __import__("tethersim.animate", fromlist=["QUANTA"]).QUANTA
+    q = __import__("tethersim.analysis.animate", fromlist=["QUANTA"]).QUANTA
 
     def r(a, quantum):
         digits = max(0, int(round(-np.log10(quantum))))

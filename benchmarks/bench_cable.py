@@ -15,8 +15,8 @@ correction applied), so the same inputs give the same forces whatever the warm-s
 a warm solve takes 3 or 4 iterations for that. MoorPy's catenary() stops at its Tol instead.
 
 Our solves are timed twice in the same run: with the pure-Python integrator and with the optional
-compiled kernel (tethersim/cable_kernel.c, bit-identical results). The kernel is the in-tree
-library fmu_src/tethersim/tethersim_cable_kernel.so built by `python build_fmu.py`; without it
+compiled kernel (tethersim/cores/cable_kernel.c, bit-identical results). The kernel is the in-tree
+library fmu_src/tethersim/cores/tethersim_cable_kernel.so built by `python build_fmu.py`; without it
 only the pure-Python figures are printed, with a note.
 """
 

@@ -33,7 +33,7 @@ sys.path.insert(0, str(REPO / "tests"))          # the regimes and the reference
 
 from cable_domain import REGIMES, sample  # noqa: E402
 from relative_drag_reference import reference_relative  # noqa: E402
-from tethersim.cable import KERNEL_STATUS, CableError, CableSolver  # noqa: E402
+from tethersim.cores.cable import KERNEL_STATUS, CableError, CableSolver  # noqa: E402
 
 TOP = (0.0, 0.0, 0.0)
 MOVE = np.array([0.01, 0.0, 0.0])    # [m] the warm solve's move of the vehicle end

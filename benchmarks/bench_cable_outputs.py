@@ -23,7 +23,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from tethersim import fmubuild
+from tethersim.fmus import build as fmubuild
 
 BASE = ["end_force_x", "end_force_y", "end_force_z", "top_force_x", "top_force_y", "top_force_z", "end_tension",
         "top_tension", "solver_residual", "solver_iterations"]

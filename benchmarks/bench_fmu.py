@@ -23,9 +23,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from pythonfmu import FmuBuilder
 
-from tethersim import cable as cable_core
-from tethersim import fmubuild
-from tethersim import vehicle as vehicle_core
+from tethersim.cores import cable as cable_core
+from tethersim.fmus import build as fmubuild
+from tethersim.cores import vehicle as vehicle_core
 
 TRIVIAL = textwrap.dedent('''
     from pythonfmu import Fmi2Causality, Fmi2Slave, Real

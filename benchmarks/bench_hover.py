@@ -91,7 +91,7 @@ def main(argv=None) -> int:
             wall, end, steps = one_run(models, name, tmp / f"{name}.csv")
             print(f"{name}: {end:g} s in {steps} steps, wall {wall:.2f} s (real-time factor {end / wall:.0f})")
         if not args.no_study:
-            from tethersim.hover import HoverSettings, run_hover_study
+            from tethersim.studies.hover import HoverSettings, run_hover_study
 
             start = time.perf_counter()
             result = run_hover_study(tmp / "hover", HoverSettings(models=models, build=False))

@@ -11,7 +11,7 @@ the exported <name>_fmpy.ssp). fmpy.ssp runs in the frame centred on the tether 
 at t = 0, every connector starts at 0).
 
 "matches to" is the largest gap over the twelve vehicle states, each relative to the range of that
-state in the reference run, rows paired by time (tethersim.compare, as `tethersim compare` does;
+state in the reference run, rows paired by time (tethersim.analysis.compare, as `tethersim compare` does;
 libcosim's and fmpy.ssp's first row is t_1, see tethersim.interop.peers). References: tethersim jacobi for the Jacobi masters (libcosim, the
 parallel container), tethersim gauss-seidel for the sequential container, tethersim jacobi with
 connection_start="zero" and the table one step late for fmpy.ssp (which hands a system input to the
@@ -51,8 +51,8 @@ def run_master(system, out: Path, stop: float, step: float, algorithm: str, tabl
 
 def gap(reference: dict, times, series: dict) -> float:
     """Largest state gap relative to the state's range in the reference run, rows paired by time
-    (tethersim.compare; libcosim's and fmpy.ssp's rows start at t_1)."""
-    from tethersim.compare import compare_tables
+    (tethersim.analysis.compare; libcosim's and fmpy.ssp's rows start at t_1)."""
+    from tethersim.analysis.compare import compare_tables
 
     header = ["time"] + STATES
     report = compare_tables(header, np.column_stack([reference["time"]] + [reference[n] for n in STATES]),
@@ -68,7 +68,7 @@ def main(argv=None) -> int:
     stop, step = args.stop_time, args.step
     n_steps = round(stop / step)
 
-    from tethersim.fmubuild import build_all
+    from tethersim.fmus.build import build_all
     from tethersim.interop import container, peers
     from tethersim.interop.bundle import export_system
     from tethersim.interop.osp import Endpoint

@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     parser.add_argument("--only", choices=sorted(MANOEUVRES), default=None)
     args = parser.parse_args(argv)
 
-    from tethersim.interface import replace_component
+    from tethersim.interop.interface import replace_component
     from tethersim.master import read_system
 
     with tempfile.TemporaryDirectory(prefix="tethersim_bench_lumped_") as tmp:

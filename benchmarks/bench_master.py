@@ -47,7 +47,7 @@ def prepare(kind: str, folder: Path) -> tuple[Path, str]:
     """(system file, label) in folder, FMUs built there."""
     folder.mkdir(parents=True, exist_ok=True)
     if kind == "default":
-        from tethersim import fmubuild
+        from tethersim.fmus import build as fmubuild
 
         for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
             shutil.copy(f, folder)

@@ -8,11 +8,11 @@ against the independent scipy reference (tests/relative_drag_reference.py: DOP85
 kink-aware restarts, collocation start, chord-Newton polish), measured as
 |F - F_ref| / max(|F_ref|, w L) on the vehicle end and on the top; our cold solve time (median of
 COLD_REPEATS solves, the warm start forgotten before each) with the pure-Python integrator and, when
-it is built, with the compiled kernel (tethersim/cable_kernel.c, bit-identical results); and the
+it is built, with the compiled kernel (tethersim/cores/cable_kernel.c, bit-identical results); and the
 reference's solve time (median of REFERENCE_REPEATS). Then the worst error over all cases and the
 tests' tolerance (1e-6).
 
-The cores are the in-tree fmu_src/tethersim/cable.py loaded under their own module names with the
+The cores are the in-tree fmu_src/tethersim/cores/cable.py loaded under their own module names with the
 kernel switch set (as benchmarks/bench_cable.py does); the kernel is the library built beside it by
 `python build_fmu.py`.
 """

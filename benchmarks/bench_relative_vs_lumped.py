@@ -7,10 +7,10 @@ measured against the lumped-mass (MoorDyn) cable.
     .venv/bin/python benchmarks/bench_relative_vs_lumped.py --only system     2: the four manoeuvres, real FMUs
     .venv/bin/python benchmarks/bench_relative_vs_lumped.py --only tow --segments 50   (skip the 100-segment check)
 
-The quasi-static cable (tethersim/cable.py) with relative_drag = 1 takes the drag from the water velocity
+The quasi-static cable (tethersim/cores/cable.py) with relative_drag = 1 takes the drag from the water velocity
 relative to a cable whose velocity varies linearly between its ends, v(s) = v_top + (s/L)(v_end - v_top);
 relative_drag = 0 is the paper's model (the current alone, the cable as if at rest). The dynamic reference is
-tethersim/lumped.py's LumpedCable (MoorDyn, default parameters: 50 segments, end_node_loads = 1). All runs use
+tethersim/cores/lumped.py's LumpedCable (MoorDyn, default parameters: 50 segments, end_node_loads = 1). All runs use
 the default cable (60 m, 7.6 mm, 0.1 N/m; quasi_static_speed u* = sqrt(|w| / c_n) = 0.146 m/s) in the
 standard scenario's current, 0.3 m/s north. Forces are those of the cable ON the vehicle end (end) and ON the
 top (top), NED; relative differences |F - F_lumped| / |F_lumped|.
@@ -57,7 +57,7 @@ sys.path.insert(0, str(REPO / "tests"))
 
 from test_relative_vs_lumped import CURRENT, relative_difference, steady_tow  # noqa: E402
 
-from tethersim.cable import CableConvergenceError, CableError, CableParams, CableSolver  # noqa: E402
+from tethersim.cores.cable import CableConvergenceError, CableError, CableParams, CableSolver  # noqa: E402
 from _support import prepare_models  # noqa: E402
 
 U_STAR = CableParams().quasi_static_speed
@@ -135,7 +135,7 @@ def part_tow(segments):
 # ---------------------------------------------------------------------------------------------------------------
 def moving_end(direction, speed, n_segments=50):
     """Top fixed, vehicle end from MOVING_END at speed along direction. Returns a dict of the statistics."""
-    from tethersim.lumped import LumpedCable, LumpedParams
+    from tethersim.cores.lumped import LumpedCable, LumpedParams
 
     d = np.asarray(direction, float)
     vel = speed * d
@@ -241,7 +241,7 @@ def run(system, out: Path, table_path: Path, overrides):
 
 
 def part_system():
-    from tethersim.interface import replace_component
+    from tethersim.interop.interface import replace_component
     from tethersim.master import read_system
 
     print("## 2. System level: models/TetheredVehicle.ssd, the study's manoeuvres, 60 s, step 0.1 s, current "

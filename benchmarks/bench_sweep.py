@@ -24,7 +24,7 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, nargs="+", default=sorted({1, 2, os.cpu_count() or 1}))
     parser.add_argument("--no-dask", action="store_true", help="skip the local Dask cluster")
     args = parser.parse_args(argv)
-    from tethersim.sweep import SweepSettings, parse_vary, run_sweep
+    from tethersim.studies.sweep import SweepSettings, parse_vary, run_sweep
 
     varies = [parse_vary("current_x=0.1:0.4:4"), parse_vary("cable.length=40:100:4")]
     with tempfile.TemporaryDirectory() as tmp:

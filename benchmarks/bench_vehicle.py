@@ -28,10 +28,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 try:
-    from tethersim import vehicle as V
+    from tethersim.cores import vehicle as V
 except ImportError:  # run from a source checkout without installing
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "fmu_src"))
-    from tethersim import vehicle as V
+    from tethersim.cores import vehicle as V
 
 H = 0.05  # communication step [s]
 PARAMS = dataclasses.replace(V.VehicleParams(), xg=0.005, yg=-0.003, zg=0.02, Ixz=-0.01)

@@ -1,6 +1,6 @@
 """HoverController: FMI 2.0 co-simulation slave of the station-keeping autopilot (pythonfmu 0.7).
 
-A thin wrapper around the controller core (tethersim/controller.py), the third swappable component
+A thin wrapper around the controller core (tethersim/cores/controller.py), the third swappable component
 `controller` of models/Hovering.ssd: it reads the vehicle's state x .. r, the setpoint x_ref y_ref z_ref
 psi_ref (unconnected inputs: start values or a time table) and the pilot's feed-forward wrench
 tau_ff_*, and outputs the wrench tau_* the saturated thrusters deliver (connected to the vehicle's
@@ -40,8 +40,8 @@ def _bundled(suffix: str, tree_path: str):
     return module
 
 
-core = _bundled("core", "tethersim/controller.py")
-support = _bundled("support", "tethersim/fmuslave.py")
+core = _bundled("core", "tethersim/cores/controller.py")
+support = _bundled("support", "tethersim/fmus/slave.py")
 
 STATE = (
     ("x", "m", "vehicle position north, NED"), ("y", "m", "vehicle position east, NED"),
@@ -107,7 +107,7 @@ class HoverController(support.TethersimSlave):
                 gain_names.append(name)
                 self.add_parameter(name, _GAIN_UNITS[(kind, axis in "XYZ")],
                                    f"{_GAIN_TEXT[kind]} on {axis} (>= 0); default: pole placement for the default "
-                                   f"vehicle (tethersim.controller.DEFAULT_TUNING)", defaults.gains[name], minimum=0.0)
+                                   f"vehicle (tethersim.cores.controller.DEFAULT_TUNING)", defaults.gains[name], minimum=0.0)
         scalar = (
             ("setpoint_bandwidth", "rad/s", "natural frequency of the critically damped setpoint filter, > 0"),
             ("setpoint_speed", "m/s", "largest speed of the filtered position setpoint, > 0"),

@@ -2,9 +2,9 @@
 
 A stand-in for UmbilicalCable with exactly its interface (design.md section 2: the same input and
 output names, units and meanings; the cable parameters under the same names) whose model is MoorDyn's
-lumped-mass line (tethersim/lumped.py) instead of the quasi-static catenary. Extra parameters:
+lumped-mass line (tethersim/cores/lumped.py) instead of the quasi-static catenary. Extra parameters:
 n_segments, added_mass_normal, damping_ratio, gravity, time_step_fraction, coupling_substeps,
-end_node_loads (see tethersim/lumped.py).
+end_node_loads (see tethersim/cores/lumped.py).
 
 Semantics:
   - until the first doStep the outputs follow the inputs: MoorDyn is (re)created at the current
@@ -14,9 +14,9 @@ Semantics:
     master gives them) on continuous paths and integrates MoorDyn over h; the outputs are the forces
     at t + h. Between steps, setting an input does not change the outputs: the next doStep takes it.
   - the current may change at any doStep: the value given for the step is held over it (zero fluid
-    acceleration, MoorDyn's external water kinematics; see tethersim/lumped.py), so the change shows in
+    acceleration, MoorDyn's external water kinematics; see tethersim/cores/lumped.py), so the change shows in
     the outputs at t + h, as the quasi-static cable's. In a current at initialisation the line starts
-    from the quasi-static cable's shape (tethersim/cable.py, when the build bundles it), settled 10 s
+    from the quasi-static cable's shape (tethersim/cores/cable.py, when the build bundles it), settled 10 s
     with the ends held;
 
   - solver_residual is 0 (the coupled points sit exactly at the inputs), solver_iterations the number
@@ -26,7 +26,7 @@ Semantics:
 MoorDyn's console output is captured by the core and forwarded to the FMI logger (category logAll).
 
 Bundling: as for UmbilicalCable.py, the core and the shared FMI plumbing are loaded from files next to
-this script under names derived from this module's unique name (see tethersim/fmubuild.py). moordyn
+this script under names derived from this module's unique name (see tethersim/fmus/build.py). moordyn
 itself comes from the host's Python environment (like numpy).
 """
 
@@ -62,13 +62,13 @@ def _bundled(suffix: str, tree_path: str):
     return module
 
 
-core = _bundled("core", "tethersim/lumped.py")
-support = _bundled("support", "tethersim/fmuslave.py")
+core = _bundled("core", "tethersim/cores/lumped.py")
+support = _bundled("support", "tethersim/fmus/slave.py")
 try:
     # The quasi-static cable core gives the initial shape in a current (MoorDyn's own initial condition
     # ignores the current). A build that does not bundle it (fmubuild stages one core per FMU) runs
     # without it and says so in the log when there is a current.
-    quasi_static = _bundled("qs", "tethersim/cable.py")
+    quasi_static = _bundled("qs", "tethersim/cores/cable.py")
 except (OSError, ImportError):
     quasi_static = None
 

@@ -2,7 +2,7 @@
 
 A thin wrapper: it registers the interface of design.md section 2, the cable parameters and the solver
 settings under their core names (core defaults as start values), and calls the core
-(tethersim/cable.py). The cable is quasi-static: its outputs are the static solution for the current
+(tethersim/cores/cable.py). The cable is quasi-static: its outputs are the static solution for the current
 inputs (direct feedthrough from end, top, current and length). It solves when its outputs are needed
 after an input changed: in doStep (inputs held over the step, so the solution at its end) and lazily
 before a getReal, e.g. right after the inputs were set in initialisation mode, so a master can
@@ -10,7 +10,7 @@ propagate initial values. Setting an input to the value it already has causes no
 sequence of solves (and with it the warm start) is the same as calling the core once per step.
 
 Bundling: as for UnderwaterVehicle.py, the core and the shared FMI plumbing are loaded from files
-next to this script under names derived from this module's unique name (see tethersim/fmubuild.py).
+next to this script under names derived from this module's unique name (see tethersim/fmus/build.py).
 """
 
 import dataclasses
@@ -43,8 +43,8 @@ def _bundled(suffix: str, tree_path: str):
     return module
 
 
-core = _bundled("core", "tethersim/cable.py")
-support = _bundled("support", "tethersim/fmuslave.py")
+core = _bundled("core", "tethersim/cores/cable.py")
+support = _bundled("support", "tethersim/fmus/slave.py")
 
 # Start values of the end position: a feasible default geometry (span 50 m < length 60 m); a system
 # connects end_* to the vehicle's tether point.

@@ -2,13 +2,13 @@
 
 A thin wrapper: it registers the interface of design.md section 2, every vehicle parameter under its
 flat name (core defaults as start values), the initial state x0 .. r0 and sub_step, and calls the core
-(tethersim/vehicle.py). doStep advances the vehicle over the communication step with the inputs held
+(tethersim/cores/vehicle.py). doStep advances the vehicle over the communication step with the inputs held
 (RK4 sub-steps inside the core). Its outputs do not depend directly on any input. With the optional
 coupling inputs (cable_stiffness_<ij>, cable_damping_<ij>, cable_ref_*: the cable's derivatives and the
 point they belong to) the cable force follows the tether point within the step instead of being held.
 
-Bundling: the build (tethersim/fmubuild.py) stores this script as `<unique name>.py` in the FMU's
-resources and the core and the shared FMI plumbing (tethersim/fmuslave.py) beside it as
+Bundling: the build (tethersim/fmus/build.py) stores this script as `<unique name>.py` in the FMU's
+resources and the core and the shared FMI plumbing (tethersim/fmus/slave.py) beside it as
 `<unique name>_core.py` and `<unique name>_support.py`; _bundled() loads them by file path under those
 names, so neither an installed or imported `tethersim` nor another FMU's modules are ever used. Run from
 the source tree (wrapper tests), the same names are loaded from fmu_src/tethersim/.
@@ -42,8 +42,8 @@ def _bundled(suffix: str, tree_path: str):
     return module
 
 
-core = _bundled("core", "tethersim/vehicle.py")
-support = _bundled("support", "tethersim/fmuslave.py")
+core = _bundled("core", "tethersim/cores/vehicle.py")
+support = _bundled("support", "tethersim/fmus/slave.py")
 
 INPUTS = (
     ("tau_X", "N", "thruster force along body x (surge)"),

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from tethersim.cable import CableParams
+from tethersim.cores.cable import CableParams
 
 REGIMES = ("ordinary", "short", "along", "vertical", "taut")
 #: Largest elevation of the current above or below the horizontal [rad] (5 degrees).

@@ -2,7 +2,7 @@
 
 The solver reports the two end forces and, as ``total_drag``, T(0) - T(L) - W: the balance
 ``-end_force - top_force + W + total_drag = 0`` is an identity. Here the load is integrated again
-along the returned shape, with the model of tethersim/cable.py's module docstring written out anew:
+along the returned shape, with the model of tethersim/cores/cable.py's module docstring written out anew:
 
     f(t) = w e_z + c_n |V_n| V_n + c_t |V.t| (V.t) t,   V_n = V - (V.t) t        per unit UNSTRETCHED length
     c_n = 0.5 rho d Cd_n,   c_t = 0.5 rho (pi d) Cd_t,   V the uniform current,
@@ -203,7 +203,7 @@ def end_work_and_potential(time, positions, velocities, end_forces, top=(0.0, 0.
     scale of an error of the static force (a discretised cable whose static force is off by a fraction
     e of F_qs has its E_min off by at most e path(t)).
     """
-    from tethersim.cable import CableParams, CableSolver
+    from tethersim.cores.cable import CableParams, CableSolver
 
     t = np.asarray(time, float)
     r = np.asarray(positions, float)

@@ -5,7 +5,7 @@
 * :func:`reference_shooting` solves the same boundary value problem with scipy only: adaptive
   Dormand-Prince 8(5,3) integration (``solve_ivp(method="DOP853")``, rtol 1e-12) and MINPACK's
   hybrid Powell root finder (``scipy.optimize.root(method="hybr")``). It shares the equations
-  with tethersim.cable but none of its code (no fixed steps, no closed-form segments).
+  with tethersim.cores.cable but none of its code (no fixed steps, no closed-form segments).
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def _load(T, V, w, cn, ct):
 def reference_shooting(params, top, end, current, T0_guess, length=None, rtol=1.0e-12):
     """Reference (end_force, top_force) [N, NED] with scipy's DOP853 and hybrid Powell root.
 
-    Same equations as tethersim.cable (dT/ds = -f(T/|T|), dr/ds = (1 + |T|/EA) T/|T|, s from the
+    Same equations as tethersim.cores.cable (dT/ds = -f(T/|T|), dr/ds = (1 + |T|/EA) T/|T|, s from the
     top). ``T0_guess`` [N] is the starting point of the root finder.
     """
     top = np.asarray(top, float)

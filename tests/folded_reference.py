@@ -1,6 +1,6 @@
 """Independent reference for the quasi-static cable in folded / slack configurations in strong current.
 
-Problem (the equations of tethersim.cable, none of its code): NED frame (z down), Lagrangian
+Problem (the equations of tethersim.cores.cable, none of its code): NED frame (z down), Lagrangian
 coordinate ``s`` in [0, L] = unstretched arc length from the top, state ``y = (T, r)`` (tension
 vector [N], position relative to the top [m]), uniform current ``V`` (the cable at rest),
 
@@ -663,7 +663,7 @@ def _main():
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu_src"))
-    from tethersim.cable import CableParams
+    from tethersim.cores.cable import CableParams
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--segments", type=int, default=MOORDYN_SEGMENTS, help="MoorDyn segments")

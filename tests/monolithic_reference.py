@@ -1,6 +1,6 @@
 """Monolithic reference of the tethered vehicle, for the co-simulation accuracy test and benchmark.
 
-The same two physics cores as the FMUs (tethersim.vehicle, tethersim.cable), integrated as ONE
+The same two physics cores as the FMUs (tethersim.cores.vehicle, tethersim.cores.cable), integrated as ONE
 system of ODEs: classical RK4 on the vehicle state x = [eta, nu], and the quasi-static cable solved
 inside every RK4 stage at the tether position of that stage,
 
@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from tethersim import cable, vehicle
+from tethersim.cores import cable, vehicle
 from tethersim.master import read_system
 from tethersim.master.inputs import TimeTable
 

@@ -1,6 +1,6 @@
 """Independent reference for the quasi-static cable with drag relative to the cable's motion.
 
-Problem (same equations as tethersim.cable with ``relative_drag = 1``, none of its code): NED
+Problem (same equations as tethersim.cores.cable with ``relative_drag = 1``, none of its code): NED
 frame (z down), Lagrangian coordinate ``s`` in [0, L] = unstretched arc length from the top,
 state ``y = (T, r)`` (tension vector [N], position relative to the top [m]),
 
@@ -666,7 +666,7 @@ def _main():
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu_src"))
     from cable_reference import reference_shooting
-    from tethersim.cable import CableParams
+    from tethersim.cores.cable import CableParams
     from test_cable_relative_reference import CASES  # (the test cases)
 
     print("Zero velocity everywhere (current 0, ends at rest): reference vs the closed-form elastic catenary")

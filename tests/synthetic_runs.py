@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tethersim.animate import DEFAULT_SHAPE_POINTS, rotation
+from tethersim.analysis.animate import DEFAULT_SHAPE_POINTS, rotation
 from tethersim.master.results import CsvRecorder, write_metadata
 
 SPEED = 1.0                                # [m/s] north

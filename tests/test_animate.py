@@ -1,4 +1,4 @@
-"""The 3-D replay (tethersim.animate, `tethersim animate`) on synthetic result files (tests/synthetic_runs.py):
+"""The 3-D replay (tethersim.analysis.animate, `tethersim animate`) on synthetic result files (tests/synthetic_runs.py):
 what it reads from the columns, the page it writes (self-contained, its data embedded), the GIF, the
 one-line errors, and (slow, headless Chromium) what the page draws."""
 from __future__ import annotations
@@ -14,9 +14,10 @@ import pytest
 from test_cli import one_line_error as cli_one_line_error
 from synthetic_runs import CURRENT, TETHER_POINT, pose_at, write_run
 
-from tethersim import animate, cli
+from tethersim.analysis import animate
+from tethersim import cli
 from tethersim.master.results import CsvRecorder, read_csv
-from tethersim.vehicle import rotation_matrix
+from tethersim.cores.vehicle import rotation_matrix
 
 CHROMIUM = Path("/usr/bin/chromium")
 WINDOW = (1000, 700)            # [px] the screenshots' window

@@ -1,4 +1,4 @@
-"""Tests of the cable core (tethersim.cable): analytic solutions, invariants, independent peers.
+"""Tests of the cable core (tethersim.cores.cable): analytic solutions, invariants, independent peers.
 
 Reference numbers come from: MoorPy's catenary() (PyPI moorpy, an independent FAST-v7-derived
 elastic catenary, mapping in tests/cable_reference.py), a scipy-only shooting solution
@@ -14,15 +14,8 @@ from hypothesis import HealthCheck, Phase, assume, given, settings as hsettings,
 
 from cable_equilibrium import equilibrium_residuals
 from cable_reference import moorpy_forces, reference_shooting
-from tethersim.cable import (
-    INEXTENSIBLE_TAUT_MARGIN,
-    CableConvergenceError,
-    CableParameterError,
-    CableParams,
-    CableSolver,
-    InfeasibleCableError,
-    SolverSettings,
-)
+from tethersim.cores.cable import (INEXTENSIBLE_TAUT_MARGIN, CableConvergenceError, CableParameterError,
+    CableParams, CableSolver, InfeasibleCableError, SolverSettings)
 
 TOP = np.zeros(3)
 SHOOT = SolverSettings(force_shooting=1)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tethersim import cable, vehicle
+from tethersim.cores import cable, vehicle
 
 TOP, CURRENT = (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)
 CASES = [((30.0, 0.0, 30.0), (0.3, 0.0, 0.0)), ((20.0, 5.0, 40.0), (0.5, -0.2, 0.1)), ((45.0, 0.0, 37.0), (0.3, 0.0, -0.3))]

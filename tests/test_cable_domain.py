@@ -16,7 +16,7 @@ import pytest
 from cable_domain import REGIMES, sample
 from cable_equilibrium import equilibrium_residuals
 from relative_drag_reference import reference_relative
-from tethersim.cable import CableParams, CableSolver, SolverSettings
+from tethersim.cores.cable import CableParams, CableSolver, SolverSettings
 
 TOP = (0.0, 0.0, 0.0)
 #: Configurations per regime in the default test run (the benchmark runs 200).

@@ -1,6 +1,6 @@
 """Folded cables against an independent reference: tests/folded_reference.py (MoorDyn dynamic relaxation for
 the branch, solve_bvp collocation split at the fold to tol 1e-10, multiple shooting with DOP853 at rtol 1e-12;
-own accuracy better than 1e-13 on these cases, none of tethersim.cable's code).
+own accuracy better than 1e-13 on these cases, none of tethersim.cores.cable's code).
 
 The reference takes 8-12 s a case (MoorDyn settling), so the default run compares with its forces as printed
 by ``python tests/folded_reference.py`` (12 significant digits, FOLDED_REFERENCE below); the slow test
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from folded_reference import CASES, folded_reference
-from tethersim.cable import CableParams, CableSolver
+from tethersim.cores.cable import CableParams, CableSolver
 
 TOP = (0.0, 0.0, 0.0)
 #: (top force, end force) [N, NED] of folded_reference for CASES, default cable (buoyant, 60 m, EA 1e5 N),
@@ -58,7 +58,7 @@ def test_folded_cables_match_the_independent_reference(name, end, current):
 @pytest.mark.parametrize("name, end, current", CASES, ids=[c[0] for c in CASES])
 def test_folded_cables_with_finer_steps_meet_the_tolerance(name, end, current):
     """The same cases with every step a quarter as long: within FINE_TOLERANCE."""
-    from tethersim.cable import SolverSettings
+    from tethersim.cores.cable import SolverSettings
 
     fine = SolverSettings(turn_per_step=0.05, max_step_length=2.5, load_change_per_step=1e-2 / 16)
     sol = CableSolver(PARAMS, fine).solve(TOP, end, current)

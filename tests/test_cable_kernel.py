@@ -1,4 +1,4 @@
-"""The cable core's optional C kernel (tethersim/cable_kernel.c) against the pure-Python integrator.
+"""The cable core's optional C kernel (tethersim/cores/cable_kernel.c) against the pure-Python integrator.
 
 The kernel is a port of cable._integrate (record=None) meant to give the same BITS, so every comparison
 here is exact: floats by their IEEE bit pattern (struct), which also tells -0.0 from 0.0. The kernel is
@@ -23,7 +23,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tethersim import cable, fmubuild, kernelbuild
+from tethersim.cores import cable
+from tethersim.fmus import build as fmubuild, kernelbuild
 
 #: Tests that compile the kernel; the fallback tests below run without a compiler too.
 needs_compiler = pytest.mark.skipif(

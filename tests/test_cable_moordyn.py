@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cable_reference import moordyn_forces
-from tethersim.cable import CableParams, CableSolver
+from tethersim.cores.cable import CableParams, CableSolver
 
 TOP = np.zeros(3)
 

@@ -2,7 +2,7 @@
 
 The water velocity seen by the cable at arc length s (from the top) is
 V(s) = V_c - (v_top + (s/L) (v_end - v_top)). The reference, tests/relative_drag_reference.py,
-solves the same boundary value problem with scipy only and none of tethersim.cable's code:
+solves the same boundary value problem with scipy only and none of tethersim.cores.cable's code:
 DOP853 at rtol 1e-12 shooting from the top, restarted at the kinks of the load, started from a
 solve_bvp collocation solution and polished by chord-Newton on T(0). Its own accuracy on these
 cases is about 1e-12 of the compared scale (rtol 1e-13, shooting from the vehicle end, another
@@ -31,7 +31,7 @@ import pytest
 
 from cable_reference import reference_shooting
 from relative_drag_reference import catenary_forces, reference_relative
-from tethersim.cable import CableParams, CableSolver
+from tethersim.cores.cable import CableParams, CableSolver
 
 TOLERANCE = 1.0e-6
 #: the tolerance for the default buoyant tether (see the module docstring)

@@ -1,4 +1,4 @@
-"""The C FMU ElasticTether (fmu_src/cfmu/ElasticTether, built by tethersim.cfmubuild): a model from a
+"""The C FMU ElasticTether (fmu_src/cfmu/ElasticTether, built by tethersim.fmus.cbuild): a model from a
 non-Python tool chain in our master, in place of the cable, against analytical results."""
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tethersim.cfmubuild import C_FMUS, CFmuBuildError, build_c_fmu, c_compiler
-from tethersim.interface import check_interface, replace_component
+from tethersim.fmus.cbuild import C_FMUS, CFmuBuildError, build_c_fmu, c_compiler
+from tethersim.interop.interface import check_interface, replace_component
 from test_master_system import systems_with_built_fmus
 from tethersim.master import RunSettings, Simulation, read_system
 from tethersim.master.results import read_csv
@@ -23,7 +23,7 @@ TESTS = Path(__file__).resolve().parent
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    fmubuild = pytest.importorskip("tethersim.fmubuild")
+    fmubuild = pytest.importorskip("tethersim.fmus.build")
     folder = systems_with_built_fmus(tmp_path_factory.mktemp("models"))
     # the optional FMUs as `tethersim build` makes them: with a compiler, the C FMUs among them
     # (fmpy-validated by the builder); LumpedMassCable too where moordyn is installed

@@ -10,7 +10,8 @@ import pytest
 from mock_fmus.build import build_mocks_once
 from mock_fmus.systems import make_system
 
-from tethersim import cli, project
+from tethersim import cli
+from tethersim.studies import project
 
 
 @pytest.fixture(scope="session")
@@ -57,7 +58,7 @@ def test_run_without_arguments_builds_missing_fmus_then_runs_the_default(mocks, 
                 [("mass.x", "spring.x"), ("spring.F", "mass.F")], stop_time=0.3, step_size=0.1)
     built = []
 
-    class FakeBuild:   # stands in for tethersim.fmubuild: copies the mocks instead of building
+    class FakeBuild:   # stands in for tethersim.fmus.build: copies the mocks instead of building
         @staticmethod
         def build_all(out_dir):
             built.append(Path(out_dir))
@@ -291,7 +292,7 @@ def test_export_writes_the_system_for_other_tools_and_validate_checks_its_osp_ru
 
 
 def test_a_failed_build_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
-    from tethersim import fmubuild
+    from tethersim.fmus import build as fmubuild
 
     class FailingBuild:
         FmuBuildError = fmubuild.FmuBuildError

@@ -1,11 +1,11 @@
-"""tethersim.compare and `tethersim compare`: pairing rows by time, gaps relative to the range."""
+"""tethersim.analysis.compare and `tethersim compare`: pairing rows by time, gaps relative to the range."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from tethersim import cli
-from tethersim.compare import CompareError, compare_files, compare_tables
+from tethersim.analysis.compare import CompareError, compare_files, compare_tables
 
 HEADER = ["time", "a.x", "a.v"]
 

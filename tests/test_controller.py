@@ -1,4 +1,4 @@
-"""The autopilot core (tethersim.controller): allocation, saturation, deadband, gains, and the closed loop
+"""The autopilot core (tethersim.cores.controller): allocation, saturation, deadband, gains, and the closed loop
 with the vehicle core. Expectations come from hand-built geometry, the force balance of the vehicle's own
 equations written out here, and limits the thrusters' ratings give, not from the controller's output."""
 from __future__ import annotations
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from tethersim import controller as C
-from tethersim import vehicle as V
+from tethersim.cores import controller as C
+from tethersim.cores import vehicle as V
 
 C45 = math.sqrt(0.5)
 

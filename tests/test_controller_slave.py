@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from pythonfmu.enums import Fmi2Status
 
-from tethersim import controller as C
-from tethersim.fmubuild import UNIT_DEFINITIONS
+from tethersim.cores import controller as C
+from tethersim.fmus.build import UNIT_DEFINITIONS
 from test_fmu_slaves import Driver, _causality
 
 STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]

@@ -16,8 +16,8 @@ import pytest
 from interop_fmus.probes import CHostUnavailable, build_c_host
 from test_master_system import models  # noqa: F401  (fixture: the systems with FMUs built into a tmp folder)
 
-from tethersim import cable, controller, vehicle
-from tethersim.pythonenv import PYTHON_RECORD
+from tethersim.cores import cable, controller, vehicle
+from tethersim.fmus.pythonenv import PYTHON_RECORD
 
 pytestmark = pytest.mark.integration
 
@@ -105,7 +105,7 @@ PAIR_HOST = Path(__file__).resolve().parent / "interop_fmus" / "tether_pair_host
 
 @pytest.fixture(scope="module")
 def pair_host(tmp_path_factory):
-    from tethersim.cfmubuild import fmi_headers
+    from tethersim.fmus.cbuild import fmi_headers
 
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:

@@ -25,7 +25,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu as fmpy_validate
 
-from tethersim import cable, controller, fmubuild, vehicle
+from tethersim.cores import cable, controller, vehicle
+from tethersim.fmus import build as fmubuild
 
 pytestmark = pytest.mark.integration
 
@@ -564,7 +565,7 @@ def _status_of(call):
 def test_bad_inputs_and_parameters_return_discard_or_error_with_a_message_and_the_host_survives(unzipped):
     """Bad inputs give fmi2Discard at doStep (a retry with other inputs works); what the slave can only
     log as an Error (pythonfmu 0.7 returns OK) returns fmi2Error through the status shim in front of
-    pythonfmu's library (tethersim/fmi2_status_shim.c): a getReal of outputs the cable could not solve,
+    pythonfmu's library (tethersim/fmus/fmi2_status_shim.c): a getReal of outputs the cable could not solve,
     a parameter out of range at exitInitializationMode."""
     log = []
     v = Instance(unzipped, "UnderwaterVehicle", "bad_vehicle", log)
@@ -598,7 +599,7 @@ def test_bad_inputs_and_parameters_return_discard_or_error_with_a_message_and_th
 
 
 def test_status_shim_sits_in_front_of_pythonfmu_and_fmpy_raises_on_a_refused_parameter(fmus):
-    from tethersim.kernelbuild import c_compiler
+    from tethersim.fmus.kernelbuild import c_compiler
 
     if c_compiler() is None:
         pytest.skip("no C compiler: the FMUs carry pythonfmu's library alone")
@@ -632,17 +633,17 @@ HOST_SCRIPT = textwrap.dedent('''
     if mode == "altered":  # the host imports the altered source copy of tethersim and monkey-patches it
         tree = Path(sys.argv[4])
         sys.path.insert(0, str(tree / "fmu_src"))
-        import tethersim.cable, tethersim.vehicle
+        import tethersim.cores.cable, tethersim.cores.vehicle
         assert Path(tethersim.__file__).resolve().is_relative_to(tree.resolve())
-        ref = tethersim.vehicle.Vehicle(tethersim.vehicle.VehicleParams())
+        ref = tethersim.cores.vehicle.Vehicle(tethersim.cores.vehicle.VehicleParams())
         ref.step(0.0, 0.1, [10.0, 0, 0, 0, 0, 0], [0, 0, 0], [0, 0, 0])
         extra["host_vehicle_x"] = float(ref.x[0])
-        solver = tethersim.cable.CableSolver(tethersim.cable.CableParams())
+        solver = tethersim.cores.cable.CableSolver(tethersim.cores.cable.CableParams())
         extra["host_cable_fx"] = float(solver.solve((0, 0, 0), (30.0, 0, 40.0)).end_force[0])
         def refuse(*args, **kwargs):
-            raise RuntimeError("the host's tethersim.cable was used")
-        tethersim.cable.CableSolver.solve = refuse
-        tethersim.vehicle.Vehicle.step = refuse
+            raise RuntimeError("the host's tethersim.cores.cable was used")
+        tethersim.cores.cable.CableSolver.solve = refuse
+        tethersim.cores.vehicle.Vehicle.step = refuse
     elif mode == "absent":  # as on a machine without the package: tethersim cannot be imported at all
         class Block(importlib.abc.MetaPathFinder):
             def find_spec(self, name, path=None, target=None):
@@ -688,7 +689,7 @@ def test_bundled_code_runs_from_anywhere_and_is_never_shadowed(tmp_path):
     tree = tmp_path / "tree"  # a copy of the sources: the real repository is never modified
     shutil.copytree(REPO / "fmu_src", tree / "fmu_src", ignore=shutil.ignore_patterns("*.egg-info", "__pycache__"))
     build = subprocess.run(
-        [sys.executable, "-I", "-c", "import sys; sys.path.insert(0, sys.argv[1]); from tethersim import fmubuild; "
+        [sys.executable, "-I", "-c", "import sys; sys.path.insert(0, sys.argv[1]); from tethersim.fmus import build as fmubuild; "
          "assert fmubuild.SRC == __import__('pathlib').Path(sys.argv[1]).resolve(); "
          "fmubuild.build_all(__import__('pathlib').Path(sys.argv[2]), validate=False)",
          str(tree / "fmu_src"), str(tmp_path / "built")], cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -706,7 +707,7 @@ def test_bundled_code_runs_from_anywhere_and_is_never_shadowed(tmp_path):
     assert len(built["bundled_modules"]) == 6  # slave, core and support of each, under their own names
 
     for name, text in ALTERATION.items():
-        with open(tree / "fmu_src" / "tethersim" / name, "a") as fh:
+        with open(tree / "fmu_src" / "tethersim" / "cores" / name, "a") as fh:
             fh.write(text)
     altered = _host(elsewhere, "altered", cwd, tree)
     assert altered["UnderwaterVehicle"] == built["UnderwaterVehicle"]
@@ -714,7 +715,7 @@ def test_bundled_code_runs_from_anywhere_and_is_never_shadowed(tmp_path):
     # ... while the altered source really gives other numbers (so the equality above proves something)
     assert altered["host_vehicle_x"] != built["UnderwaterVehicle"][1][0]
     assert altered["host_cable_fx"] != built["UmbilicalCable"][0][0]
-    assert "tethersim.cable" in altered["tethersim_modules"]
+    assert "tethersim.cores.cable" in altered["tethersim_modules"]
 
     absent = _host(elsewhere, "absent", cwd)
     assert absent["UnderwaterVehicle"] == built["UnderwaterVehicle"]

@@ -12,8 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pythonfmu.enums import Fmi2Status
 
-from tethersim import cable, controller, fmuslave, vehicle
-from tethersim.fmubuild import UNIT_DEFINITIONS
+from tethersim.cores import cable, controller, vehicle
+from tethersim.fmus import slave as fmuslave
+from tethersim.fmus.build import UNIT_DEFINITIONS
 
 SRC = Path(__file__).resolve().parents[1] / "fmu_src"
 
@@ -344,9 +345,9 @@ def test_from_the_source_tree_a_slave_loads_its_core_by_path_under_its_own_name(
     spec.loader.exec_module(module)
     try:
         assert module.core.__name__ == f"{name}_core" and module.core is sys.modules[f"{name}_core"]
-        assert Path(module.core.__file__) == SRC / "tethersim" / "cable.py"
+        assert Path(module.core.__file__) == SRC / "tethersim" / "cores" / "cable.py"
         assert module.core is not cable  # never the imported package's module
-        assert Path(module.support.__file__) == SRC / "tethersim" / "fmuslave.py"
+        assert Path(module.support.__file__) == SRC / "tethersim" / "fmus" / "slave.py"
     finally:
         for key in (f"{name}_core", f"{name}_support"):
             sys.modules.pop(key, None)

@@ -17,11 +17,12 @@ import pytest
 from cable_reference import reference_shooting
 from test_master_system import models  # noqa: F401  (fixture: the systems with FMUs built into a tmp folder)
 
-from tethersim import controller, hover
-from tethersim.cable import CableParams
+from tethersim.cores import controller
+from tethersim.studies import hover
+from tethersim.cores.cable import CableParams
 from tethersim.master import RunSettings, Simulation, read_system
 from tethersim.master.results import read_csv
-from tethersim.vehicle import VehicleParams
+from tethersim.cores.vehicle import VehicleParams
 
 pytestmark = pytest.mark.integration
 
@@ -91,7 +92,7 @@ def test_the_trim_is_the_independent_force_balance():
 
 
 def hover_models():
-    from tethersim import project
+    from tethersim.studies import project
 
     return project.models_dir()
 
@@ -194,7 +195,7 @@ def test_the_study_writes_its_tables_from_the_runs(study_result):
     assert len(rows) == len(study_result.cases) == sum(e["runs"] for e in study_result.envelope)
     for row in rows:   # every number is the run's: recompute one from its CSV
         if row["status"] == "completed":
-            assert (out / row["csv"]).with_suffix(".html").is_file()     # its 3-D replay (tethersim.animate)
+            assert (out / row["csv"]).with_suffix(".html").is_file()     # its 3-D replay (tethersim.analysis.animate)
             header, data = read_csv(out / row["csv"])
             # the shape for the replay is recorded, the error estimate (costly, read by nothing) is not
             assert "cable.solver_error_estimate" not in header

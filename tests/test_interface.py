@@ -1,4 +1,4 @@
-"""tethersim.interface: can a candidate FMU stand in for a component? Good and deliberately bad candidates.
+"""tethersim.interop.interface: can a candidate FMU stand in for a component? Good and deliberately bad candidates.
 
 The bad candidates are copies of the built UmbilicalCable.fmu with one thing changed in their
 modelDescription.xml (the check reads nothing else), so every expected line is known exactly.
@@ -11,9 +11,9 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
-from tethersim.interface import check_interface, main
+from tethersim.interop.interface import check_interface, main
 
-fmubuild = pytest.importorskip("tethersim.fmubuild")
+fmubuild = pytest.importorskip("tethersim.fmus.build")
 pytestmark = pytest.mark.integration
 
 
@@ -138,7 +138,7 @@ def test_command_line_exit_codes_and_lines(built, tmp_path, capsys):
 def test_lumped_mass_cable_stands_in_for_the_cable(built):
     pytest.importorskip("moordyn")
     spec = fmubuild.FmuSpec("LumpedMassCable", fmubuild.SRC / "LumpedMassCable.py",
-                            fmubuild.SRC / "tethersim" / "lumped.py", "tethersim_lumpedmasscable")
+                            fmubuild.SRC / "tethersim" / "cores" / "lumped.py", "tethersim_lumpedmasscable")
     lumped = fmubuild.build_fmu(spec, built)
     report = check_interface(built / "UmbilicalCable.fmu", lumped)
     assert report.ok, report.problems

@@ -61,7 +61,7 @@ COUPLING_LINKS = 24
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> tuple[Path, object]:
     """(OspSystemStructure.xml path, master SystemDescription) in one folder with the FMUs."""
-    from tethersim.fmubuild import build_all
+    from tethersim.fmus.build import build_all
     from tethersim.master import read_system
 
     folder = tmp_path_factory.mktemp("tether_osp")

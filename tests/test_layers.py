@@ -1,13 +1,15 @@
 """The package's import graph: no import circles, and no module importing a higher layer.
 
 Every import of a tethersim module counts, also those inside functions (a lazy import is still a
-dependency). Layers, lowest first: the cores (physics and autopilot, no FMI) -> the FMU side (slave
-plumbing, builds) -> the master -> interfaces and interop, and the project's own models folder -> the
-studies -> the CLI.
+dependency). Layers, lowest first, each a subpackage: tethersim.cores (physics and autopilot, no FMI) ->
+tethersim.fmus (slave plumbing, builds, shim) -> tethersim.master -> tethersim.interop and
+tethersim.analysis -> tethersim.studies (with the project's models folder) -> tethersim.cli.
 """
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,16 +17,13 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "fmu_src" / "tethersim"
 
 LAYERS = [
-    {"cable", "vehicle", "lumped", "controller"},
-    {"fmuslave", "fmubuild", "cfmubuild", "kernelbuild", "pythonenv"},
+    {"cores"},
+    {"fmus"},
     {"master"},
-    {"interface", "interop", "project", "compare", "animate"},
-    {"study", "hover", "sweep"},
+    {"interop", "analysis"},
+    {"studies"},
     {"cli"},
 ]
-#: Known, to be removed with the package layout of the packaging issue: fmubuild writes the OSP model
-#: descriptions (interop.tether) beside the FMUs it builds.
-KNOWN_UPWARD = {("fmubuild", "interop")}
 
 
 def module_name(path: Path) -> str:
@@ -110,7 +109,7 @@ def test_no_module_imports_a_higher_layer():
             continue
         for d in deps:
             ld = layer_of(d)
-            if ld is not None and ld > lm and (top(m), top(d)) not in KNOWN_UPWARD:
+            if ld is not None and ld > lm:
                 upward.add((m, d))
     assert not upward, sorted(upward)
 
@@ -120,3 +119,48 @@ def test_every_module_has_a_layer(module):
     if module == "tethersim":
         return
     assert layer_of(module) is not None, f"{module}: add it to a layer of tests/test_layers.py"
+
+
+def _absolute_imports(path: Path) -> set[str]:
+    """The top-level names of every package `path` imports (relative imports excluded)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            found.add(node.module.split(".")[0])
+    return found
+
+
+@pytest.mark.parametrize("path", sorted((PACKAGE / "cores").glob("*.py")), ids=lambda p: p.name)
+def test_the_cores_import_no_fmi_and_nothing_of_the_package_outside_them(path):
+    """The FMUs carry each core as one file, loaded under a name of its own: a core can lean on numpy and
+    scipy, never on FMI, the master or another tethersim module (relative imports included)."""
+    assert not _absolute_imports(path) & {"fmpy", "pythonfmu", "tethersim", "lxml"}, path.name
+    assert not any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(ast.parse(path.read_text())))
+
+
+def test_the_wheel_carries_every_subpackage():
+    tomllib = pytest.importorskip("tomllib")
+    config = tomllib.loads((PACKAGE.parents[1] / "pyproject.toml").read_text())
+    listed = set(config["tool"]["setuptools"]["packages"])
+    subpackages = {module_name(p.parent) for p in PACKAGE.rglob("__init__.py")}
+    assert subpackages <= listed, sorted(subpackages - listed)
+
+
+def test_each_module_imports_alone():
+    """Each module imported first in a fresh interpreter: an import order that only works because some
+    other module was imported before fails here."""
+    modules = sorted({module_name(p) for p in PACKAGE.rglob("*.py")})
+    failed, procs = [], []
+    for m in modules:
+        procs.append((m, subprocess.Popen([sys.executable, "-c", f"import {m}"], stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.PIPE, text=True)))
+        if len(procs) >= 4:
+            m0, p0 = procs.pop(0)
+            if p0.wait(timeout=120):
+                failed.append((m0, p0.stderr.read().strip().splitlines()[-1:]))
+    for m0, p0 in procs:
+        if p0.wait(timeout=120):
+            failed.append((m0, p0.stderr.read().strip().splitlines()[-1:]))
+    assert not failed, failed

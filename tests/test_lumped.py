@@ -1,6 +1,6 @@
-"""Lumped-mass cable core (tethersim.lumped, MoorDyn) against the quasi-static cable core.
+"""Lumped-mass cable core (tethersim.cores.lumped, MoorDyn) against the quasi-static cable core.
 
-Reference: tethersim.cable.CableSolver, the elastic catenary / shooting solution of the same
+Reference: tethersim.cores.cable.CableSolver, the elastic catenary / shooting solution of the same
 parameters (itself checked against MoorPy and a scipy shooting reference in test_cable*.py). At rest
 and under very slow motion the lumped-mass line must reproduce it (issue 7: <= 1 % at 50 segments);
 under fast motion it must differ (the point of a dynamic cable).
@@ -14,8 +14,8 @@ import sys
 import numpy as np
 import pytest
 
-from tethersim.cable import CableParams, CableSolver
-from tethersim.lumped import SEABED_DEPTH, LumpedCable, LumpedParameterError, LumpedParams, hermite
+from tethersim.cores.cable import CableParams, CableSolver
+from tethersim.cores.lumped import SEABED_DEPTH, LumpedCable, LumpedParameterError, LumpedParams, hermite
 
 pytest.importorskip("moordyn")
 
@@ -52,7 +52,7 @@ def test_defaults_are_those_of_the_quasi_static_cable():
 
 
 def test_at_rest_agrees_with_quasi_static_cable_and_converges_with_segments(at_rest):
-    print("\nsegments  |end force error|  |top force error|  (relative to tethersim.cable)")
+    print("\nsegments  |end force error|  |top force error|  (relative to tethersim.cores.cable)")
     for n, (end_err, top_err) in at_rest.items():
         print(f"{n:8d}  {end_err:17.2e}  {top_err:17.2e}")
     assert at_rest[50][0] <= TOLERANCE_50
@@ -412,7 +412,7 @@ def test_a_constant_current_gives_the_forces_of_the_steady_current_profile(end, 
 
 
 def test_a_current_change_enters_in_the_step_it_is_given():
-    """Set at doStep k, the new current acts over that step (held, see tethersim/lumped.py): the forces
+    """Set at doStep k, the new current acts over that step (held, see tethersim/cores/lumped.py): the forces
     are those of the unchanged run up to step k - 1 and differ from step k on, in the direction of the
     added drag (a current towards north pulls the vehicle end north)."""
     cables = [LumpedCable(LumpedParams(n_segments=10), TOP, END) for _ in range(2)]

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from cable_equilibrium import end_work_and_potential
-from tethersim.cable import CableSolver
+from tethersim.cores.cable import CableSolver
 from test_master_system import systems_with_built_fmus
 from tethersim.master import RunSettings, Simulation, read_system
 from tethersim.master.results import read_csv
 
 pytest.importorskip("moordyn")
-fmubuild = pytest.importorskip("tethersim.fmubuild")
+fmubuild = pytest.importorskip("tethersim.fmus.build")
 
 pytestmark = pytest.mark.integration
 LUMPED_SPEC = next(spec for spec in fmubuild.OPTIONAL_SPECS if spec.model_identifier == "LumpedMassCable")
@@ -31,7 +31,7 @@ def models(tmp_path_factory):
 def with_cable(system, fmu: Path):
     """The same system with the component `cable` taken from another FMU (as run --replace does: the
     stiffness-aware coupling, which the lumped cable does not offer, is dropped)."""
-    from tethersim.interface import replace_component
+    from tethersim.interop.interface import replace_component
 
     return replace_component(system, "cable", fmu)
 
@@ -75,7 +75,7 @@ def test_lumped_cable_stands_in_for_the_quasi_static_cable_in_the_master(models,
     (cable_equilibrium.end_work_and_potential; measured: lumped W = 3.07 J against dE_min = 1.00 J, the
     2.07 J of drag and kinetic energy; quasi-static W = dE_min = 0.61 J to 7e-5 J). A dynamic cable whose
     force had the wrong sign in x and y, or whose end moved in the wrong frame, gives back energy it
-    never got (replayed through tethersim.lumped: margins -1.3 J and -5.3 J). The figures of the
+    never got (replayed through tethersim.cores.lumped: margins -1.3 J and -5.3 J). The figures of the
     comparison (position and tension differences) are benchmarks/bench_lumped.py's: no bound holds them."""
     monkeypatch.chdir(tmp_path)   # design.md section 5: nothing may come from the source folder
     system = read_system(models / "TetheredVehicle.ssd")
@@ -206,9 +206,9 @@ class Instance:
 
 def test_a_current_change_during_the_run_is_taken(models, tmp_path, monkeypatch):
     """current_x set to 0.3 m/s before doStep(0.05, 0.05): accepted, and the outputs at 0.1 s are those of
-    the core (tethersim.lumped, the same inputs; the FMU runs its bundled copy with the same MoorDyn) with
+    the core (tethersim.cores.lumped, the same inputs; the FMU runs its bundled copy with the same MoorDyn) with
     the current changed for that step, bitwise; without the change they would be the first run's."""
-    from tethersim.lumped import LumpedCable, LumpedParams
+    from tethersim.cores.lumped import LumpedCable, LumpedParams
 
     monkeypatch.chdir(tmp_path)
     inst = Instance(models / "LumpedMassCable.fmu", tmp_path / "unz")
@@ -248,7 +248,7 @@ def test_a_current_change_during_the_run_is_taken(models, tmp_path, monkeypatch)
 
 def test_in_a_current_the_built_fmu_starts_from_the_quasi_static_shape_if_it_bundles_that_core(
         models, tmp_path, monkeypatch):
-    """The quasi-static initial shape needs tethersim/cable.py inside the FMU (resources/<module>_qs.py),
+    """The quasi-static initial shape needs tethersim/cores/cable.py inside the FMU (resources/<module>_qs.py),
     which fmubuild's LumpedMassCable spec bundles; an FMU built without it warns and starts from
     MoorDyn's no-current equilibrium. Either way the behaviour is stated, not silent."""
     import zipfile

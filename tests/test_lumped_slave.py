@@ -1,5 +1,5 @@
 """LumpedMassCable.py without a built binary: the slave class with the modules it would bundle
-(tethersim.lumped as its core, tethersim.fmuslave as support, tethersim.cable for the initial shape)."""
+(tethersim.cores.lumped as its core, tethersim.fmus.slave as support, tethersim.cores.cable for the initial shape)."""
 import importlib.util
 import sys
 from pathlib import Path
@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tethersim import cable, fmuslave, lumped
+from tethersim.cores import cable, lumped
+from tethersim.fmus import slave as fmuslave
 
 pytest.importorskip("moordyn")
 SRC = Path(__file__).resolve().parents[1] / "fmu_src"

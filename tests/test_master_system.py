@@ -19,7 +19,7 @@ pytestmark = pytest.mark.integration
 def systems_with_built_fmus(folder: Path) -> Path:
     """The project's system files, parameter sets and manoeuvre tables copied into folder, with our two
     FMUs built there (never into models/)."""
-    fmubuild = pytest.importorskip("tethersim.fmubuild")
+    fmubuild = pytest.importorskip("tethersim.fmus.build")
     for f in list(MODELS.glob("*.ssd")) + list(MODELS.glob("*.ssv")):
         shutil.copy(f, folder)
     shutil.copytree(MODELS / "manoeuvres", folder / "manoeuvres")

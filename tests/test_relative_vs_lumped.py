@@ -30,11 +30,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tethersim.cable import CableParams, CableSolver
+from tethersim.cores.cable import CableParams, CableSolver
 
 pytest.importorskip("moordyn")
 
-from tethersim.lumped import LumpedCable, LumpedParams  # noqa: E402
+from tethersim.cores.lumped import LumpedCable, LumpedParams  # noqa: E402
 
 #: [m/s, NED] the standard scenario's current (models/Current.ssv)
 CURRENT = (0.3, 0.0, 0.0)

@@ -1,4 +1,4 @@
-"""The manoeuvre study (tethersim.study) on a short horizon with the real FMUs, built into a tmp folder."""
+"""The manoeuvre study (tethersim.studies.manoeuvres) on a short horizon with the real FMUs, built into a tmp folder."""
 from __future__ import annotations
 
 import csv
@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from test_master_system import models  # noqa: F401  (fixture: the systems with FMUs built into a tmp folder)
 
-from tethersim import cli, study
+from tethersim import cli
+from tethersim.studies import manoeuvres as study
 
 pytestmark = pytest.mark.integration
 
@@ -40,7 +41,7 @@ def test_every_promised_file_is_written(result):
             assert meta["status"] == "completed" and meta["stop_time"] == STOP
             assert meta["inputs"][0].endswith(f"{m}_pilot.csv")    # the table as the pilot's command
             assert meta["overrides"]["controller.mode"] == 1        # stabilise
-            assert (out / "runs" / f"{m}_{case}.html").is_file()    # its 3-D replay (tethersim.animate)
+            assert (out / "runs" / f"{m}_{case}.html").is_file()    # its 3-D replay (tethersim.analysis.animate)
     assert sorted(p.name for p in result.figures) == sorted(FIGURES)
     assert result.table_csv.is_file() and result.table_md.is_file()
     summary = json.loads(result.summary.read_text())
@@ -108,7 +109,7 @@ def test_the_current_streams_the_tether_and_it_pulls_the_surging_vehicle_along_a
     the vehicle points north: the static cable core says so at the start geometry, independently of the
     run. Over the first 10 s the cable pulls the vehicle along: it is ahead of the vehicle without a cable
     (the tether runs out and holds it back later, in the 60 s study)."""
-    from tethersim.cable import CableParams, CableSolver
+    from tethersim.cores.cable import CableParams, CableSolver
 
     with_ = study.load_run(result.out_dir / "runs" / "surge_with_cable.csv")
     without = study.load_run(result.out_dir / "runs" / "surge_without_cable.csv")

@@ -1,4 +1,4 @@
-"""Sweeps (tethersim.sweep, `tethersim sweep`): the cases, the summary, resume, and isolation: a case
+"""Sweeps (tethersim.studies.sweep, `tethersim sweep`): the cases, the summary, resume, and isolation: a case
 whose FMU aborts the process or hangs costs that case alone (mock FMU TsMockFail, modes 5 and 6)."""
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 from mock_fmus.build import build_mocks_once
 from mock_fmus.systems import make_system
 
-from tethersim import cli, sweep
+from tethersim import cli
+from tethersim.studies import sweep
 from tethersim.master.results import read_csv
 
 pytestmark = pytest.mark.integration

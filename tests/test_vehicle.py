@@ -14,14 +14,9 @@ import pickle
 import numpy as np
 import pytest
 
-from tethersim import vehicle as V
-from tethersim.vehicle import (
-    AttitudeSingularityError,
-    Vehicle,
-    VehicleError,
-    VehicleParameterError,
-    VehicleParams,
-)
+from tethersim.cores import vehicle as V
+from tethersim.cores.vehicle import (AttitudeSingularityError, Vehicle, VehicleError, VehicleParameterError,
+    VehicleParams)
 
 ZERO3 = (0.0, 0.0, 0.0)
 ZERO6 = (0.0,) * 6

@@ -6,8 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tethersim import vehicle as V
-from tethersim.vehicle import VehicleParams
+from tethersim.cores import vehicle as V
+from tethersim.cores.vehicle import VehicleParams
 
 finite = st.floats(min_value=-1.0, max_value=1.0, allow_nan=False)
 positive = st.floats(min_value=0.0, max_value=50.0, allow_nan=False)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tethersim import vehicle as V
-from tethersim.vehicle import Vehicle, VehicleParams
+from tethersim.cores import vehicle as V
+from tethersim.cores.vehicle import Vehicle, VehicleParams
 
 # A manoeuvre with every term active: thrust in all six DOF, a cable force at the aft-top tether point, an
 # oblique current, net buoyancy (default B > W), CG off the origin below the CB and a product of inertia (coupled M),

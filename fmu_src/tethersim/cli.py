@@ -43,8 +43,8 @@ import signal
 import sys
 from pathlib import Path
 
-from . import hover, project, study
-from .project import models_dir
+from .studies import hover, project, manoeuvres as study
+from .studies.project import models_dir
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FMU, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 DEFAULT_SYSTEM = "Hovering.ssd"
@@ -98,8 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="more log output (FMU messages at info level with -v, debug with -vv)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("build", help="build the FMUs into models/")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: models/)")
+    p = sub.add_parser("build", help="build the FMUs (and the OSP descriptions of the tether models) into models/")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: the models folder, see run --models)")
+    p.add_argument("--core", action="store_true",
+                   help="only the three FMUs of the default systems, not the optional ones (LumpedMassCable "
+                        "when moordyn is installed, the C FMUs when a C compiler is present)")
+    p.add_argument("--no-validate", action="store_true", help="skip the fmpy / fmutool validation")
 
     p = sub.add_parser("run", help="run a system (.ssd or .ssp)")
     p.set_defaults(subparser=p)
@@ -208,11 +213,18 @@ def _terminate_as_interrupt():
 
 
 def cmd_build(args) -> int:
+    """Build the FMUs; one line per FMU (path, size, whether it carries the cable kernel), then the skipped."""
     out = args.out if args.out is not None else models_dir()
-    paths = project.build("build_all", out)
-    optional, skipped = project.build("build_optional", out)
+    paths = project.build("build_all", out, validate=not args.no_validate)
+    optional, skipped = ([], []) if args.core else project.build("build_optional", out,
+                                                                   validate=not args.no_validate)
     for p in paths + optional:
-        print(p)
+        note = ""
+        if p.stem == "UmbilicalCable" and p.is_file():
+            from .fmus.build import bundles_kernel
+            note = "  with the compiled cable kernel" if bundles_kernel(p) else "  without the compiled kernel (pure Python)"
+        size = f"  {p.stat().st_size / 1024:.0f} KiB" if p.is_file() else ""
+        print(f"{p}{size}{note}")
     for line in skipped:
         print(line)
     return EXIT_OK
@@ -220,7 +232,7 @@ def cmd_build(args) -> int:
 
 def _replace_components(system, replacements, parser):
     """The system with components run from other FMUs, each checked by the interface check first."""
-    from .interface import replace_component
+    from .interop.interface import replace_component
 
     for name, fmu in replacements:
         if name not in system.components:
@@ -258,7 +270,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_check_interface(args) -> int:
-    from .interface import check_interface
+    from .interop.interface import check_interface
 
     report = check_interface(args.reference, args.candidate)
     print("\n".join(report.lines()))
@@ -365,7 +377,7 @@ def _system_info(path: Path) -> None:
 
 def cmd_compare(args) -> int:
     """Exit 0 when every variable is within the tolerance, 1 when one is not (or a file is wrong)."""
-    from .compare import CompareError, compare_files
+    from .analysis.compare import CompareError, compare_files
 
     try:
         report = compare_files(args.reference, args.other, args.variables, args.tolerance)
@@ -477,7 +489,7 @@ def _positive(text: str) -> float:
 
 def add_animate_parser(subparsers):
     """Add the `animate` subcommand; returns its parser."""
-    from .animate import VEHICLE_SIZE
+    from .analysis.animate import VEHICLE_SIZE
 
     p = subparsers.add_parser(
         "animate", help="a 3-D replay of a run from its results CSV: one HTML page (offline), optionally a GIF",
@@ -506,7 +518,7 @@ def add_animate_parser(subparsers):
 def cmd_animate(args) -> int:
     """Handler of `tethersim animate`: 0, or 1 (a bad file, as the other commands) with one line for a result
     file that cannot be replayed."""
-    from .animate import AnimateError, load_results, write_gif, write_html
+    from .analysis.animate import AnimateError, load_results, write_gif, write_html
     from .master.results import cut_note
 
     try:
@@ -691,7 +703,7 @@ def add_sweep_parser(subparsers):
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import SweepSettings, parse_vary, run_sweep
+    from .studies.sweep import SweepSettings, parse_vary, run_sweep
 
     parser = args.subparser
     if args.input and args.no_input:

@@ -118,7 +118,7 @@ def build_c_host(kind: str, out_dir: Path) -> Path:
         raise CHostUnavailable("no C compiler (cc/gcc) on PATH to build the C hosts")
     exe = Path(out_dir) / f"interop_{kind}_host"
     if kind == "fmi2":
-        from tethersim.cfmubuild import fmi_headers
+        from tethersim.fmus.cbuild import fmi_headers
 
         headers = fmi_headers()
         if not (headers / "fmi2Functions.h").is_file():

@@ -143,7 +143,7 @@ def _compile_fmu(out_dir: Path, source: str, model: str, model_description: str)
 
     import fmpy
 
-    from tethersim.cfmubuild import fmi_headers
+    from tethersim.fmus.cbuild import fmi_headers
 
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None or fmpy.platform != "linux64":

@@ -8,7 +8,7 @@
    end_tension = top_tension = k (|d| - length)+; solver_residual = solver_iterations = 0.
    The velocity and current inputs are accepted and unused. Outputs follow the inputs at once (direct
    feedthrough, as declared in modelDescription.xml); doStep refuses non-finite inputs with Discard.
-   Equations: tether.h (shared with the FMI 3.0 build ElasticTether3); value references: config.h. Compiled by tethersim/cfmubuild.py against fmpy's FMI headers. */
+   Equations: tether.h (shared with the FMI 3.0 build ElasticTether3); value references: config.h. Compiled by tethersim/fmus/cbuild.py against fmpy's FMI headers. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>

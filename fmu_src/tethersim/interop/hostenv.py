@@ -20,7 +20,7 @@ import os
 import sys
 from collections.abc import Mapping
 
-from ..pythonenv import NoSharedLibpythonError, libpython_path, site_packages
+from ..fmus.pythonenv import NoSharedLibpythonError, libpython_path, site_packages
 
 __all__ = ["NoSharedLibpythonError", "libpython_path", "site_packages", "host_environment", "shell_exports"]
 

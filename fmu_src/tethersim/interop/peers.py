@@ -424,7 +424,7 @@ def _start_value(system, name: str) -> float:
 
 def initial_tether_point(system, vehicle: str = "vehicle") -> np.ndarray:
     """The tether point's initial position [m, NED]: eta0's position plus R(eta0) r_t."""
-    from tethersim.vehicle import rotation_matrix
+    from tethersim.cores.vehicle import rotation_matrix
 
     value = {n: _start_value(system, f"{vehicle}.{n}")
              for n in ("x0", "y0", "z0", "phi0", "theta0", "psi0", "tether_point_x", "tether_point_y", "tether_point_z")}

@@ -16,10 +16,11 @@ connect each force input twice, which libcosim refuses.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from pathlib import Path
 
 from .osp import (AXES, SI_UNITS, Connection, Endpoint, GroupVariable, OspModelDescription, OspSystem,
-                  Simulator, VariableGroup)
+                  Simulator, VariableGroup, write_model_description)
 
 VEHICLE_MODEL = "UnderwaterVehicle"
 CABLE_MODEL = "UmbilicalCable"
@@ -59,6 +60,13 @@ def tether_model_description(model: str) -> OspModelDescription:
             _quantity("Force", quasi_force, force, "N"),
             _quantity("LinearDisplacement", quasi_position, position, "m"))),
     ), _UNITS)
+
+
+def write_tether_descriptions(fmus: Iterable[Path]) -> list[Path]:
+    """Write <Model>_OspModelDescription.xml beside each UnderwaterVehicle.fmu or UmbilicalCable.fmu among
+    `fmus` (where libcosim looks for it); other FMUs are passed over. Returns the files written."""
+    return [write_model_description(tether_model_description(Path(f).stem), Path(f).parent)
+            for f in fmus if Path(f).stem in _TETHER_VARIABLES]
 
 
 def tether_connections(vehicle: str = VEHICLE, cable: str = CABLE) -> tuple[Connection, ...]:

@@ -1,7 +1,7 @@
 """FMI cross-check cases of UnderwaterVehicle and UmbilicalCable, with references from the cores.
 
 Each FMU runs alone with default parameters and the inputs of its ``_in.csv``. The reference comes
-from the physics core (tethersim.vehicle, tethersim.cable), not from an FMI run, stepped the way a
+from the physics core (tethersim.cores.vehicle, tethersim.cores.cable), not from an FMI run, stepped the way a
 co-simulation importer such as fmpy drives the FMU: before each doStep at t_k every input is set to
 its table value interpolated linearly at t_k and held over the step; outputs are read after the
 step (row t_k+1) and once after initialisation (row t_0).
@@ -64,8 +64,8 @@ def _at(inputs: Trajectory, name: str, t: float) -> float:
 
 
 def vehicle_case(fmu: Path) -> Case:
-    """The UnderwaterVehicle case; the reference from tethersim.vehicle with the FMU defaults."""
-    from tethersim import vehicle
+    """The UnderwaterVehicle case; the reference from tethersim.cores.vehicle with the FMU defaults."""
+    from tethersim.cores import vehicle
 
     inputs = _inputs(fmu, VEHICLE_TABLE_TIMES, VEHICLE_TABLE)
     core = vehicle.Vehicle(vehicle.VehicleParams(), np.zeros(6), np.zeros(6), vehicle.DEFAULT_SUB_STEP)
@@ -86,8 +86,8 @@ def vehicle_case(fmu: Path) -> Case:
 
 
 def cable_case(fmu: Path) -> Case:
-    """The UmbilicalCable case; the reference from tethersim.cable with the FMU defaults."""
-    from tethersim import cable
+    """The UmbilicalCable case; the reference from tethersim.cores.cable with the FMU defaults."""
+    from tethersim.cores import cable
 
     inputs = _inputs(fmu, CABLE_TABLE_TIMES, CABLE_TABLE)
     solver = cable.CableSolver(cable.CableParams(), cable.SolverSettings())

@@ -11,7 +11,7 @@ relative to the variable's range in the reference (max |value|; an identically z
 is compared absolutely). A variable passes when its relative gap is <= tolerance; a NaN on either side
 of a paired row is a gap of NaN, which never passes.
 
-    from tethersim.compare import compare_tables
+    from tethersim.analysis.compare import compare_tables
     report = compare_tables(ref_header, ref_rows, other_header, other_rows, tolerance=1e-9)
 """
 from __future__ import annotations

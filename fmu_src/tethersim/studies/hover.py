@@ -20,9 +20,9 @@ thrusters cannot give what the autopilot asks) and the share of time with a thru
 cable tension at both ends, and whether the tether rose above its top (with a buoyant tether in a weak
 current the solution lies partly above the surface, where the model is not valid: flagged).
 
-The runs go through tethersim.sweep (run_cases): every line of the envelope advances together, a round
+The runs go through tethersim.studies.sweep (run_cases): every line of the envelope advances together, a round
 of the study runs the next speed of every line still open, in parallel (local processes, or a Dask
-scheduler), each run isolated in a process of its own. Each run's 3-D replay page (tethersim.animate) is
+scheduler), each run isolated in a process of its own. Each run's 3-D replay page (tethersim.analysis.animate) is
 written beside its results CSV from the rows its metrics are read from (HoverSettings.animations;
 --no-animations).
 
@@ -32,7 +32,7 @@ tolerance and, over the run's last tenth, back within a tenth of it: not driftin
 speeds first, then bisection between the last speed held and the first one not held (assumes that a
 current the vehicle cannot hold is not held at any higher speed either).
 
-    from tethersim.hover import HoverSettings, run_hover_study
+    from tethersim.studies.hover import HoverSettings, run_hover_study
     result = run_hover_study("results/hover", HoverSettings(lengths=(20.0, 60.0), speeds=(0.3, 0.6)))
 """
 from __future__ import annotations
@@ -86,8 +86,8 @@ class HoverSettings:
     SETTLE_TIME stays below it; refine: bisection steps of the envelope after the grid (0: the grid alone);
     without_cable: also the vehicle alone; dynamic: also the dynamic cable at each envelope speed;
     build: build the FMUs first when missing or out of date; workers, scheduler: how the runs are spread
-    (tethersim.sweep: local processes, default the cores, or a Dask scheduler's address); animations: write
-    each run's 3-D replay page beside its results (tethersim.animate)."""
+    (tethersim.studies.sweep: local processes, default the cores, or a Dask scheduler's address); animations: write
+    each run's 3-D replay page beside its results (tethersim.analysis.animate)."""
 
     models: Path | None = None
     depth: float = 30.0
@@ -140,8 +140,8 @@ def trim(system, overrides: dict | None = None):
     the tether point (drag of the current alone: both ends at rest)."""
     import numpy as np
 
-    from . import cable as cable_core
-    from . import vehicle as vehicle_core
+    from ..cores import cable as cable_core
+    from ..cores import vehicle as vehicle_core
 
     values = {**system.parameters, **(overrides or {})}
     params = vehicle_core.VehicleParams.from_flat(_bound(values, "vehicle", vehicle_core.VehicleParams().flat()))
@@ -193,7 +193,7 @@ def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: s
     already read from it; no_metrics() where the run has no rows after SETTLE_TIME."""
     import numpy as np
 
-    from .master.results import read_csv_rows
+    from ..master.results import read_csv_rows
 
     out = no_metrics()
     if table is not None:
@@ -231,9 +231,9 @@ def metrics(csv_path: Path, system, overrides: dict, tolerance: float, status: s
 
 
 def replay_table(csv_path: Path):
-    """The results of a run as read for its replay page (tethersim.animate.load_results), or None with a line
+    """The results of a run as read for its replay page (tethersim.analysis.animate.load_results), or None with a line
     on stderr when there are none to replay (a run that failed before its first row)."""
-    from .animate import AnimateError, load_results
+    from ..analysis.animate import AnimateError, load_results
 
     try:
         return load_results(csv_path)
@@ -246,11 +246,11 @@ def run_hover_study(out_dir, settings: HoverSettings = HoverSettings()) -> Hover
     """Run the hover study into out_dir (created); see the module docstring. Raises MasterError for a bad
     file or setting (a failing run is a case, not an error)."""
     from . import project
-    from .animate import AnimateError, write_html
-    from .cable import CableError
-    from .interface import replace_component
-    from .master import ConfigurationError, RunSettings, Simulation, read_system
-    from .study import StudySettings, dynamic_cable_fmu
+    from ..analysis.animate import AnimateError, write_html
+    from ..cores.cable import CableError
+    from ..interop.interface import replace_component
+    from ..master import ConfigurationError, RunSettings, Simulation, read_system
+    from .manoeuvres import StudySettings, dynamic_cable_fmu
     from .sweep import SweepSettings, case_csv, run_cases
 
     wall0 = time.perf_counter()
@@ -456,7 +456,7 @@ def envelope_markdown(envelope: list, cases: list, settings: HoverSettings) -> s
 def plot_hover(cases: list, envelope: list, settings: HoverSettings, out_dir: Path) -> list:
     """envelope.png (highest current held against cable length per direction, the vehicle alone as a
     dashed line) and thrust.png (mean total thrust and largest thruster demand against current)."""
-    from .study import pyplot
+    from .manoeuvres import pyplot
 
     plt = pyplot()
     colours = {"head": "tab:blue", "beam": "tab:orange", "following": "tab:green"}

@@ -3,7 +3,7 @@
     tethersim animate results/Hovering.csv                 # results/Hovering.html beside it
     tethersim animate results/Hovering.csv --gif results/Hovering.gif     # and a GIF
 
-    from tethersim.animate import write_html, write_gif
+    from tethersim.analysis.animate import write_html, write_gif
     write_html("results/Hovering.csv", "results/Hovering.html")
 
 What is read (read_replay), from the master's CSV (tethersim.master.results) and the JSON beside it:
@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .master.results import cut_note, read_csv_rows
+from ..master.results import cut_note, read_csv_rows
 
 #: the vehicle pose columns (component.<name>)
 POSE = ("x", "y", "z", "phi", "theta", "psi")
@@ -705,7 +705,7 @@ _PAGE = """<!DOCTYPE html>
 
 _SCRIPT = r"""
 "use strict";
-// The replay of one run: the data embedded above (tethersim.animate.replay_payload), drawn with an
+// The replay of one run: the data embedded above (tethersim.analysis.animate.replay_payload), drawn with an
 // orthographic projection of NED (x north, y east, z down) onto the canvas, depth downward on screen.
 const D = JSON.parse(document.getElementById("replay-data").textContent);
 const N = D.frames;

@@ -4,7 +4,7 @@ The slave scripts (fmu_src/UnderwaterVehicle.py, fmu_src/UmbilicalCable.py) subc
 declare their variables with add_input/add_output/add_parameter and implement five hooks; this module
 does the rest: value storage, the FMI mode machine, lazy output refresh, never-raise entry points with
 the FMI log, and real get/set/serialize FMU state. It imports nothing of tethersim: the FMU build
-bundles it next to each slave under a project-unique module name (see tethersim/fmubuild.py), exactly
+bundles it next to each slave under a project-unique module name (see tethersim/fmus/build.py), exactly
 like the physics cores.
 
 Status mapping. pythonfmu 0.7 turns a Python exception into fmi2Fatal (after which a further call can
@@ -125,7 +125,7 @@ class TethersimSlave(Fmi2Slave):
         self.input_names: list[str] = []
         self.output_names: list[str] = []
         self.parameter_names: list[str] = []
-        #: {name: {"unit", "min", "max", "depends_on", "initial_depends_on"}}, read by tethersim.fmubuild
+        #: {name: {"unit", "min", "max", "depends_on", "initial_depends_on"}}, read by tethersim.fmus.build
         #: to complete modelDescription.xml
         self.fmu_variable_info: dict[str, dict] = {}
         self._mode = _INSTANTIATED

@@ -1,7 +1,7 @@
 """Build the project's C FMUs (fmu_src/cfmu/<Name>/) when a C compiler is present.
 
     build_c_fmu(name, out_dir)   compile fmu_src/cfmu/<name>/*.c and zip <out_dir>/<name>.fmu -> path
-    c_compiler()                 the compiler command used (tethersim.kernelbuild's), or None
+    c_compiler()                 the compiler command used (tethersim.fmus.kernelbuild's), or None
     C_FMUS                       the names of the C FMUs in fmu_src/cfmu/
 
 Each folder holds Reference-FMUs style sources: model.c (the equations and the FMI 2.0 functions),
@@ -24,9 +24,9 @@ from .kernelbuild import c_compiler
 
 __all__ = ["CFmuBuildError", "C_FMUS", "CFMU_DIR", "c_compiler", "fmi_headers", "build_c_fmu"]
 
-CFMU_DIR = next((d for d in (Path(__file__).resolve().parents[1] / "cfmu",          # a source checkout
-                             Path(__file__).resolve().parent / "_slaves" / "cfmu")   # an installed wheel
-                 if d.is_dir()), Path(__file__).resolve().parents[1] / "cfmu")
+CFMU_DIR = next((d for d in (Path(__file__).resolve().parents[2] / "cfmu",            # a source checkout
+                             Path(__file__).resolve().parents[1] / "_slaves" / "cfmu")  # an installed wheel
+                 if d.is_dir()), Path(__file__).resolve().parents[2] / "cfmu")
 C_FMUS = tuple(sorted(p.name for p in CFMU_DIR.iterdir() if (p / "modelDescription.xml").is_file())) \
     if CFMU_DIR.is_dir() else ()
 

@@ -1,7 +1,7 @@
 """The project's models folder and its own FMUs: where they are, whether they must be (re)built, and
 building them, as `tethersim run`, the studies and `tethersim build` need it.
 
-Above the master and the FMU build (tethersim.fmubuild, imported only when a build is needed, so that a
+Above the master and the FMU build (tethersim.fmus.build, imported only when a build is needed, so that a
 host without it still runs the FMUs that are there); below the studies and the CLI.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ MODELS_ENV = "TETHERSIM_MODELS"
 
 
 #: The models/ of a source checkout (absent, or without the systems, in an installed package).
-_REPO_MODELS = Path(__file__).resolve().parents[2] / "models"
+_REPO_MODELS = Path(__file__).resolve().parents[3] / "models"
 
 
 def _in_checkout() -> bool:
@@ -35,7 +35,7 @@ def models_dir() -> Path:
 def _models_source() -> Path:
     """The systems, parameter sets and tables this tethersim carries: the checkout's models/, else the
     wheel's data package tethersim/_models."""
-    return _REPO_MODELS if _in_checkout() else Path(__file__).resolve().parent / "_models"
+    return _REPO_MODELS if _in_checkout() else Path(__file__).resolve().parents[1] / "_models"
 
 
 def packaged_models(target: Path | None = None) -> Path:
@@ -45,7 +45,7 @@ def packaged_models(target: Path | None = None) -> Path:
     beside them stay. Returns the folder."""
     import os
 
-    from . import __version__
+    from .. import __version__
 
     if target is None:
         env = os.environ.get(MODELS_ENV)
@@ -63,34 +63,40 @@ def packaged_models(target: Path | None = None) -> Path:
 
 
 def fmubuild_module():
-    """tethersim.fmubuild, or ConfigurationError (one line) where it cannot be imported."""
+    """tethersim.fmus.build, or ConfigurationError (one line) where it cannot be imported."""
     try:
-        from . import fmubuild
+        from ..fmus import build as fmubuild
     except ImportError as e:
-        from .master import ConfigurationError
-        raise ConfigurationError(f"cannot build the FMUs: tethersim.fmubuild is not available ({e})") from None
+        from ..master import ConfigurationError
+        raise ConfigurationError(f"cannot build the FMUs: tethersim.fmus.build is not available ({e})") from None
     return fmubuild
 
 
-def build(function_name: str, out_dir: Path):
-    """Call fmubuild.<function_name>(out_dir); a failed build becomes one ConfigurationError line."""
-    from .cfmubuild import CFmuBuildError
-    from .master import ConfigurationError
+def build(function_name: str, out_dir: Path, validate: bool = True):
+    """Call fmubuild.<function_name>(out_dir) (build_all: the three FMUs, build_optional: those whose host
+    package or compiler is here), and write the OSP model descriptions of the tether models beside the FMUs
+    built (interop.tether); a failed build becomes one ConfigurationError line."""
+    from ..fmus.cbuild import CFmuBuildError
+    from ..interop.tether import write_tether_descriptions
+    from ..master import ConfigurationError
 
     fmubuild = fmubuild_module()
     try:
-        return getattr(fmubuild, function_name)(out_dir)
+        built = getattr(fmubuild, function_name)(out_dir, **({} if validate else {"validate": False}))
     except (fmubuild.FmuBuildError, CFmuBuildError) as e:
         lines = str(e).strip().splitlines() or [type(e).__name__]
         more = f" (and {len(lines) - 1} more lines; run build_fmu.py to see them)" if len(lines) > 1 else ""
         raise ConfigurationError(f"building the FMUs failed: {lines[0].strip()}{more}") from None
+    paths = built[0] if isinstance(built, tuple) else built     # build_optional: (paths, skipped lines)
+    write_tether_descriptions(paths)
+    return built
 
 
 def stale(out_dir: Path, fmus: list[Path]) -> bool:
     """Whether the FMUs of a models/ system must be (re)built: missing, or fmubuild's own
     judgement if it offers one (needs_build(out_dir) -> bool), else older than any of the sources
     fmubuild lists for them (SPECS[i].sources())."""
-    from .master import MasterError
+    from ..master import MasterError
 
     if any(not f.is_file() for f in fmus):
         return True
@@ -103,7 +109,7 @@ def stale(out_dir: Path, fmus: list[Path]) -> bool:
         return bool(judge(out_dir))
     specs = getattr(fmubuild, "SPECS", ())
     sources = [Path(p) for spec in specs for p in spec.sources()] or \
-        list(Path(__file__).resolve().parents[1].rglob("*.py"))
+        list(Path(__file__).resolve().parents[2].rglob("*.py"))
     newest = max((p.stat().st_mtime for p in sources if p.is_file()), default=0.0)
     return min(f.stat().st_mtime for f in fmus) < newest
 
@@ -120,7 +126,7 @@ def read_system_building_ours(path: Path | None, default_system: str, models: Pa
     """(path, SystemDescription) of `path` (default: <models>/<default_system>); for a system of the
     models folder (`models`, filled with our systems first if it lacks them; default models_dir()) its
     FMUs are ours, so they are built there first when missing or stale."""
-    from .master import read_system
+    from ..master import read_system
 
     folder = models_dir() if models is None else packaged_models(Path(models))
     system_path = folder / default_system if path is None else path

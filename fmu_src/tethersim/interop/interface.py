@@ -37,9 +37,9 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .master.algorithm import direct_dependencies
-from .master.errors import MasterError
-from .master.slave import read_fmu_description, variable_unit
+from ..master.algorithm import direct_dependencies
+from ..master.errors import MasterError
+from ..master.slave import read_fmu_description, variable_unit
 
 __all__ = ["InterfaceReport", "check_interface", "is_optional", "replace_component", "main", "OPTIONAL_VARIABLE"]
 
@@ -160,7 +160,7 @@ def replace_component(system, name: str, fmu: Path, where: str | None = None):
     """``system`` (a master SystemDescription) with its component ``name`` run from ``fmu``, after the
     interface check: ConfigurationError (prefixed by ``where``) if the FMU cannot stand in; the
     connections and connectors of optional variables the FMU lacks are dropped."""
-    from .master import ConfigurationError
+    from ..master import ConfigurationError
 
     fmu = Path(fmu)
     where = where or f"component {name} from {fmu}"

@@ -1,12 +1,12 @@
 """Sweeps: one system run over the product of parameter lists, each case isolated in its own process.
 
-    from tethersim.sweep import parse_vary, run_sweep
+    from tethersim.studies.sweep import parse_vary, run_sweep
     result = run_sweep("models/Hovering.ssd", [parse_vary("current_x=0.1,0.3"), parse_vary("cable.length=40:100:4")],
                        "results/sweep")
 
 The cases are the product of the varied lists; a name is anything `tethersim run --set` takes
 (`component.variable` or a system connector). Each case runs in a fresh Python process (`python -m
-tethersim.sweep --case ...`), up to `workers` at a time, so that a case whose FMU aborts the process, or
+tethersim.studies.sweep --case ...`), up to `workers` at a time, so that a case whose FMU aborts the process, or
 that hangs past `timeout`, costs that case alone: its row says failed with the signal or the timeout,
 and the next case gets a new process. Written into the output folder:
 
@@ -153,8 +153,8 @@ def run_sweep(system, varies, out_dir, settings: SweepSettings = SweepSettings()
 
 def run_cases(system, case_list, out_dir, settings: SweepSettings = SweepSettings(), vary=None) -> SweepResult:
     """Run the given cases ({name: value} each, the same names in every case) as run_sweep does; `vary`
-    is only recorded in sweep.json. The studies run their runs through it (tethersim.hover)."""
-    from .master import ConfigurationError, RunSettings, Simulation, read_system
+    is only recorded in sweep.json. The studies run their runs through it (tethersim.studies.hover)."""
+    from ..master import ConfigurationError, RunSettings, Simulation, read_system
 
     wall0 = time.perf_counter()
     system_path = Path(system)
@@ -210,7 +210,7 @@ def _run_locally(settings, spec, all_cases, todo, out, progress, wall0, workers)
         while queue and len(running) < workers:
             i = queue.pop(0)
             case_spec = json.dumps({**spec, "index": i, "values": all_cases[i], "out": str(out.resolve())})
-            proc = subprocess.Popen([sys.executable, "-m", "tethersim.sweep", "--case", case_spec],
+            proc = subprocess.Popen([sys.executable, "-m", "tethersim.studies.sweep", "--case", case_spec],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             running[i] = (proc, time.perf_counter())
         time.sleep(0.02)
@@ -236,7 +236,7 @@ def _bundle(spec: dict) -> dict:
     """The files a case needs: the system, the parameter sets, FMUs and tables in its folder (and below),
     the FMUs its components name wherever they are, and the input tables given; stored by path relative
     to their common folder, so that the system's relative references hold where they are unpacked."""
-    from .master import read_system
+    from ..master import read_system
 
     system = Path(spec["system"]).resolve()
     folder = system.parent
@@ -270,7 +270,7 @@ def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
         start = time.perf_counter()
         result_path = _result_path(root_out, spec["index"])
         try:
-            done = subprocess.run([sys.executable, "-m", "tethersim.sweep", "--case", json.dumps(local)],
+            done = subprocess.run([sys.executable, "-m", "tethersim.studies.sweep", "--case", json.dumps(local)],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             record = _failed(_timed_out(timeout), time.perf_counter() - start)
@@ -285,7 +285,7 @@ def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
 def _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0) -> None:
     """The cases as tasks on a Dask distributed scheduler: the system's files go to the workers once, each
     case's results come back as data (the workers need the package installed, no shared disk)."""
-    from .master import ConfigurationError
+    from ..master import ConfigurationError
 
     try:
         from distributed import Client, as_completed
@@ -344,7 +344,7 @@ def _write_summary(path: Path, rows: list, names: list) -> None:
 
 def _run_case(spec: dict) -> int:
     """The worker: one case through the master; writes its result JSON (also for a failed run)."""
-    from .master import MasterError, RunSettings, Simulation, read_system
+    from ..master import MasterError, RunSettings, Simulation, read_system
 
     out, index = Path(spec["out"]), spec["index"]
     csv_path = case_csv(out, index)
@@ -366,4 +366,4 @@ def _run_case(spec: dict) -> int:
 if __name__ == "__main__":   # a case's process (run_sweep starts it)
     if len(sys.argv) == 3 and sys.argv[1] == "--case":
         raise SystemExit(_run_case(json.loads(sys.argv[2])))
-    raise SystemExit("usage: python -m tethersim.sweep --case SPEC (started by tethersim sweep)")
+    raise SystemExit("usage: python -m tethersim.studies.sweep --case SPEC (started by tethersim sweep)")

@@ -14,7 +14,7 @@ holds the attitude, and the Munk moment and the tether's pull pitch and turn the
 Written into the output folder:
 
     runs/<manoeuvre>_{with,without}_cable.csv/.json   the master's results and metadata
-    runs/<manoeuvre>_{with,without}_cable.html        each run's 3-D replay (tethersim.animate; off with
+    runs/<manoeuvre>_{with,without}_cable.html        each run's 3-D replay (tethersim.analysis.animate; off with
                                                        StudySettings.animations = False, --no-animations)
     trajectories_3d.png, plan_view.png, speeds.png, euler_angles.png, cable_tension.png,
     cable_shapes.png                                   the comparison figures
@@ -35,7 +35,7 @@ Every number of the table is computed from the result CSVs (functions `run_metri
 positions, current and length, with the cable parameters the FMU reported (run JSON); the force of
 that solve is compared with the recorded one (study.json: shape_force_mismatch).
 
-    from tethersim.study import StudySettings, run_study
+    from tethersim.studies.manoeuvres import StudySettings, run_study
     result = run_study("results/study", StudySettings(stop_time=20))
 """
 from __future__ import annotations
@@ -50,7 +50,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import project
-from .interface import replace_component
+from ..interop.interface import replace_component
 
 MANOEUVRES = ("surge", "heave", "sway", "turning")
 #: case name -> system file (in the models folder), open loop
@@ -66,7 +66,7 @@ MANOEUVRE_STOP = 60.0
 FEEDFORWARD = {f"vehicle.tau_{a}": f"controller.tau_ff_{a}" for a in "XYZKMN"}
 #: The opt-in third case: the system of "with_cable" with its `cable` component from DYNAMIC_FMU (or another FMU).
 DYNAMIC_CASE = "with_dynamic_cable"
-#: Default FMU of the dynamic case, in the models folder; built there by tethersim.fmubuild (OPTIONAL_SPECS).
+#: Default FMU of the dynamic case, in the models folder; built there by tethersim.fmus.build (OPTIONAL_SPECS).
 DYNAMIC_FMU = "LumpedMassCable.fmu"
 CASE_LABELS = {"without_cable": "without cable", "with_cable": "with cable", DYNAMIC_CASE: "with dynamic cable"}
 #: Inputs of the cable recorded besides all outputs, to recompute the cable shape afterwards.
@@ -115,7 +115,7 @@ class StudyResult:
     rows: the table as dicts (TABLE_COLUMNS, + DYNAMIC_COLUMNS with the dynamic case; None for an empty
     cell); wall_time [s] of the whole study; cases: the case names run; dynamic_cable: the cable FMU of the
     dynamic case (None without it); failures: the runs an FMU stopped (their numbers are up to the stop);
-    animations: the replay pages written (tethersim.animate), one per run."""
+    animations: the replay pages written (tethersim.analysis.animate), one per run."""
 
     out_dir: Path
     runs: dict
@@ -134,14 +134,14 @@ class StudyResult:
 # -- runs ------------------------------------------------------------------------------------------------
 def dynamic_cable_fmu(models: Path, settings: StudySettings) -> Path:
     """The cable FMU of the dynamic case, ready to run: settings.dynamic_cable, else models/DYNAMIC_FMU,
-    which (when settings.build) is built there by tethersim.fmubuild when missing or built from other
+    which (when settings.build) is built there by tethersim.fmus.build when missing or built from other
     sources. Raises ConfigurationError (one line) when the Python package the model needs in the host is
     not installed (moordyn for LumpedMassCable) or the build fails, SystemFileError when the FMU is absent
     or unreadable."""
     import importlib.util
 
-    from .master import ConfigurationError, MasterError, SystemFileError
-    from .master.slave import read_fmu_description
+    from ..master import ConfigurationError, MasterError, SystemFileError
+    from ..master.slave import read_fmu_description
 
     default = models / DYNAMIC_FMU
     fmu = Path(settings.dynamic_cable) if settings.dynamic_cable is not None else default
@@ -186,7 +186,7 @@ def piloted_table(table: Path, out: Path) -> Path:
 
 
 def _run_one(system, table: Path, settings: StudySettings, csv_path: Path, overrides=None):
-    from .master import RunSettings, Simulation
+    from ..master import RunSettings, Simulation
 
     stop = settings.stop_time if settings.stop_time is not None else MANOEUVRE_STOP
     base = RunSettings(stop_time=stop, step_size=settings.step_size, algorithm=settings.algorithm,
@@ -202,7 +202,7 @@ def replay_pages(csv_paths) -> tuple[tuple, float]:
     """(the replay pages written, one beside each results CSV, .html; wall time [s] it took). A run that
     cannot be replayed (a failure before its first row) gets a line on stderr and no page: the study goes
     on without it."""
-    from .animate import AnimateError, write_html
+    from ..analysis.animate import AnimateError, write_html
 
     wall0 = time.perf_counter()
     pages = []
@@ -216,7 +216,7 @@ def replay_pages(csv_paths) -> tuple[tuple, float]:
 
 def load_run(csv_path: Path) -> dict:
     """{column: (n,) array} of a results CSV."""
-    from .master.results import read_csv
+    from ..master.results import read_csv
 
     header, data = read_csv(csv_path)
     return {name: data[:, i] for i, name in enumerate(header)}
@@ -233,7 +233,7 @@ def water_speed(run: dict):
     (NED) and R = R(phi, theta, psi) (Fossen's nu_r = nu - nu_c)."""
     import numpy as np
 
-    from .vehicle import rotation_matrix
+    from ..cores.vehicle import rotation_matrix
 
     nu1 = np.column_stack([run["vehicle.u"], run["vehicle.v"], run["vehicle.w"]])
     vc = np.column_stack([run[f"vehicle.current_{a}"] for a in "xyz"])
@@ -389,7 +389,7 @@ def cable_shapes(run: dict, metadata: dict, times) -> list:
     parameters the FMU reported; mismatch = |recomputed end force - recorded end force|."""
     import numpy as np
 
-    from . import cable
+    from ..cores import cable
 
     effective = metadata["effective_parameters"]
     names = [f.name for f in dataclasses.fields(cable.CableParams)]
@@ -621,7 +621,7 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     setting, FMU failure) like the master does."""
     import numpy as np
 
-    from .master import ConfigurationError, FMUStatusError, read_system
+    from ..master import ConfigurationError, FMUStatusError, read_system
 
     wall0 = time.perf_counter()
     out_dir = Path(out_dir)
@@ -633,7 +633,7 @@ def run_study(out_dir, settings: StudySettings = StudySettings()) -> StudyResult
     tables = {m: models / "manoeuvres" / f"{m}.csv" for m in settings.manoeuvres}
     missing = [str(p) for p in tables.values() if not p.is_file()]
     if missing:
-        from .master import SystemFileError
+        from ..master import SystemFileError
         raise SystemFileError(f"manoeuvre table not found: {missing[0]}")
     files = PILOTED_CASES if settings.piloted else CASES
     systems = {case: read_system(models / name) for case, name in files.items()}

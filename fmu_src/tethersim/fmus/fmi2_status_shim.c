@@ -27,7 +27,7 @@
  * record. If that library cannot be loaded, fmi2Instantiate logs one message saying which and how to
  * point the FMU at another Python, and returns NULL.
  *
- * Built by tethersim.fmubuild with the FMI 2.0 headers that fmpy ships; without a C compiler the FMU
+ * Built by tethersim.fmus.build with the FMI 2.0 headers that fmpy ships; without a C compiler the FMU
  * keeps pythonfmu's library alone (and its statuses, and needs the host to provide Python).
  */
 #define _GNU_SOURCE

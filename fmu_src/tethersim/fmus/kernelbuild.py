@@ -1,4 +1,4 @@
-"""Compile the cable core's optional C kernel (tethersim/cable_kernel.c) into a shared library.
+"""Compile the cable core's optional C kernel (tethersim/cores/cable_kernel.c) into a shared library.
 
     build_cable_kernel(out_path)   compile KERNEL_SOURCE into out_path -> out_path, or None
     c_compiler()                   the compiler command used, or None
@@ -22,14 +22,16 @@ import sysconfig
 import tempfile
 from pathlib import Path
 
-from tethersim.cable import KERNEL_FILENAME
+from tethersim.cores.cable import KERNEL_FILENAME
 
 __all__ = ["KERNEL_SOURCE", "IN_TREE_KERNEL", "COMPILE_FLAGS", "c_compiler", "build_cable_kernel"]
 
 logger = logging.getLogger(__name__)
 
-KERNEL_SOURCE = Path(__file__).resolve().with_name("cable_kernel.c")
-IN_TREE_KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME)
+_CORES = Path(__file__).resolve().parents[1] / "cores"
+KERNEL_SOURCE = _CORES / "cable_kernel.c"
+#: The kernel beside the in-process cable core (tethersim/cores/cable.py loads it from its own folder).
+IN_TREE_KERNEL = _CORES / KERNEL_FILENAME
 COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off", "-fno-fast-math",
                  "-fvisibility=hidden")
 #: [s] a compilation taking longer than this counts as failed

@@ -3,7 +3,7 @@
 A pythonfmu 0.7 FMU binary calls the Python C API but does not link libpython. Inside a Python process
 (fmpy, libcosimpy) the interpreter is there; a C or C++ host (a C program, libcosim's `cosim`, an FMI
 tool) has none. The build records this interpreter in each FMU (resources/PYTHON_RECORD, `record()`),
-and the FMU's C shim (tethersim/fmi2_status_shim.c) loads that libpython with RTLD_GLOBAL and sets
+and the FMU's C shim (tethersim/fmus/fmi2_status_shim.c) loads that libpython with RTLD_GLOBAL and sets
 PYTHONHOME and PYTHONPATH from it before pythonfmu's library starts, unless the host already has a
 Python. interop.hostenv gives the same as environment variables for FMUs without the shim.
 """

@@ -1,6 +1,6 @@
 """Lumped-mass umbilical cable: MoorDyn (PyPI ``moordyn`` 2.x, MoorDyn-C) behind the cable contract.
 
-The dynamic counterpart of the quasi-static cable core (tethersim/cable.py): one MoorDyn line of
+The dynamic counterpart of the quasi-static cable core (tethersim/cores/cable.py): one MoorDyn line of
 ``n_segments`` segments between two MoorDyn "Coupled" points, the top end (ship/winch) and the
 vehicle end. Each step moves both points along a path that is continuous in position (no jump of a
 stiff end segment, which would kick the force), from where they were to the new input positions:
@@ -19,7 +19,7 @@ Parameter mapping onto MoorDyn's line type (MoorDyn v2 input file, section LINE 
                     itself, so its weight in water is exactly wet_weight, whatever gravity is)
     EA    = EA [N] (> 0: MoorDyn has no inextensible line)
     BA/-zeta = -damping_ratio (MoorDyn's internal axial damping as a fraction of critical)
-    Cd = cd_normal, CdAx = cd_tangential (on the perimeter pi d, as in tethersim.cable), Ca = added_mass_normal
+    Cd = cd_normal, CdAx = cd_tangential (on the perimeter pi d, as in tethersim.cores.cable), Ca = added_mass_normal
     UnstrLen = length, NumSegs = n_segments, rho = rho_water, g = gravity.
 Frames: tethersim works in NED (z down); MoorDyn's earth frame is z up with z = 0 at the surface. The
 map is the 180 degree rotation about x, (x, y, z) -> (x, -y, -z), plus a shift of DEPTH_OFFSET down
@@ -135,7 +135,7 @@ class LumpedStepError(LumpedCableError):
 
 @dataclass(frozen=True)
 class LumpedParams:
-    """Parameters. The first seven have the names and defaults of tethersim.cable.CableParams.
+    """Parameters. The first seven have the names and defaults of tethersim.cores.cable.CableParams.
 
     length [m] unstretched length, > 0;  diameter [m] > 0;  wet_weight [N/m] weight in water per
     unit length, positive sinks, and wet_weight / gravity + rho_water pi d^2 / 4 > 0 (MoorDyn needs a
@@ -370,7 +370,7 @@ class LumpedCable:
         p = self.params
         top, end = _to_moordyn(self._top), _to_moordyn(self._end)
         text = f"""--------------------- MoorDyn Input File ------------------------------------
-tethersim lumped-mass umbilical cable (written by tethersim.lumped)
+tethersim lumped-mass umbilical cable (written by tethersim.cores.lumped)
 ---------------------- LINE TYPES -----------------------------------------------------
 TypeName  Diam  Mass/m  EA  BA/-zeta  EI  Cd  Ca  CdAx  CaAx
 (name)  (m)  (kg/m)  (N)  (N-s/-)  (N-m^2)  (-)  (-)  (-)  (-)
@@ -584,7 +584,7 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
         It pays MoorDyn's initial-condition solve first: initialised with Init_NoIC instead, the
         deserialized line continues only to rounding (measured 2e-15 N after a few steps)."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
-            raise LumpedParameterError("not a state of tethersim.lumped.LumpedCable")
+            raise LumpedParameterError("not a state of tethersim.cores.lumped.LumpedCable")
         return cls(params, state["top"], state["end"], state["current"], state["end_velocity"], _state=state)
 
     # ------------------------------------------------------------------------------------------------
@@ -600,7 +600,7 @@ ID  LineType  AttachA  AttachB  UnstrLen  NumSegs  LineOutputs
         """Restore a state of get_state() of an instance with the same parameters (any current:
         MoorDyn's serialized state holds no water kinematics, the current is set again here)."""
         if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
-            raise LumpedParameterError("not a state of tethersim.lumped.LumpedCable (format "
+            raise LumpedParameterError("not a state of tethersim.cores.lumped.LumpedCable (format "
                                        f"{state.get('format') if isinstance(state, dict) else type(state)!r})")
         if state["length"] != self.length:
             _call_none(self._md.SetLineUnstretchedLength, self._line, state["length"])

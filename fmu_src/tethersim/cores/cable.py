@@ -113,7 +113,7 @@ branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Sla
 than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
 
 Optional compiled kernel: the shooting integration (:func:`_integrate`, which is nearly all the time
-of a solve with current; with or without recording the step nodes for the shape) can run in a C port, ``tethersim/cable_kernel.c``,
+of a solve with current; with or without recording the step nodes for the shape) can run in a C port, ``tethersim/cores/cable_kernel.c``,
 written operation for operation in the order of the Python code and compiled without FMA
 contraction or fast-math, so its results are bit-identical to the pure-Python path
 (``tests/test_cable_kernel.py`` compares them with ==). It is found only beside this file, as
@@ -123,7 +123,7 @@ when present, loadable and of this file's ``KERNEL_ABI``, unless the environment
 and the fallback. ``KERNEL`` is
 the path of the loaded library or None; ``KERNEL_STATUS`` says why. ``python build_fmu.py`` (or
 ``tethersim build``) compiles it beside this file and into the UmbilicalCable FMU's resources/
-(``tethersim/kernelbuild.py``); without a C compiler nothing changes but the speed.
+(``tethersim/fmus/kernelbuild.py``); without a C compiler nothing changes but the speed.
 
 Frames: everything here is NED (z down). The only z-up frame is MoorPy's, used by the tests and
 the benchmark; the mapping is written in ``tests/cable_reference.py``.

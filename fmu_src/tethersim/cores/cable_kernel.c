@@ -1,4 +1,4 @@
-/* Optional compiled kernel of the cable core's shooting integrator (tethersim/cable.py).
+/* Optional compiled kernel of the cable core's shooting integrator (tethersim/cores/cable.py).
  *
  * A C99 port of cable.py's _integrate() (the step nodes recorded when asked), with the load function
  * (the water velocity V + s G relative to the cable, taken at each RK4 stage's s when G != 0),
@@ -14,8 +14,8 @@
  * Any change to _integrate() or _constant_load_position() in cable.py must be mirrored here and
  * KERNEL_ABI bumped in both files (cable.py refuses a kernel of another ABI).
  *
- * Built by tethersim/kernelbuild.py (build_fmu.py / `tethersim build`) into
- * fmu_src/tethersim/tethersim_cable_kernel.so and into the UmbilicalCable FMU's resources/.
+ * Built by tethersim/fmus/kernelbuild.py (build_fmu.py / `tethersim build`) into
+ * fmu_src/tethersim/cores/tethersim_cable_kernel.so and into the UmbilicalCable FMU's resources/.
  */
 #include <math.h>
 

@@ -11,11 +11,11 @@ written in resources/slavemodule.txt; every FMU in a process shares one interpre
 So each FMU carries its code under names unique to the project AND to the build:
 
     resources/<prefix>_<digest>.py           the slave script (e.g. fmu_src/UmbilicalCable.py)
-    resources/<prefix>_<digest>_core.py      its physics core (tethersim/cable.py or vehicle.py)
-    resources/<prefix>_<digest>_support.py   the shared FMI plumbing (tethersim/fmuslave.py)
+    resources/<prefix>_<digest>_core.py      its physics core (tethersim/cores/cable.py or vehicle.py)
+    resources/<prefix>_<digest>_support.py   the shared FMI plumbing (tethersim/fmus/slave.py)
     resources/tethersim_cable_kernel.so      UmbilicalCable only, when a C compiler is present: the
                                              cable core's optional compiled kernel (cable.KERNEL_FILENAME,
-                                             built from tethersim/cable_kernel.c by tethersim/kernelbuild.py),
+                                             built from tethersim/cores/cable_kernel.c by tethersim/fmus/kernelbuild.py),
                                              loaded by the bundled core by path from its own folder
 
 <digest> is a hash of these sources, of this builder and of the pythonfmu version; the slave loads
@@ -25,18 +25,17 @@ can never supply its code. The same digest gives the FMU's guid and version, whi
 exactly when the model changes (the kernel's C source is part of the digest; the kernel gives the same
 bits as the pure-Python core, so an FMU built without a compiler is the same model).
 
-build_all (and build_fmu.py / `tethersim build`) also compiles the kernel into fmu_src/tethersim/, beside
-cable.py, for the in-process core (tests, benchmarks, the monolithic reference).
+build_all (and build_fmu.py / `tethersim build`) also compiles the kernel into fmu_src/tethersim/cores/,
+beside cable.py, for the in-process core (tests, benchmarks, the monolithic reference).
 
 modelDescription.xml completion (what pythonfmu 0.7 leaves out): unit on every Real with
 UnitDefinitions (SI base-unit exponents), min/max of parameters, ModelStructure/Outputs with the
 direct dependencies declared by the slave, InitialUnknowns, canGetAndSetFMUstate and
-canSerializeFMUstate (implemented in tethersim/fmuslave.py), generationTool, version and guid.
+canSerializeFMUstate (implemented in tethersim/fmus/slave.py), generationTool, version and guid.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import importlib.util
 import logging
@@ -44,7 +43,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
@@ -53,17 +51,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tethersim import __version__
-from tethersim.cable import KERNEL_FILENAME
-from tethersim.kernelbuild import IN_TREE_KERNEL, KERNEL_SOURCE, build_cable_kernel
-from tethersim.pythonenv import PYTHON_RECORD
-from tethersim.pythonenv import record as python_record
+from tethersim.cores.cable import KERNEL_FILENAME
+from tethersim.fmus.kernelbuild import IN_TREE_KERNEL, KERNEL_SOURCE, build_cable_kernel
+from tethersim.fmus.pythonenv import PYTHON_RECORD
+from tethersim.fmus.pythonenv import record as python_record
 
 __all__ = ["FmuSpec", "SPECS", "OPTIONAL_SPECS", "FmuBuildError", "build_all", "build_optional", "build_fmu", "validate_fmu", "source_digest",
-           "expected_guid", "needs_build", "UNIT_DEFINITIONS", "main"]
+           "expected_guid", "needs_build", "UNIT_DEFINITIONS", "bundles_kernel"]
 
 logger = logging.getLogger(__name__)
 
-PACKAGE = Path(__file__).resolve().parent     # tethersim/: the cores, the plumbing, the C sources
+PACKAGE = Path(__file__).resolve().parents[1]     # tethersim/
+CORES = PACKAGE / "cores"                        # the physics cores and their C kernel
+FMU_SIDE = PACKAGE / "fmus"                      # the FMI plumbing, the shim, the build
 
 
 def _slaves_dir() -> Path:
@@ -78,11 +78,11 @@ SRC = _slaves_dir()
 SOURCE_CHECKOUT = SRC == PACKAGE.parent
 REPO = SRC.parent
 DEFAULT_OUT_DIR = REPO / "models" if SOURCE_CHECKOUT else Path.cwd() / "fmus"
-SUPPORT = PACKAGE / "fmuslave.py"
+SUPPORT = FMU_SIDE / "slave.py"
 #: C source of the library put in front of pythonfmu's (it turns an Error the slave logs into fmi2Error)
-STATUS_SHIM_SOURCE = PACKAGE / "fmi2_status_shim.c"
+STATUS_SHIM_SOURCE = FMU_SIDE / "fmi2_status_shim.c"
 #: What the shim reads besides its C source (the record's format): part of every FMU's digest.
-PYTHON_RECORD_SOURCE = PACKAGE / "pythonenv.py"
+PYTHON_RECORD_SOURCE = FMU_SIDE / "pythonenv.py"
 
 #: Bump when the layout of the built FMU changes in a way the sources do not show.
 BUILD_FORMAT = "tethersim-fmubuild-1"
@@ -149,11 +149,11 @@ KERNEL_SOURCES: dict[str, Path] = {"UmbilicalCable": KERNEL_SOURCE}
 
 
 SPECS: tuple[FmuSpec, ...] = (
-    FmuSpec("UnderwaterVehicle", SRC / "UnderwaterVehicle.py", PACKAGE / "vehicle.py",
+    FmuSpec("UnderwaterVehicle", SRC / "UnderwaterVehicle.py", CORES / "vehicle.py",
             "tethersim_underwatervehicle"),
-    FmuSpec("UmbilicalCable", SRC / "UmbilicalCable.py", PACKAGE / "cable.py",
+    FmuSpec("UmbilicalCable", SRC / "UmbilicalCable.py", CORES / "cable.py",
             "tethersim_umbilicalcable"),
-    FmuSpec("HoverController", SRC / "HoverController.py", PACKAGE / "controller.py",
+    FmuSpec("HoverController", SRC / "HoverController.py", CORES / "controller.py",
             "tethersim_hovercontroller"),
 )
 
@@ -161,8 +161,8 @@ SPECS: tuple[FmuSpec, ...] = (
 #: the MoorDyn lumped-mass cable with the UmbilicalCable interface, which starts from the quasi-static
 #: cable's shape (the bundled "qs" module).
 OPTIONAL_SPECS: tuple[FmuSpec, ...] = (
-    FmuSpec("LumpedMassCable", SRC / "LumpedMassCable.py", PACKAGE / "lumped.py",
-            "tethersim_lumpedmasscable", extras=(("qs", PACKAGE / "cable.py"),), requires="moordyn"),
+    FmuSpec("LumpedMassCable", SRC / "LumpedMassCable.py", CORES / "lumped.py",
+            "tethersim_lumpedmasscable", extras=(("qs", CORES / "cable.py"),), requires="moordyn"),
 )
 
 
@@ -235,12 +235,9 @@ def _run_pythonfmu(script: Path, dest: Path, project_files: list[Path]) -> tuple
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path = DEFAULT_OUT_DIR, validate: bool = True) -> Path:
-    """Build one FMU into out_dir/<model_identifier>.fmu (replaced only when the new one is valid). The two
-    tether models also get their <Model>_OspModelDescription.xml beside the FMU (the OSP interface
-    specification of the tether end, where libcosim looks for it)."""
-    from .interop.osp import write_model_description
-    from .interop.tether import CABLE_MODEL, VEHICLE_MODEL, tether_model_description
-
+    """Build one FMU into out_dir/<model_identifier>.fmu (replaced only when the new one is valid). The
+    OSP model descriptions of the tether models are written above this layer (interop.tether, called by
+    tethersim.studies.project.build)."""
     out_dir = Path(out_dir)
     for path in spec.sources():
         if not path.is_file():
@@ -293,14 +290,12 @@ def build_fmu(spec: FmuSpec, out_dir: Path = DEFAULT_OUT_DIR, validate: bool = T
         partial = out_dir / f".{spec.model_identifier}.fmu.partial"
         shutil.copyfile(built, partial)
         partial.replace(target)
-    if spec.model_identifier in (VEHICLE_MODEL, CABLE_MODEL):
-        write_model_description(tether_model_description(spec.model_identifier), out_dir)
     return target
 
 
 def build_all(out_dir: Path = DEFAULT_OUT_DIR, validate: bool = True) -> list[Path]:
     """Build UnderwaterVehicle.fmu and UmbilicalCable.fmu into out_dir (with their OSP model descriptions,
-    see build_fmu), and the cable kernel beside tethersim/cable.py (skipped with a logged warning
+    see build_fmu), and the cable kernel beside tethersim/cores/cable.py (skipped with a logged warning
     without a compiler); returns the FMU paths."""
     build_cable_kernel(IN_TREE_KERNEL)
     return [build_fmu(spec, out_dir, validate=validate) for spec in SPECS]
@@ -321,7 +316,7 @@ def available_optional_specs() -> tuple[list[FmuSpec], list[str]]:
 def build_optional(out_dir: Path = DEFAULT_OUT_DIR, validate: bool = True) -> tuple[list[Path], list[str]]:
     """Build the OPTIONAL_SPECS whose host package is installed, and the C FMUs of fmu_src/cfmu when a C
     compiler is present; returns the paths and one line for each FMU skipped."""
-    from .cfmubuild import C_FMUS, build_c_fmu, c_compiler
+    from .cbuild import C_FMUS, build_c_fmu, c_compiler
 
     available, skipped = available_optional_specs()
     paths = [build_fmu(spec, out_dir, validate=validate) for spec in available]
@@ -347,13 +342,13 @@ def _rewrite_zip(source: Path, target: Path, model_description: bytes,
 
 
 def _status_shim(fmu: Path, model_identifier: str, work: Path) -> dict[str, Path]:
-    """Compile tethersim/fmi2_status_shim.c for this FMU: {archive name: file} that puts the shim in
+    """Compile tethersim/fmus/fmi2_status_shim.c for this FMU: {archive name: file} that puts the shim in
     place of pythonfmu's library and that library beside it (see the C file), or {} with a logged
     warning when there is no C compiler, the platform is not linux64 or the compilation fails (the FMU
     then keeps pythonfmu's library and its statuses: an Error is only logged)."""
     import fmpy
 
-    from .cfmubuild import fmi_headers
+    from .cbuild import fmi_headers
     from .kernelbuild import COMPILE_TIMEOUT, c_compiler
 
     library = f"binaries/linux64/{model_identifier}.so"
@@ -475,37 +470,7 @@ def validate_fmu(path: Path) -> list[str]:
     return problems
 
 
-# ------------------------------------------------------------------------------------------------------
-# Command line (build_fmu.py; the `tethersim build` subcommand calls build_all)
-# ------------------------------------------------------------------------------------------------------
-def main(argv: list[str] | None = None) -> int:
-    """Build both FMUs (and the cable kernel beside tethersim/cable.py); print each path, size and build
-    time. Exit code 1 if a build or validation fails (a missing C compiler is not a failure)."""
-    parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT_DIR, help="output folder (default: models/)")
-    parser.add_argument("--no-validate", action="store_true", help="skip fmpy / fmutool validation")
-    parser.add_argument("--all", action="store_true",
-                        help="also the optional FMUs whose host package is installed (LumpedMassCable: moordyn)")
-    args = parser.parse_args(argv)
-    in_tree_kernel = build_cable_kernel(IN_TREE_KERNEL)  # None: no compiler or it failed (logged)
-    specs = list(SPECS)
-    if args.all:
-        optional, skipped = available_optional_specs()
-        specs += optional
-        for line in skipped:
-            print(line)
-    for spec in specs:
-        start = time.perf_counter()
-        try:
-            path = build_fmu(spec, args.out, validate=not args.no_validate)
-        except FmuBuildError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
-        note = ""
-        if spec.kernel_source() is not None:
-            with zipfile.ZipFile(path) as zf:
-                bundled = f"resources/{KERNEL_FILENAME}" in zf.namelist()
-            note = "  with the compiled cable kernel" if bundled else "  without the compiled kernel (pure Python)"
-            note += f", built also beside {IN_TREE_KERNEL.parent.name}/cable.py" if in_tree_kernel else ""
-        print(f"{path}  {path.stat().st_size / 1024:.0f} KiB  built in {time.perf_counter() - start:.2f} s{note}")
-    return 0
+def bundles_kernel(fmu: Path) -> bool:
+    """Whether a built FMU carries the cable core's compiled kernel (resources/KERNEL_FILENAME)."""
+    with zipfile.ZipFile(fmu) as zf:
+        return f"resources/{KERNEL_FILENAME}" in zf.namelist()
