@@ -4,6 +4,7 @@ measured in one run, and the cost per case beside its run.
 
     .venv/bin/python benchmarks/bench_sweep.py [--stop-time 30] [--workers 1 2]
 
+Locally each worker resets its FMU instances between cases; on Dask each case is a process of its own.
 The cases: models/Hovering.ssd over current_x (4 values) x cable.length (4 values), each a 30 s hover
 from rest. FMUs are built into a temporary folder (models/ is not touched).
 """
@@ -38,7 +39,7 @@ def main(argv=None) -> int:
             per_case = result.wall_time * n / len(runs)
             print(f"{n} worker(s): {len(runs)} cases ({result.failed} failed) in {result.wall_time:.1f} s; "
                   f"per case {per_case:.2f} s of a worker, of which the run itself {sum(runs) / len(runs):.2f} s "
-                  f"(the rest: a fresh process and loading the FMUs)")
+                  f"(the rest: handing the case to a worker, reading the system, resetting the FMUs)")
         base = walls[min(walls)]
         for n, wall in sorted(walls.items()):
             print(f"speed-up with {n} worker(s): {base / wall:.2f}x")

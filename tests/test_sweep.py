@@ -193,3 +193,27 @@ def test_an_unreachable_scheduler_is_one_line(fault_system, tmp_path, capsys):
     assert code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert "cannot reach the Dask scheduler tcp://127.0.0.1:9" in err[-1]
+
+
+def test_a_worker_reuses_its_fmu_instances_and_a_reused_case_is_the_single_run_bit_for_bit(models, tmp_path):
+    """One worker runs four cases: new instances, a refused parameter (the run closes its instances), new
+    instances again, then the same instances reset (fmi2Reset) for a case with another diameter. Every
+    case equals its single run, the reset one included."""
+    out = tmp_path / "sweep"
+    code = cli.main(["sweep", str(models / "Hovering.ssd"), "--vary", "cable.diameter=0.0076,-1,0.0076,0.009",
+                     "--stop-time", "2", "--workers", "1", "-o", str(out)])
+    assert code == cli.EXIT_FMU
+    rows = summary(out / "summary.csv")
+    assert [r["status"] for r in rows] == ["ok", "failed", "ok", "ok"]
+    reused = [json.loads((out / "runs" / f"case_{i:04d}.result.json").read_text()).get("instances_reused")
+              for i in range(4)]
+    assert reused[0] == 0 and reused[2] == 0 and reused[3] == 3      # vehicle, cable, controller reset
+    single = tmp_path / "single.csv"
+    assert cli.main(["run", str(models / "Hovering.ssd"), "--set", "cable.diameter=0.009", "--stop-time", "2",
+                     "--progress", "off", "-o", str(single)]) == 0
+    h1, d1 = read_csv(out / "runs" / "case_0003.csv")
+    h2, d2 = read_csv(single)
+    assert h1 == h2 and (d1 == d2).all()
+    h0, d0 = read_csv(out / "runs" / "case_0000.csv")
+    _, d2again = read_csv(out / "runs" / "case_0002.csv")
+    assert (d0 == d2again).all()

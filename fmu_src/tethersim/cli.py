@@ -28,7 +28,7 @@ examples:
                                                   with and without the cable: the operability envelope
   tethersim hover-study --lengths 40 60 --speeds 0.3 0.6 --directions head    a smaller one
   tethersim sweep --vary current_x=0.1:0.5:5 --vary cable.length=40,60,80 -o results/sweep
-                                                  15 cases, each in its own process, a summary row each
+                                                  15 cases on worker processes, a summary row each
 
 Options left out mean the system's default experiment (SSP DefaultExperiment and its tethersim
 annotation: stop time, step, algorithm, input table). Exit codes: 0 success, 1 a file or setting
@@ -675,10 +675,10 @@ def cmd_hover_study(args) -> int:
 # -- sweep ----------------------------------------------------------------------------------------
 def add_sweep_parser(subparsers):
     p = subparsers.add_parser(
-        "sweep", help="one system over the product of parameter lists, each case in its own process",
+        "sweep", help="one system over the product of parameter lists, on worker processes",
         description="Run a system once per case of the product of the --vary lists (NAME is anything --set "
-                    "takes), up to --workers cases at a time, each in its own process (a case that aborts or "
-                    "hangs costs that case alone); write DIR/summary.csv (a row per case: the varied values, "
+                    "takes), on --workers worker processes that reset their FMU instances between "
+                    "cases (a case that aborts or hangs costs that case alone); write DIR/summary.csv (a row per case: the varied values, "
                     "status, wall time, every output's final value) and each case's results in DIR/runs/.")
     p.set_defaults(subparser=p)
     p.add_argument("system", nargs="?", type=Path, default=None, help=f"system file (default: models/{DEFAULT_SYSTEM})")

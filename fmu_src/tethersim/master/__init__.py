@@ -11,11 +11,12 @@ system; `slave` wraps one FMU instance; `algorithm` resolves connections and ste
 from .errors import (AlgebraicLoopError, ConfigurationError, FMUStatusError, MasterError, SystemFileError,
                      UnitMismatchError)
 from .execution import RunResult, RunSettings, Simulation, simulate, time_grid
+from .pool import InstancePool
 from .ssp import read_system, validate_ssd, validate_ssv
 from .system import ALGORITHMS, INTERPOLATIONS, SystemDescription
 
 __all__ = [
     "AlgebraicLoopError", "ConfigurationError", "FMUStatusError", "MasterError", "SystemFileError",
-    "UnitMismatchError", "RunResult", "RunSettings", "Simulation", "simulate", "time_grid", "read_system",
+    "UnitMismatchError", "InstancePool", "RunResult", "RunSettings", "Simulation", "simulate", "time_grid", "read_system",
     "validate_ssd", "validate_ssv", "ALGORITHMS", "INTERPOLATIONS", "SystemDescription",
 ]

@@ -3,7 +3,8 @@
 Call order for every FMU, guaranteed: instantiate -> setupExperiment -> parameters and start
 values -> enterInitializationMode -> connected values propagated in dependency order ->
 exitInitializationMode -> doStep at t_k = t0 + k*h, k = 0..n-1 (the last step ends exactly at the
-stop time) -> terminate -> freeInstance. After Discard the instance is terminated and freed, after
+stop time) -> terminate -> freeInstance (with an InstancePool, after a completed run: terminate -> reset,
+and the next run starts at setupExperiment). After Discard the instance is terminated and freed, after
 Error only freed, after Fatal never called again.
 """
 from __future__ import annotations
@@ -109,9 +110,12 @@ class Simulation:
     without instantiating (variables, units, loops, tables, settings), raising MasterError.
     """
 
-    def __init__(self, system: SystemDescription, settings: RunSettings = RunSettings()):
+    def __init__(self, system: SystemDescription, settings: RunSettings = RunSettings(), pool=None):
+        """pool: an InstancePool (master.pool) to take the FMU instances from and give them back to after a
+        completed run, for many runs in one process; None: instantiate and free them (the default)."""
         self.system = system
         self.settings = settings
+        self.pool = pool
         exp = system.experiment
         self.start_time = exp.start_time if settings.start_time is None else float(settings.start_time)
         stop = settings.stop_time if settings.stop_time is not None else exp.stop_time
@@ -361,7 +365,10 @@ class Simulation:
             if recorder is not None:
                 recorder.close()
             for slave in slaves.values():
-                slave.close(t)
+                if self.pool is not None and status == "completed":
+                    self.pool.give_back(slave, t)
+                else:
+                    slave.close(t)
             wall = _time.perf_counter() - wall0
             meta.update(status=status, error=error, steps_completed=k, end_time=t if k else self.start_time,
                         wall_time=wall, loop_time=loop_time, rows=recorder.rows if recorder else 0,
@@ -384,9 +391,15 @@ class Simulation:
         """Instantiate and initialise every FMU into `slaves` (filled as they are created, so the
         caller can close them whatever happens); returns (algorithm, record groups, evaluate(t))."""
         for name, comp in self.system.components.items():
+            slave = None if self.pool is None else self.pool.take(name, comp.source, self.descriptions[name])
+            if slave is not None:
+                slaves[name] = slave        # reset at the end of the pool's last run
+                continue
             slave = make_slave(name, comp.source, self.descriptions[name])
             slaves[name] = slave
             slave.instantiate()
+            if self.pool is not None:
+                self.pool.created_one()
         starts = self._start_values()
         for name, slave in slaves.items():
             slave.setup_experiment(self.start_time, self.stop_time)

@@ -123,7 +123,7 @@ class Slave:
 
     FMI_VERSION = "2."
     #: the teardown functions of this FMI version (close() calls them by name)
-    TERMINATE, FREE_INSTANCE = "fmi2Terminate", "fmi2FreeInstance"
+    TERMINATE, FREE_INSTANCE, RESET = "fmi2Terminate", "fmi2FreeInstance", "fmi2Reset"
 
     def __init__(self, name: str, path: Path, description=None):
         self.name = name
@@ -254,6 +254,20 @@ class Slave:
         return list(out)
 
     # -- teardown ------------------------------------------------------------------------------
+    def reset(self, time: float) -> bool:
+        """Terminate the run and reset the instance (fmi2Reset: the state right after instantiation), for
+        another run in the same process; False, with nothing called, where the FMI state machine or a
+        status of this run does not allow it (then close() it)."""
+        if self.fmu is None or self.component is None or self.fatal or self.errored:
+            return False
+        if self.state in ("initializing", "stepping"):
+            if getattr(self.fmu.dll, self.TERMINATE)(self.component) >= DISCARD:
+                return False
+        if getattr(self.fmu.dll, self.RESET)(self.component) >= DISCARD:
+            return False
+        self.state = "instantiated"
+        return True
+
     def close(self, time: float) -> None:
         """Terminate and free the instance as far as its state allows; never raises FMU errors."""
         if self.fmu is not None and self.component is not None and not self.fatal:
@@ -296,7 +310,7 @@ class Slave3(Slave):
     """
 
     FMI_VERSION = "3."
-    TERMINATE, FREE_INSTANCE = "fmi3Terminate", "fmi3FreeInstance"
+    TERMINATE, FREE_INSTANCE, RESET = "fmi3Terminate", "fmi3FreeInstance", "fmi3Reset"
 
     def instantiate(self) -> None:
         from ctypes import byref as ref

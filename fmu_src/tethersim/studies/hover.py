@@ -22,7 +22,7 @@ current the solution lies partly above the surface, where the model is not valid
 
 The runs go through tethersim.studies.sweep (run_cases): every line of the envelope advances together, a round
 of the study runs the next speed of every line still open, in parallel (local processes, or a Dask
-scheduler), each run isolated in a process of its own. Each run's 3-D replay page (tethersim.analysis.animate) is
+scheduler), a run that aborts or hangs costing that run alone. Each run's 3-D replay page (tethersim.analysis.animate) is
 written beside its results CSV from the rows its metrics are read from (HoverSettings.animations;
 --no-animations).
 

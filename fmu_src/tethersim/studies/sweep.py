@@ -1,14 +1,18 @@
-"""Sweeps: one system run over the product of parameter lists, each case isolated in its own process.
+"""Sweeps: one system run over the product of parameter lists, each failure costing its case alone.
 
     from tethersim.studies.sweep import parse_vary, run_sweep
     result = run_sweep("models/Hovering.ssd", [parse_vary("current_x=0.1,0.3"), parse_vary("cable.length=40:100:4")],
                        "results/sweep")
 
 The cases are the product of the varied lists; a name is anything `tethersim run --set` takes
-(`component.variable` or a system connector). Each case runs in a fresh Python process (`python -m
-tethersim.studies.sweep --case ...`), up to `workers` at a time, so that a case whose FMU aborts the process, or
-that hangs past `timeout`, costs that case alone: its row says failed with the signal or the timeout,
-and the next case gets a new process. Written into the output folder:
+(`component.variable` or a system connector). Locally the cases run on `workers` worker processes
+(`python -m tethersim.studies.sweep --worker`), one case at a time each; a worker keeps its FMU
+instances from case to case and resets them (fmi2Reset, master.InstancePool) instead of
+re-instantiating, which gives the same bits as a fresh process. A case whose FMU aborts its worker, or
+that hangs past `timeout` (the worker is killed), costs that case alone: its row says failed with the
+signal or the timeout, and the next case gets a new worker. A case that fails with an FMU error closes
+its instances; the worker's next case instantiates new ones. On a Dask cluster each case runs in a
+process of its own on a worker. Written into the output folder:
 
     runs/case_<i>.csv, .json          the master's results and metadata of case i
     runs/case_<i>.result.json          what the case's process reported (status, message, wall time,
@@ -17,6 +21,7 @@ and the next case gets a new process. Written into the output folder:
                                        message, wall_time, then the final value of every recorded output
                                        as component.variable, numbers written as the result CSVs write
                                        them (%.17g, so that a row round-trips)
+    runs/worker_<n>.log                what worker n wrote to stderr (the FMUs' messages, warnings)
     sweep.json                         the system, the varied lists, the settings, the wall time
 """
 from __future__ import annotations
@@ -26,9 +31,11 @@ import itertools
 import json
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -202,34 +209,101 @@ def _tick(progress: bool, done: int, total: int, wall0: float) -> None:
 
 
 def _run_locally(settings, spec, all_cases, todo, out, progress, wall0, workers) -> None:
-    """Each case in a process of its own, `workers` at a time (see the module docstring)."""
-    running: dict[int, tuple[subprocess.Popen, float]] = {}
+    """The cases on `workers` worker processes, one case at a time each (see the module docstring)."""
     queue = list(todo)
-    done = 0
-    while queue or running:
-        while queue and len(running) < workers:
-            i = queue.pop(0)
-            case_spec = json.dumps({**spec, "index": i, "values": all_cases[i], "out": str(out.resolve())})
-            proc = subprocess.Popen([sys.executable, "-m", "tethersim.studies.sweep", "--case", case_spec],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-            running[i] = (proc, time.perf_counter())
-        time.sleep(0.02)
-        for i, (proc, start) in list(running.items()):
-            code = proc.poll()
-            elapsed = time.perf_counter() - start
-            if code is None and settings.timeout is not None and elapsed > settings.timeout:
-                proc.kill()
-                proc.wait()
-                _write_result(out, i, _failed(_timed_out(settings.timeout), elapsed))
-            elif code is None:
-                continue
-            elif not _result_path(out, i).is_file():
-                _write_result(out, i, _failed(_no_result(code, proc.stderr.read()), elapsed))
-            running.pop(i)
-            if proc.stderr is not None:
-                proc.stderr.close()
-            done += 1
-            _tick(progress, done, len(todo), wall0)
+    lock = threading.Lock()
+    done = [0]
+
+    def next_case():
+        with lock:
+            return queue.pop(0) if queue else None
+
+    def slot(number: int) -> None:
+        worker = None
+        try:
+            while (i := next_case()) is not None:
+                if worker is None:
+                    worker = _Worker(out / "runs" / f"worker_{number}.log")
+                case_spec = {**spec, "index": i, "values": all_cases[i], "out": str(out.resolve())}
+                ended, elapsed = worker.run(case_spec, settings.timeout)
+                if ended is not None:           # the process died or was killed: the next case gets a new one
+                    why = _timed_out(settings.timeout) if ended == "timeout" else _no_result(ended, worker.log_tail())
+                    if not _result_path(out, i).is_file():
+                        _write_result(out, i, _failed(why, elapsed))
+                    worker = None
+                with lock:
+                    done[0] += 1
+                    _tick(progress, done[0], len(todo), wall0)
+        finally:
+            if worker is not None:
+                worker.stop()
+
+    threads = [threading.Thread(target=slot, args=(n,), daemon=True) for n in range(min(workers, len(todo)))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+
+
+class _Worker:
+    """A worker process (`python -m tethersim.studies.sweep --worker`): it reads one case per line on its
+    stdin, runs it with the FMU instances of its earlier cases (master.InstancePool: reset, not
+    re-instantiated), writes the case's result file and answers one line. Its stderr goes to a log file,
+    so that FMU messages never fill a pipe."""
+
+    def __init__(self, log: Path):
+        self.log = log
+        self._log_file = open(log, "ab")
+        self.proc = subprocess.Popen([sys.executable, "-m", "tethersim.studies.sweep", "--worker"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log_file)
+
+    def run(self, case_spec: dict, timeout: float | None):
+        """Run one case: (None, wall time) when the worker answered, else (the exit status, or "timeout"
+        after killing it, and the wall time)."""
+        start = time.perf_counter()
+        try:
+            self.proc.stdin.write((json.dumps(case_spec) + "\n").encode())
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            return self._ended(start)
+        ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        if not ready:
+            self.proc.kill()
+            self.proc.wait()
+            self._close_files()
+            return "timeout", time.perf_counter() - start
+        if not self.proc.stdout.readline():   # end of file: the process died during the case
+            return self._ended(start)
+        return None, time.perf_counter() - start
+
+    def _ended(self, start: float):
+        code = self.proc.wait()
+        self._close_files()
+        return code, time.perf_counter() - start
+
+    def log_tail(self) -> str:
+        try:
+            return self.log.read_text(errors="replace")[-4000:]
+        except OSError:
+            return ""
+
+    def _close_files(self) -> None:
+        for f in (self.proc.stdin, self.proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
+        self._log_file.close()
+
+    def stop(self) -> None:
+        """End the worker: end of input, then it frees its instances and exits."""
+        try:
+            self.proc.stdin.close()
+            self.proc.wait(timeout=60)
+        except (OSError, subprocess.TimeoutExpired):
+            self.proc.kill()
+            self.proc.wait()
+        self._close_files()
 
 
 def _bundle(spec: dict) -> dict:
@@ -342,8 +416,9 @@ def _write_summary(path: Path, rows: list, names: list) -> None:
             writer.writerow([_number(r.get(c)) for c in fixed + outputs])
 
 
-def _run_case(spec: dict) -> int:
-    """The worker: one case through the master; writes its result JSON (also for a failed run)."""
+def _run_case(spec: dict, pool=None) -> int:
+    """One case through the master (with the FMU instances of `pool`, an InstancePool, where given); writes
+    its result JSON (also for a failed run)."""
     from ..master import MasterError, RunSettings, Simulation, read_system
 
     out, index = Path(spec["out"]), spec["index"]
@@ -354,16 +429,36 @@ def _run_case(spec: dict) -> int:
                            overrides={**spec["overrides"], **spec["values"]}, progress=False,
                            record=None if spec.get("record") is None else tuple(spec["record"]))
     try:
-        result = Simulation(read_system(Path(spec["system"])), settings).run()
+        reused = pool.taken if pool is not None else 0
+        result = Simulation(read_system(Path(spec["system"])), settings, pool=pool).run()
         record = {"status": "ok", "message": "", "wall_time": result.wall_time,
-                  "final": {k: float(v) for k, v in result.final_values.items()}}
+                  "final": {k: float(v) for k, v in result.final_values.items()},
+                  "instances_reused": (pool.taken - reused) if pool is not None else 0}
     except MasterError as exc:
         record = _failed(str(exc).splitlines()[0], time.perf_counter() - start)
     _write_result(out, index, record)
     return 0
 
 
-if __name__ == "__main__":   # a case's process (run_sweep starts it)
+def _serve() -> int:
+    """The worker process: one case per line of stdin, one line on stdout when its result is written; the
+    FMU instances stay from case to case (InstancePool). Ends at the end of its input."""
+    from ..master import InstancePool
+
+    answers = os.fdopen(os.dup(1), "w")   # the protocol's own channel; whatever an FMU prints goes to stderr
+    os.dup2(2, 1)
+    with InstancePool() as pool:
+        for line in sys.stdin:
+            if line.strip():
+                _run_case(json.loads(line), pool)
+                answers.write("done\n")
+                answers.flush()
+    return 0
+
+
+if __name__ == "__main__":   # a worker (run_sweep starts it) or one case's process (a Dask task)
+    if len(sys.argv) == 2 and sys.argv[1] == "--worker":
+        raise SystemExit(_serve())
     if len(sys.argv) == 3 and sys.argv[1] == "--case":
         raise SystemExit(_run_case(json.loads(sys.argv[2])))
-    raise SystemExit("usage: python -m tethersim.studies.sweep --case SPEC (started by tethersim sweep)")
+    raise SystemExit("usage: python -m tethersim.studies.sweep --worker | --case SPEC (started by tethersim sweep)")
