@@ -4,7 +4,7 @@ measured in one run, and the cost per case beside its run.
 
     .venv/bin/python benchmarks/bench_sweep.py [--stop-time 30] [--workers 1 2]
 
-Locally each worker resets its FMU instances between cases; on Dask each case is a process of its own.
+Each worker process (locally, and one per thread of a Dask worker) resets its FMU instances between cases.
 The cases: models/Hovering.ssd over current_x (4 values) x cable.length (4 values), each a 30 s hover
 from rest. FMUs are built into a temporary folder (models/ is not touched).
 """

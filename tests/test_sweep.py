@@ -173,16 +173,22 @@ def test_on_a_dask_cluster_the_same_rows_and_the_faults_isolated(fault_system, c
 
 @needs_dask
 def test_on_a_dask_cluster_the_real_system_is_bit_for_bit_the_local_run(models, cluster, tmp_path):
-    varies = [sweep.parse_vary("current_x=0.1,0.3")]
+    """Four cases on two Dask workers: some run on FMU instances reset after an earlier case, and every
+    case is the local run to the last bit."""
+    varies = [sweep.parse_vary("current_x=0.1,0.3,0.2,0.4")]
     settings = dict(stop_time=2.0)
-    local = sweep.run_sweep(models / "Hovering.ssd", varies, tmp_path / "local", sweep.SweepSettings(**settings))
+    local = sweep.run_sweep(models / "Hovering.ssd", varies, tmp_path / "local",
+                            sweep.SweepSettings(**settings, workers=1))
     remote = sweep.run_sweep(models / "Hovering.ssd", varies, tmp_path / "dask",
                              sweep.SweepSettings(**settings, scheduler=cluster.scheduler_address))
-    for i in range(2):
+    for i in range(4):
         h1, d1 = read_csv(tmp_path / "local" / "runs" / f"case_{i:04d}.csv")
         h2, d2 = read_csv(tmp_path / "dask" / "runs" / f"case_{i:04d}.csv")
         assert h1 == h2 and (d1 == d2).all()
     assert local.failed == remote.failed == 0
+    reused = [json.loads((tmp_path / "dask" / "runs" / f"case_{i:04d}.result.json").read_text())["instances_reused"]
+              for i in range(4)]
+    assert sum(reused) >= 3, reused        # at least one case on a Dask worker ran on reset instances
 
 
 def test_an_unreachable_scheduler_is_one_line(fault_system, tmp_path, capsys):

@@ -11,8 +11,8 @@ instances from case to case and resets them (fmi2Reset, master.InstancePool) ins
 re-instantiating, which gives the same bits as a fresh process. A case whose FMU aborts its worker, or
 that hangs past `timeout` (the worker is killed), costs that case alone: its row says failed with the
 signal or the timeout, and the next case gets a new worker. A case that fails with an FMU error closes
-its instances; the worker's next case instantiates new ones. On a Dask cluster each case runs in a
-process of its own on a worker. Written into the output folder:
+its instances; the worker's next case instantiates new ones. On a Dask cluster the same: each thread
+of a Dask worker keeps a worker process, with the sweep's files unpacked once. Written into the output folder:
 
     runs/case_<i>.csv, .json          the master's results and metadata of case i
     runs/case_<i>.result.json          what the case's process reported (status, message, wall time,
@@ -27,6 +27,7 @@ process of its own on a worker. Written into the output folder:
 from __future__ import annotations
 
 import csv
+import hashlib
 import itertools
 import json
 import math
@@ -322,38 +323,70 @@ def _bundle(spec: dict) -> dict:
     inputs = [Path(t).resolve() for t in spec["inputs"] or ()]
     paths |= set(inputs)
     common = Path(os.path.commonpath([str(p.parent) for p in paths]))
-    return {"files": {str(p.relative_to(common)): p.read_bytes() for p in paths if p.is_file()},
+    files = {str(p.relative_to(common)): p.read_bytes() for p in sorted(paths) if p.is_file()}
+    digest = hashlib.sha256()
+    for name, data in sorted(files.items()):
+        digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    return {"files": files, "key": digest.hexdigest(),
             "system": str(system.relative_to(common)),
             "inputs": None if spec["inputs"] is None else [str(p.relative_to(common)) for p in inputs]}
 
 
-def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
-    """On a Dask worker: unpack the bundle into a temporary folder, run the case in a process of its own
-    (as locally: an abort or a hang costs the case), and return its record, CSV and JSON as data."""
+#: On a Dask worker, per thread: (the bundle's key, the folder it is unpacked in, the _Worker running its
+#: cases or None), so that a worker thread unpacks a sweep's files once and keeps one worker process,
+#: with its FMU instances, from case to case.
+_ON_DASK = threading.local()
+
+
+def _dask_state(bundle: dict):
+    import atexit
+    import shutil
     import tempfile
 
-    with tempfile.TemporaryDirectory(prefix="tethersim_case_") as tmp:
-        root = Path(tmp) / "files"
-        for name, data in bundle["files"].items():
-            (root / name).parent.mkdir(parents=True, exist_ok=True)
-            (root / name).write_bytes(data)
-        root_out = Path(tmp) / "out"
-        local = dict(spec, system=str(root / bundle["system"]), out=str(root_out),
-                     inputs=None if bundle["inputs"] is None else [str(root / t) for t in bundle["inputs"]])
-        (root_out / "runs").mkdir(parents=True)
-        start = time.perf_counter()
-        result_path = _result_path(root_out, spec["index"])
-        try:
-            done = subprocess.run([sys.executable, "-m", "tethersim.studies.sweep", "--case", json.dumps(local)],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=timeout)
-        except subprocess.TimeoutExpired:
-            record = _failed(_timed_out(timeout), time.perf_counter() - start)
-        else:
-            record = json.loads(result_path.read_text()) if result_path.is_file() else \
-                _failed(_no_result(done.returncode, done.stderr), time.perf_counter() - start)
-        files = {p.name: p.read_bytes() for p in result_path.parent.glob(f"{_case_name(spec['index'])}.*")
-                 if p != result_path}
-        return {"record": record, "files": files}
+    state = getattr(_ON_DASK, "state", None)
+    if state is not None and state[0] == bundle["key"]:
+        return state
+    if state is not None:       # another sweep's files: end its worker, drop its folder
+        if state[2] is not None:
+            state[2].stop()
+        shutil.rmtree(state[1], ignore_errors=True)
+    folder = Path(tempfile.mkdtemp(prefix="tethersim_sweep_"))
+    atexit.register(shutil.rmtree, folder, True)
+    for name, data in bundle["files"].items():
+        (folder / "files" / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / "files" / name).write_bytes(data)
+    (folder / "out" / "runs").mkdir(parents=True)
+    _ON_DASK.state = (bundle["key"], folder, None)
+    return _ON_DASK.state
+
+
+def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
+    """On a Dask worker: run the case on this thread's worker process (as locally: its FMU instances reset
+    between cases; an abort or a hang costs the case and the next gets a new process), with the sweep's
+    files unpacked once; return its record, CSV and JSON as data."""
+    key, folder, worker = _dask_state(bundle)
+    root, root_out = folder / "files", folder / "out"
+    local = dict(spec, system=str(root / bundle["system"]), out=str(root_out),
+                 inputs=None if bundle["inputs"] is None else [str(root / t) for t in bundle["inputs"]])
+    result_path = _result_path(root_out, spec["index"])
+    if worker is None:
+        worker = _Worker(root_out / "runs" / "worker.log")
+    ended, elapsed = worker.run(local, timeout)
+    if ended is None and result_path.is_file():
+        record = json.loads(result_path.read_text())
+    else:
+        why = _timed_out(timeout) if ended == "timeout" else _no_result(-1 if ended is None else ended,
+                                                                        worker.log_tail())
+        record = _failed(why, elapsed)
+        if ended is not None:
+            worker = None
+    _ON_DASK.state = (key, folder, worker)
+    files = {}
+    for path in result_path.parent.glob(f"{_case_name(spec['index'])}.*"):
+        if path != result_path:
+            files[path.name] = path.read_bytes()
+        path.unlink()
+    return {"record": record, "files": files}
 
 
 def _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0) -> None:
