@@ -1,6 +1,7 @@
 """Benchmark of the co-simulation master (issue 5, "Speed").
 
     python benchmarks/bench_master.py                 real-time factor and master overhead, default system
+    python benchmarks/bench_master.py --step 0.05     the same at another communication step
     python benchmarks/bench_master.py --system mock   the same on the mock mass-spring pair (labelled)
     python benchmarks/bench_master.py --rss           also peak RSS for 1 h and 10 h simulated (subprocesses)
     python benchmarks/bench_master.py --rss --rss-system default   ... on the default system (slow: ~RTF x 11 h)
@@ -41,6 +42,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the mock FMUs live with the tests
 
 from tethersim.master import RunSettings, Simulation, read_system  # noqa: E402
+
+
+#: --step: the communication step of every run (None: the system's default experiment)
+STEP = None
 
 
 def prepare(kind: str, folder: Path) -> tuple[Path, str]:
@@ -137,26 +142,30 @@ def drive_inputs(sim: Simulation) -> dict:
     return result
 
 
-def instrumented_run(system, out: Path) -> tuple[float, float, int, int]:
+def instrumented_run(system, out: Path) -> tuple[float, float, int, int, dict]:
     """One master run with every FMU call of the stepping loop timed.
 
-    Returns (loop time, time inside the FMU calls, FMU calls, steps). The timing wrapper's own
-    cost lands partly in each side; the number of calls lets the reader weigh it (see
-    wrapper_cost_us)."""
+    Returns (loop time, time inside the FMU calls, FMU calls, steps, {(component, call): seconds}). The
+    timing wrapper's own cost lands partly in each side; the number of calls lets the reader weigh it
+    (see wrapper_cost_us). The getReal time includes the outputs an FMU computes only when read (the
+    cable's stiffness and damping, shape and error estimate)."""
     from tethersim.master import slave as slave_module
 
     clock = time.perf_counter
     acc = [0.0, 0, False]   # seconds in calls, calls, stepping started
+    by_call: dict = {}
 
-    def timed(f, starts_stepping=False):
+    def timed(f, key, starts_stepping=False):
         def wrapper(*args):
             if starts_stepping:
                 acc[2] = True
             start = clock()
             status = f(*args)
             if acc[2]:
-                acc[0] += clock() - start
+                spent = clock() - start
+                acc[0] += spent
                 acc[1] += 1
+                by_call[key] = by_call.get(key, 0.0) + spent
             return status
         return wrapper
 
@@ -164,16 +173,17 @@ def instrumented_run(system, out: Path) -> tuple[float, float, int, int]:
 
     def instantiate(self):
         original(self)
-        self.c_get_real, self.c_set_real = timed(self.c_get_real), timed(self.c_set_real)
-        self.c_do_step = timed(self.c_do_step, starts_stepping=True)
+        self.c_get_real = timed(self.c_get_real, (self.name, "getReal"))
+        self.c_set_real = timed(self.c_set_real, (self.name, "setReal"))
+        self.c_do_step = timed(self.c_do_step, (self.name, "doStep"), starts_stepping=True)
 
     slave_module.Slave.instantiate = instantiate
     try:
-        sim = Simulation(system, RunSettings(output=out / "instrumented.csv", progress=False))
+        sim = Simulation(system, RunSettings(step_size=STEP, output=out / "instrumented.csv", progress=False))
         result = sim.run()
     finally:
         slave_module.Slave.instantiate = original
-    return result.loop_time, acc[0], acc[1], sim.n_steps
+    return result.loop_time, acc[0], acc[1], sim.n_steps, by_call
 
 
 def wrapper_cost_us(n: int = 200000) -> float:
@@ -206,11 +216,11 @@ def speed(ssd: Path, label: str, out: Path, repeat: int) -> dict:
     system = read_system(ssd)
     master_times, bare_times, whole, same = [], [], [], True
     for _ in range(repeat):
-        sim = Simulation(system, RunSettings(output=out / "master.csv", progress=False))
+        sim = Simulation(system, RunSettings(step_size=STEP, output=out / "master.csv", progress=False))
         result = sim.run()
         master_times.append(result.loop_time)
         whole.append(result.wall_time)
-        bare_sim = Simulation(system, RunSettings(output=out / "bare.csv", progress=False))
+        bare_sim = Simulation(system, RunSettings(step_size=STEP, output=out / "bare.csv", progress=False))
         rows = drive_inputs(bare_sim)
         slaves: dict = {}
         try:
@@ -221,9 +231,9 @@ def speed(ssd: Path, label: str, out: Path, repeat: int) -> dict:
                 s.close(sim.stop_time)
         same = same and all(final[k] == v or (np.isnan(final[k]) and np.isnan(v))
                             for k, v in result.final_values.items())
-    costs = do_step_costs(Simulation(system, RunSettings(output=out / "costs.csv", progress=False)), rows)
+    costs = do_step_costs(Simulation(system, RunSettings(step_size=STEP, output=out / "costs.csv", progress=False)), rows)
     runs = [instrumented_run(system, out) for _ in range(repeat)]
-    loop, inside, calls, steps = min(runs, key=lambda r: r[0])
+    loop, inside, calls, steps, by_call = min(runs, key=lambda r: r[0])
     steps = sim.n_steps
     master, bare = min(master_times) / steps, min(bare_times) / steps
     simulated = sim.stop_time - sim.start_time
@@ -237,12 +247,13 @@ def speed(ssd: Path, label: str, out: Path, repeat: int) -> dict:
         "median_do_step_us": costs,
         "instrumented_loop_us_per_step": 1e6 * loop / steps, "inside_fmu_calls_us_per_step": 1e6 * inside / steps,
         "fmu_calls_per_step": calls / steps, "instrumented_overhead_ratio": (loop - inside) / inside,
+        "us_per_step_by_call": {f"{c}.{f}": 1e6 * s / steps for (c, f), s in sorted(by_call.items())},
         "wrapper_cost_us_per_call": wrapper_cost_us(),
     }
 
 
 def rss_child(ssd: str, stop: float, out: str) -> None:
-    sim = Simulation(read_system(ssd), RunSettings(stop_time=stop, output=Path(out), progress=False))
+    sim = Simulation(read_system(ssd), RunSettings(stop_time=stop, step_size=STEP, output=Path(out), progress=False))
     result = sim.run()
     print(json.dumps({"stop": stop, "rows": result.steps + 1, "wall": result.wall_time,
                       "maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
@@ -265,7 +276,10 @@ def main() -> None:
     parser.add_argument("--rss", action="store_true")
     parser.add_argument("--rss-system", choices=("default", "mock"), default="mock")
     parser.add_argument("--rss-child", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--step", type=float, default=None, help="communication step [s] (default: the system's)")
     args = parser.parse_args()
+    global STEP
+    STEP = args.step
     if args.rss_child:
         rss_child(args.rss_child[0], float(args.rss_child[1]), args.rss_child[2])
         return
@@ -286,6 +300,7 @@ def main() -> None:
               f"{f['instrumented_loop_us_per_step'] - f['inside_fmu_calls_us_per_step']:.1f} us = "
               f"{100 * f['instrumented_overhead_ratio']:.1f} % of the calls (target <= 20 %; timing wrapper "
               f"{f['wrapper_cost_us_per_call']:.2f} us per call, counted as overhead: conservative)")
+        print("  per step, same run: " + ", ".join(f"{k} {v:.0f} us" for k, v in f["us_per_step_by_call"].items()))
         print("  median doStep per FMU: " + ", ".join(f"{k} {v:.1f} us" for k, v in figures["median_do_step_us"].items()))
         print(f"  bare loop reproduces the master's final state bit for bit: {figures['bare_loop_reproduces_master_state']}")
         if args.rss:

@@ -2,6 +2,7 @@
 
     python benchmarks/bench_vehicle.py            # full run (~1 min)
     python benchmarks/bench_vehicle.py --quick    # fewer timed steps
+    TETHERSIM_VEHICLE_KERNEL=0 python benchmarks/bench_vehicle.py --quick    # the pure-Python step
 
 Prints
   1. the median wall time of one 0.05 s Vehicle.step (RK4, default sub-step) over many steps of a manoeuvre with
@@ -165,7 +166,8 @@ def main(argv=None) -> int:
 
     print(f"vehicle core benchmark (python {sys.version.split()[0]}, numpy {np.__version__}, "
           f"{os.cpu_count()} cpu)")
-    print(f"\n1. one {H} s Vehicle.step, median over {n_steps} steps (target <= 0.1 ms)")
+    print(f"\n1. one {H} s Vehicle.step, median over {n_steps} steps (target <= 0.1 ms); the C kernel: "
+          f"{V.KERNEL_STATUS} (TETHERSIM_VEHICLE_KERNEL=0 measures the pure-Python path)")
     for sub in (V.DEFAULT_SUB_STEP, 0.025, 0.0125, 0.01):
         tag = "  <- default" if sub == V.DEFAULT_SUB_STEP else ""
         n_sub = len(V.sub_step_sizes(H, sub))

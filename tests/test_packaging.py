@@ -47,7 +47,8 @@ def test_the_wheel_carries_what_the_builds_and_the_runs_need(installed):
         names = set(zf.namelist())
     for needed in ("tethersim/_slaves/UnderwaterVehicle.py", "tethersim/_slaves/UmbilicalCable.py",
                    "tethersim/_slaves/HoverController.py", "tethersim/fmus/fmi2_status_shim.c",
-                   "tethersim/cores/cable_kernel.c", "tethersim/cores/cable.py", "tethersim/studies/hover.py",
+                   "tethersim/cores/cable_kernel.c", "tethersim/cores/vehicle_kernel.c", "tethersim/cores/cable.py",
+                   "tethersim/studies/hover.py",
                    "tethersim/_models/Hovering.ssd", "tethersim/_models/Cable.ssv",
                    "tethersim/_models/manoeuvres/surge.csv", "tethersim/_models/parameters/bluerov2_heavy.json"):
         assert needed in names, needed

@@ -220,9 +220,11 @@ def cmd_build(args) -> int:
                                                                    validate=not args.no_validate)
     for p in paths + optional:
         note = ""
-        if p.stem == "UmbilicalCable" and p.is_file():
+        if p.suffix == ".fmu" and p.is_file():
             from .fmus.build import bundles_kernel
-            note = "  with the compiled cable kernel" if bundles_kernel(p) else "  without the compiled kernel (pure Python)"
+            bundled = bundles_kernel(p)
+            note = "" if bundled is None else \
+                "  with the compiled kernel" if bundled else "  without the compiled kernel (pure Python)"
         size = f"  {p.stat().st_size / 1024:.0f} KiB" if p.is_file() else ""
         print(f"{p}{size}{note}")
     for line in skipped:

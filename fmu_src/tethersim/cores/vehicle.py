@@ -52,15 +52,22 @@ Speed. The public book-form functions (rotation_matrix, J, mass_matrix, coriolis
 restoring_forces, cable_wrench) build numpy matrices and are what the tests check invariants on. The right-hand
 side used for integration (_xdot) is the same model fused into pure-Python float arithmetic on the twelve state
 components with M^-1 precomputed once per parameter set; a test checks that both agree to round-off.
+The RK4 sub-steps of Vehicle.step can run in a C port of _xdot and rk4_integrate, ``vehicle_kernel.c``,
+compiled beside this file as ``tethersim_vehicle_kernel.so`` (and into the FMU); its results are bitwise
+those of the Python path, which stays the reference and the fallback (``KERNEL`` is the loaded library or
+None, ``KERNEL_STATUS`` says why; TETHERSIM_VEHICLE_KERNEL=0 disables it).
 """
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import functools
 import json
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -143,6 +150,13 @@ COUPLING_RATE_DT = 0.5
 #: stiffness rises tenfold within a few steps, and the linear model's error is the change of K over the
 #: step; with the secant the snap's peak error is third order in h (benchmarks/bench_snap.py).
 SECANT_MIN_MOVE = 1.0e-6
+
+#: Optional compiled RK4 step (see the module docstring): file name beside this module, the ABI version it
+#: must report (bumped with every change of _xdot or rk4_integrate, in vehicle_kernel.c too), and the
+#: environment variable that disables it when set to "0".
+KERNEL_FILENAME = "tethersim_vehicle_kernel.so"
+KERNEL_ABI = 1
+KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_VEHICLE_KERNEL"
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -522,7 +536,7 @@ class _Model:
     """Everything the right-hand side needs, precomputed once per parameter set (incl. M^-1)."""
 
     __slots__ = ("m", "xg", "yg", "zg", "ib", "a", "dl", "dq", "w_minus_b", "gx", "gy", "gz", "rt", "minv",
-                 "mobility")
+                 "mobility", "kernel_model")
 
     def __init__(self, params: VehicleParams):
         self.m = params.mass
@@ -544,6 +558,58 @@ class _Model:
         # C_p = B^T M^-1 B with tau = B F^b, B = [I; S(r_t)] (the largest eigenvalue, for the step rule).
         b = np.vstack((np.eye(3), skew(self.rt)))
         self.mobility = float(np.linalg.norm(b.T @ minv @ b, 2))
+        # the same numbers in the layout of vehicle_kernel.c's model array (M_*)
+        self.kernel_model = _KernelModel(self.m, self.xg, self.yg, self.zg, *self.ib, *self.a, *self.dl, *self.dq,
+                                         self.w_minus_b, self.gx, self.gy, self.gz, *self.rt,
+                                         *(v for row in self.minv for v in row), PITCH_LIMIT)
+
+
+#: ctypes types of the kernel's arguments (layouts of vehicle_kernel.c): the model, the inputs, the state.
+_KernelModel = ctypes.c_double * 75
+_KernelInputs = ctypes.c_double * 50
+_KernelState = ctypes.c_double * 12
+_NO_LINEARISATION = (0.0,) * 38
+
+
+def _load_kernel(path: Path):
+    """(the rk4 function or None, status text) for the kernel library at ``path``."""
+    if os.environ.get(KERNEL_ENVIRONMENT_VARIABLE) == "0":
+        return None, f"disabled by {KERNEL_ENVIRONMENT_VARIABLE}=0"
+    if not path.is_file():
+        return None, f"not built ({path.name} absent beside {Path(__file__).name})"
+    try:
+        library = ctypes.CDLL(str(path))  # by path: a library elsewhere can never stand in for it
+        abi, rk4 = library.tethersim_vehicle_kernel_abi, library.tethersim_vehicle_rk4
+    except (OSError, AttributeError) as exc:
+        return None, f"unloadable ({path}): {exc}"
+    abi.argtypes, abi.restype = (), ctypes.c_int
+    if abi() != KERNEL_ABI:
+        return None, f"ABI {abi()} of {path} differs from this module's KERNEL_ABI {KERNEL_ABI}: rebuild it"
+    rk4.argtypes = (_KernelModel, _KernelInputs, ctypes.c_longlong, ctypes.c_double, ctypes.c_double, _KernelState)
+    rk4.restype = ctypes.c_int
+    return rk4, f"loaded from {path}"
+
+
+_kernel_rk4, KERNEL_STATUS = _load_kernel(Path(__file__).resolve().with_name(KERNEL_FILENAME))
+#: Path of the loaded kernel library, or None when the pure-Python integrator runs (KERNEL_STATUS: why).
+KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_rk4 is not None else None
+
+
+def _kernel_step(md: _Model, x, h: float, sub_step: float, tau, fn, vc, lin) -> list | None:
+    """rk4_integrate of _xdot in the kernel: the new state, or None where the kernel is absent or a stage's
+    pitch left the range (the Python path then runs and raises as it always did)."""
+    if _kernel_rk4 is None:
+        return None
+    sizes = sub_step_sizes(h, sub_step)
+    if lin is None:
+        extra = _NO_LINEARISATION
+    else:
+        secant = (0.0,) * 13 if lin.secant is None else (1.0, *lin.secant[0], *lin.secant[1])
+        extra = (1.0, *lin.K, *lin.C, *lin.p_ref, *lin.v_ref, *secant)
+    state = _KernelState(*x)
+    if _kernel_rk4(md.kernel_model, _KernelInputs(*tau, *fn, *vc, *extra), len(sizes), sub_step, sizes[-1], state):
+        return None
+    return state[:]
 
 
 @functools.lru_cache(maxsize=64)
@@ -898,7 +964,9 @@ class Vehicle:
         def f(_t, x):
             return _xdot(md, x, tau, fn, vc, lin)
 
-        x_new = rk4_integrate(f, t, self._x, h, sub_step)
+        x_new = _kernel_step(md, self._x, h, sub_step, tau, fn, vc, lin)
+        if x_new is None:
+            x_new = rk4_integrate(f, t, self._x, h, sub_step)
         if not all(math.isfinite(v) for v in x_new):
             raise VehicleError(f"state became non-finite in the step from t = {t!r} s over h = {h!r} s: {x_new}")
         _check_pitch(x_new[4])

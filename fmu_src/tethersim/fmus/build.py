@@ -13,10 +13,11 @@ So each FMU carries its code under names unique to the project AND to the build:
     resources/<prefix>_<digest>.py           the slave script (e.g. fmu_src/UmbilicalCable.py)
     resources/<prefix>_<digest>_core.py      its physics core (tethersim/cores/cable.py or vehicle.py)
     resources/<prefix>_<digest>_support.py   the shared FMI plumbing (tethersim/fmus/slave.py)
-    resources/tethersim_cable_kernel.so      UmbilicalCable only, when a C compiler is present: the
-                                             cable core's optional compiled kernel (cable.KERNEL_FILENAME,
-                                             built from tethersim/cores/cable_kernel.c by tethersim/fmus/kernelbuild.py),
-                                             loaded by the bundled core by path from its own folder
+    resources/tethersim_cable_kernel.so      UmbilicalCable and UnderwaterVehicle, when a C compiler is
+    resources/tethersim_vehicle_kernel.so    present: the core's optional compiled kernel (KERNEL_FILENAMES,
+                                             built from tethersim/cores/cable_kernel.c or vehicle_kernel.c
+                                             by tethersim/fmus/kernelbuild.py), loaded by the bundled core
+                                             by path from its own folder
 
 <digest> is a hash of these sources, of this builder and of the pythonfmu version; the slave loads
 its core and support by file path under those names (see _bundled() in the slave scripts). Hence an
@@ -52,7 +53,8 @@ from pathlib import Path
 
 from tethersim import __version__
 from tethersim.cores.cable import KERNEL_FILENAME
-from tethersim.fmus.kernelbuild import IN_TREE_KERNEL, KERNEL_SOURCE, build_cable_kernel
+from tethersim.cores.vehicle import KERNEL_FILENAME as VEHICLE_KERNEL_FILENAME
+from tethersim.fmus.kernelbuild import KERNEL_SOURCE, VEHICLE_KERNEL_SOURCE, build_in_tree_kernels, build_kernel
 from tethersim.fmus.pythonenv import PYTHON_RECORD
 from tethersim.fmus.pythonenv import record as python_record
 
@@ -122,7 +124,7 @@ class FmuBuildError(Exception):
 @dataclass(frozen=True)
 class FmuSpec:
     """One FMU: model identifier (= slave class name), slave script, physics core, module-name prefix, and
-    the C source of the core's optional compiled kernel (bundled as resources/KERNEL_FILENAME); kernel
+    the C source of the core's optional compiled kernel (bundled as resources/KERNEL_FILENAMES[model_identifier]); kernel
     None means the model's default, KERNEL_SOURCES[model_identifier] (none for most models). extras:
     further modules the slave loads, (suffix, source) bundled as resources/<prefix>_<digest>_<suffix>.py;
     requires: a package the slave imports that the FMU does not carry (the host must have it)."""
@@ -145,7 +147,9 @@ class FmuSpec:
 
 
 #: model identifier -> C source of the compiled kernel of its core
-KERNEL_SOURCES: dict[str, Path] = {"UmbilicalCable": KERNEL_SOURCE}
+KERNEL_SOURCES: dict[str, Path] = {"UmbilicalCable": KERNEL_SOURCE, "UnderwaterVehicle": VEHICLE_KERNEL_SOURCE}
+#: model identifier -> the file name its core loads the kernel from (beside itself, in resources/)
+KERNEL_FILENAMES: dict[str, str] = {"UmbilicalCable": KERNEL_FILENAME, "UnderwaterVehicle": VEHICLE_KERNEL_FILENAME}
 
 
 SPECS: tuple[FmuSpec, ...] = (
@@ -260,7 +264,8 @@ def build_fmu(spec: FmuSpec, out_dir: Path = DEFAULT_OUT_DIR, validate: bool = T
             shutil.copyfile(source, extra)
             project_files.append(extra)
         if spec.kernel_source() is not None:
-            kernel = build_cable_kernel(stage / KERNEL_FILENAME, spec.kernel_source())  # None: no compiler (logged)
+            kernel = build_kernel(stage / KERNEL_FILENAMES[spec.model_identifier],  # None: no compiler (logged)
+                                  spec.kernel_source())
             if kernel is not None:
                 project_files.append(kernel)
         try:
@@ -297,7 +302,7 @@ def build_all(out_dir: Path = DEFAULT_OUT_DIR, validate: bool = True) -> list[Pa
     """Build UnderwaterVehicle.fmu and UmbilicalCable.fmu into out_dir (with their OSP model descriptions,
     see build_fmu), and the cable kernel beside tethersim/cores/cable.py (skipped with a logged warning
     without a compiler); returns the FMU paths."""
-    build_cable_kernel(IN_TREE_KERNEL)
+    build_in_tree_kernels()
     return [build_fmu(spec, out_dir, validate=validate) for spec in SPECS]
 
 
@@ -470,7 +475,11 @@ def validate_fmu(path: Path) -> list[str]:
     return problems
 
 
-def bundles_kernel(fmu: Path) -> bool:
-    """Whether a built FMU carries the cable core's compiled kernel (resources/KERNEL_FILENAME)."""
+def bundles_kernel(fmu: Path) -> bool | None:
+    """Whether a built FMU carries its core's compiled kernel (resources/KERNEL_FILENAMES[model]); None for
+    a model without a kernel."""
+    name = KERNEL_FILENAMES.get(Path(fmu).stem)
+    if name is None:
+        return None
     with zipfile.ZipFile(fmu) as zf:
-        return f"resources/{KERNEL_FILENAME}" in zf.namelist()
+        return f"resources/{name}" in zf.namelist()

@@ -1,14 +1,15 @@
-"""Compile the cable core's optional C kernel (tethersim/cores/cable_kernel.c) into a shared library.
+"""Compile the cores' optional C kernels (tethersim/cores/cable_kernel.c, vehicle_kernel.c) into shared libraries.
 
     build_cable_kernel(out_path)   compile KERNEL_SOURCE into out_path -> out_path, or None
+    build_kernel(out_path, source) the same for any kernel source (VEHICLE_KERNEL_SOURCE)
+    build_in_tree_kernels()        both beside their cores (IN_TREE_KERNEL, IN_TREE_VEHICLE_KERNEL), where the
+                                   in-process cores (tests, benchmarks, the monolithic reference) find them
     c_compiler()                   the compiler command used, or None
-    IN_TREE_KERNEL                 fmu_src/tethersim/<cable.KERNEL_FILENAME>, where the in-process
-                                   cable core (tests, benchmarks, the monolithic reference) finds it
 
-The kernel only makes the cable core faster: its results are bit-identical to the pure-Python
-integrator (see the docstrings of cable.py and cable_kernel.c), so a missing compiler or a failed
-compilation is never an error: build_cable_kernel logs a warning and returns None, and the core
-runs in pure Python. The flags forbid what would change the bits: FMA contraction
+A kernel only makes its core faster: its results are bit-identical to the pure-Python path (see the
+docstrings of cable.py, vehicle.py and the C files), so a missing compiler or a failed compilation is
+never an error: the build logs a warning and returns None, and the core runs in pure Python.
+The flags forbid what would change the bits: FMA contraction
 (-ffp-contract=off) and fast-math reassociation; symbols other than the two entry points are hidden.
 """
 from __future__ import annotations
@@ -23,8 +24,10 @@ import tempfile
 from pathlib import Path
 
 from tethersim.cores.cable import KERNEL_FILENAME
+from tethersim.cores.vehicle import KERNEL_FILENAME as VEHICLE_KERNEL_FILENAME
 
-__all__ = ["KERNEL_SOURCE", "IN_TREE_KERNEL", "COMPILE_FLAGS", "c_compiler", "build_cable_kernel"]
+__all__ = ["KERNEL_SOURCE", "IN_TREE_KERNEL", "VEHICLE_KERNEL_SOURCE", "IN_TREE_VEHICLE_KERNEL", "COMPILE_FLAGS",
+           "c_compiler", "build_cable_kernel", "build_kernel", "build_in_tree_kernels"]
 
 logger = logging.getLogger(__name__)
 
@@ -32,6 +35,8 @@ _CORES = Path(__file__).resolve().parents[1] / "cores"
 KERNEL_SOURCE = _CORES / "cable_kernel.c"
 #: The kernel beside the in-process cable core (tethersim/cores/cable.py loads it from its own folder).
 IN_TREE_KERNEL = _CORES / KERNEL_FILENAME
+VEHICLE_KERNEL_SOURCE = _CORES / "vehicle_kernel.c"
+IN_TREE_VEHICLE_KERNEL = _CORES / VEHICLE_KERNEL_FILENAME
 COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off", "-fno-fast-math",
                  "-fvisibility=hidden")
 #: [s] a compilation taking longer than this counts as failed
@@ -51,33 +56,45 @@ def c_compiler() -> list[str] | None:
 
 
 def build_cable_kernel(out_path: Path = IN_TREE_KERNEL, source: Path = KERNEL_SOURCE) -> Path | None:
+    """Compile the cable kernel `source` into the shared library `out_path` (build_kernel)."""
+    return build_kernel(out_path, source)
+
+
+def build_in_tree_kernels() -> dict[str, Path | None]:
+    """Both kernels beside their cores: {core: the library, or None (logged) without a compiler}."""
+    return {"cable": build_kernel(IN_TREE_KERNEL, KERNEL_SOURCE),
+            "vehicle": build_kernel(IN_TREE_VEHICLE_KERNEL, VEHICLE_KERNEL_SOURCE)}
+
+
+def build_kernel(out_path: Path, source: Path) -> Path | None:
     """Compile `source` into the shared library `out_path`; returns out_path, or None (with a logged
     warning) when there is no compiler or the compilation fails. The library is written beside
     out_path and renamed onto it, so a process that has the old one loaded is not disturbed."""
+    what = Path(source).stem.replace("_", " ")
     out_path = Path(out_path)
     compiler = c_compiler()
     if compiler is None:
-        logger.warning("no C compiler found (set CC, or install cc/gcc): the cable core runs in pure Python")
+        logger.warning("no C compiler found (set CC, or install cc/gcc): the %s is not built, its core runs in pure Python", what)
         return None
     try:
         out_path.parent.mkdir(parents=True, exist_ok=True)
         fd, partial = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".partial", dir=out_path.parent)
         os.close(fd)
     except OSError as exc:
-        logger.warning("cannot write the cable kernel to %s: %s; the cable core runs in pure Python", out_path, exc)
+        logger.warning("cannot write the %s to %s: %s; its core runs in pure Python", what, out_path, exc)
         return None
     command = [*compiler, *COMPILE_FLAGS, "-o", partial, str(source), "-lm"]
     try:
         proc = subprocess.run(command, capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
         if proc.returncode != 0:
-            logger.warning("cable kernel compilation failed (%s): %s; the cable core runs in pure Python",
-                           " ".join(command), proc.stderr.strip())
+            logger.warning("%s compilation failed (%s): %s; its core runs in pure Python",
+                           what, " ".join(command), proc.stderr.strip())
             return None
         os.chmod(partial, 0o755)
         os.replace(partial, out_path)
     except (OSError, subprocess.TimeoutExpired) as exc:
-        logger.warning("cable kernel compilation failed (%s): %s; the cable core runs in pure Python",
-                       " ".join(command), exc)
+        logger.warning("%s compilation failed (%s): %s; its core runs in pure Python",
+                       what, " ".join(command), exc)
         return None
     finally:
         if os.path.exists(partial):
