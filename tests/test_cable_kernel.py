@@ -7,19 +7,16 @@ name, beside a second copy loaded with TETHERSIM_CABLE_KERNEL=0 (pure Python): t
 "kernel" and "reference" cores. No reference number is needed: the reference is the Python code.
 """
 
-import importlib.util
 import logging
 import math
-import os
-import shutil
 import struct
 import sys
-import uuid
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from core_loading import load_core_copy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -37,23 +34,7 @@ CABLE_SOURCE = Path(cable.__file__).resolve()
 def _load_core_copy(folder: Path, kernel_enabled: bool):
     """A copy of cable.py in `folder`, imported under a unique name (so it finds the kernel in `folder`),
     with the kernel switch TETHERSIM_CABLE_KERNEL set as asked while it loads."""
-    path = folder / "cable.py"
-    if not path.exists():
-        shutil.copyfile(CABLE_SOURCE, path)
-    name = f"tethersim_cable_kernel_test_{uuid.uuid4().hex}"
-    saved = os.environ.get(cable.KERNEL_ENVIRONMENT_VARIABLE)
-    os.environ[cable.KERNEL_ENVIRONMENT_VARIABLE] = "1" if kernel_enabled else "0"
-    try:
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module  # dataclasses look the module up while the class is created
-        spec.loader.exec_module(module)
-    finally:
-        if saved is None:
-            del os.environ[cable.KERNEL_ENVIRONMENT_VARIABLE]
-        else:
-            os.environ[cable.KERNEL_ENVIRONMENT_VARIABLE] = saved
-    return module
+    return load_core_copy(CABLE_SOURCE, folder, cable.KERNEL_ENVIRONMENT_VARIABLE, kernel_enabled)
 
 
 @pytest.fixture(scope="session")

@@ -7,18 +7,16 @@ the "kernel" and the "reference" cores. The reference is the Python code itself.
 """
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import random
-import shutil
 import struct
 import sys
-import uuid
 import zipfile
 from pathlib import Path
 
 import pytest
+from core_loading import load_core_copy
 
 from tethersim.cores import vehicle
 from tethersim.fmus import build as fmubuild, kernelbuild
@@ -29,23 +27,7 @@ def _bits(values) -> list[int]:
 
 
 def _load_core_copy(folder: Path, kernel_enabled: bool):
-    path = folder / "vehicle.py"
-    if not path.exists():
-        shutil.copyfile(vehicle.__file__, path)
-    name = f"tethersim_vehicle_kernel_test_{uuid.uuid4().hex}"
-    saved = os.environ.get(vehicle.KERNEL_ENVIRONMENT_VARIABLE)
-    os.environ[vehicle.KERNEL_ENVIRONMENT_VARIABLE] = "1" if kernel_enabled else "0"
-    try:
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    finally:
-        if saved is None:
-            del os.environ[vehicle.KERNEL_ENVIRONMENT_VARIABLE]
-        else:
-            os.environ[vehicle.KERNEL_ENVIRONMENT_VARIABLE] = saved
-    return module
+    return load_core_copy(Path(vehicle.__file__), folder, vehicle.KERNEL_ENVIRONMENT_VARIABLE, kernel_enabled)
 
 
 @pytest.fixture(scope="module")
