@@ -55,13 +55,16 @@ FIXED_STEPS = (0.1, 0.2)
 
 
 def snap_system(folder: Path, stop: float):
-    """The standard system with the snap manoeuvre as its default experiment (stop time `stop`)."""
+    """The standard system with the snap manoeuvre as its default experiment (stop time `stop`), with the
+    vehicle and tether the snap is measured with (monolithic_reference.OPEN_LOOP_OVERRIDES; with the
+    product's buoyant tether the open-loop vehicle pitches over at 27 s, before the tether is taut)."""
     from tethersim.master import read_system
 
     system = read_system(folder / "TetheredVehicle.ssd")
     experiment = dataclasses.replace(system.experiment, stop_time=stop, input=folder / "manoeuvres" / MANOEUVRE,
                                      interpolation="linear")
-    return dataclasses.replace(system, experiment=experiment)
+    return dataclasses.replace(system, experiment=experiment,
+                               parameters={**system.parameters, **mono.OPEN_LOOP_OVERRIDES})
 
 
 def reference_peak(given: float | None) -> tuple[float | None, str]:

@@ -125,6 +125,49 @@ def test_the_secant_of_two_linearisations_gives_a_quadratic_force_field_exactly(
     np.testing.assert_allclose(with_model, exact, rtol=1e-12, atol=1e-12)
 
 
+def test_the_parabola_of_three_linearisations_gives_a_cubic_force_field_exactly():
+    # F(p) = F0 + K0 d + (1/2 a d_x^2 + 1/6 b d_x^3) e_x: K(p) = K0 + (a d_x + 1/2 b d_x^2) e_x e_x^T is a
+    # parabola along x, so the slope and curvature of the parabola through three references are exact, and
+    # so is the model force F + K dp + 1/2 (u . dp) K' dp + 1/6 (u . dp)^2 K'' dp anywhere on that line.
+    params = vehicle.VehicleParams()
+    a, b, F0 = 300.0, 4000.0, np.array([0.5, 0.0, 1.0])
+    K0 = np.array([[-40.0, 0.0, 5.0], [0.0, -10.0, 0.0], [2.0, 0.0, -30.0]])
+    p0 = np.array([10.0, 0.0, 30.0])
+    ex = np.array([1.0, 0.0, 0.0])
+
+    def force(p):
+        dx = (p - p0)[0]
+        return F0 + K0 @ (p - p0) + (0.5 * a * dx ** 2 + b * dx ** 3 / 6.0) * ex
+
+    def lin(p):
+        dx = (p - p0)[0]
+        K = K0 + (a * dx + 0.5 * b * dx ** 2) * np.outer(ex, ex)
+        return vehicle.CableLinearisation(K.ravel(), (0.0,) * 9, p, (0.0, 0.0, 0.0))
+
+    before, previous, ref = p0 + (0.01, 0.0, 0.0), p0 + (0.03, 0.0, 0.0), p0 + (0.07, 0.0, 0.0)
+    model = vehicle._with_secant(lin(ref), lin(previous), lin(before))
+    assert model.secant is not None and len(model.secant) == 3          # the curvature was taken
+    x = np.zeros(12)
+    x[0:3] = p0 + (0.16, 0.0, 0.0) - params.r_t          # level attitude: tether point p0 + 0.16 e_x, at rest
+    with_model = vehicle.state_derivative(0.0, x, np.zeros(6), force(ref), np.zeros(3), params, model)
+    exact = vehicle.state_derivative(0.0, x, np.zeros(6), force(x[0:3] + params.r_t), np.zeros(3), params)
+    np.testing.assert_allclose(with_model, exact, rtol=1e-10, atol=1e-10)
+    # the secant alone (no curvature) misses the cubic part: the check above can fail
+    secant_only = vehicle._with_secant(lin(ref), lin(previous), None)
+    assert len(secant_only.secant) == 2
+    off = vehicle.state_derivative(0.0, x, np.zeros(6), force(ref), np.zeros(3), params, secant_only)
+    assert np.abs(off - exact).max() > 1e-6
+
+
+def test_through_a_turn_the_secant_takes_no_curvature():
+    # a tether point going back and forth (hovering): the three references are not on one line of the path
+    K = [np.diag([-100.0 - 50.0 * k, -1.0, -20.0]).ravel() for k in range(3)]
+    refs = [(10.0, 0.0, 30.0), (10.02, 0.0, 30.0), (10.0, 0.0, 30.0)]   # out and back
+    lins = [vehicle.CableLinearisation(K[k], (0.0,) * 9, refs[k], (0.0, 0.0, 0.0)) for k in range(3)]
+    model = vehicle._with_secant(lins[2], lins[1], lins[0])
+    assert model.secant is not None and len(model.secant) == 2
+
+
 def test_the_vehicle_takes_the_secant_from_its_last_step_and_keeps_it_in_its_state():
     def lin(k):
         K = np.diag([-100.0 - 50.0 * k, -1.0, -20.0]).ravel()

@@ -5,9 +5,10 @@ The case is tests/monolithic_reference.py's snap (40 N surge from rest, 60 m cab
 coupling: the expectations come from it, not from a co-simulation. Measured
 (benchmarks/bench_snap.py; reference peak 60.070 N at 57.61 s at dt = 0.01 s, 60.065 N on the 0.1 s
 grid): held force, Gauss-Seidel +5.70 % (h = 0.1 s) and +12.8 % (0.2 s), Jacobi +24 % and +261 %
-(diverging); stiffness-aware with the secant, Gauss-Seidel +0.040 % and +0.34 %, path within 0.12 mm
-and 0.81 mm; Jacobi +0.40 % and +3.4 % (path 1.0 mm, 6.5 mm). Without the secant (linear model only)
-it was +0.33 % / +1.33 % and +2.4 % / +10.4 %.
+(diverging); stiffness-aware with the secant and its curvature, Gauss-Seidel -0.004 % and +0.065 %,
+path within 0.034 mm and 0.41 mm; Jacobi -0.020 % and +1.06 % (path 0.40 mm, 4.3 mm). With the secant
+alone it was +0.040 % / +0.34 % and +0.40 % / +3.4 %; without it (linear model only) +0.33 % / +1.33 %
+and +2.4 % / +10.4 %.
 """
 from __future__ import annotations
 
@@ -63,10 +64,11 @@ def test_the_held_force_loses_the_peak_that_the_coupling_keeps(models, reference
     assert peak > 0.03, peak                          # measured +5.7 %: this check can fail
 
 
-@pytest.mark.parametrize("h, peak_bound", [(0.1, 0.005), (0.2, 0.05)])
+@pytest.mark.parametrize("h, peak_bound", [(0.1, 0.005), (0.2, 0.02)])
 def test_stiffness_aware_jacobi_keeps_the_peak(models, reference, tmp_path, h, peak_bound):
     # Jacobi's cable force is one step late (taken at the previous tether position) and the model
-    # carries it over two steps: +0.40 % at h = 0.1 s (within the issue's 0.5 %), +3.4 % at 0.2 s (the
-    # issue asked for 2 %: not met); without the coupling +24 % and a divergence.
+    # carries it over two steps: the issue's bounds are 0.5 % at h = 0.1 s and 2 % at 0.2 s. With the
+    # secant alone +0.40 % and +3.4 % (0.2 s not met); with its curvature -0.020 % and +1.06 %; without
+    # the coupling +24 % and a divergence.
     peak, path = errors(reference, *run(models / "TetheredVehicle.ssd", h, "jacobi", tmp_path / "j.csv"))
     assert abs(peak) < peak_bound and path < 0.01, (peak, path)

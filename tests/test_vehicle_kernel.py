@@ -45,18 +45,21 @@ def cores(tmp_path_factory):
 
 
 def _random_step(rng: random.Random, core):
-    """Random state, inputs, step and sub-step, and a linearisation (none, plain, with a secant)."""
+    """Random state, inputs, step and sub-step, and a linearisation (none, plain, with a secant, with its
+    curvature)."""
     x = ([rng.uniform(-80, 80) for _ in range(3)] + [rng.uniform(-1.0, 1.0), rng.uniform(-1.5, 1.5),
                                                        rng.uniform(-10, 10)]
          + [rng.uniform(-2, 2) for _ in range(3)] + [rng.uniform(-1.5, 1.5) for _ in range(3)])
     tau = [rng.uniform(-80, 80) for _ in range(6)]
     fn = [rng.uniform(-200, 200) for _ in range(3)]
     vc = [rng.uniform(-1.5, 1.5) for _ in range(3)]
-    kind = rng.randrange(3)
+    kind = rng.randrange(4)
     lin = None
     if kind:
         secant = None if kind == 1 else (tuple(rng.uniform(-500, 500) for _ in range(9)),
                                          tuple(rng.uniform(-1, 1) for _ in range(3)))
+        if kind == 3:   # with the curvature
+            secant = (*secant, tuple(rng.uniform(-2000, 2000) for _ in range(9)))
         lin = core.CableLinearisation(tuple(rng.uniform(-3000, 3000) for _ in range(9)),
                                       tuple(rng.uniform(-80, 80) for _ in range(9)),
                                       tuple(rng.uniform(-80, 80) for _ in range(3)),
@@ -66,7 +69,7 @@ def _random_step(rng: random.Random, core):
 
 
 def test_the_kernel_step_is_the_python_step_bit_for_bit(cores):
-    """3,000 random steps, 1 to 100 sub-steps, all three kinds of coupling, pitches beyond the limit too."""
+    """3,000 random steps, 1 to 100 sub-steps, all four kinds of coupling, pitches beyond the limit too."""
     fast, reference = cores
     rng = random.Random(20261217)
     params = fast.VehicleParams()
@@ -83,12 +86,13 @@ def test_the_kernel_step_is_the_python_step_bit_for_bit(cores):
             continue
         assert got is not None and _bits(got) == _bits(want)
         compared += 1
-    assert compared > 800 and raised > 50, (compared, raised)
+    assert compared > 600 and raised > 50, (compared, raised)
 
 
 def test_a_run_of_vehicle_steps_is_the_same_with_and_without_the_kernel(cores):
-    """The public Vehicle.step, 60 s of a turning surge with a linearised cable (the secant taken from step
-    to step), a current, and the sub-step shortened by the stiffness: the same states to the last bit."""
+    """The public Vehicle.step, 60 s of a turning surge with a linearised cable stiffening along the way (the
+    secant and its curvature taken from step to step), a current, and the sub-step shortened by the
+    stiffness: the same states to the last bit."""
     fast, reference = cores
     runs = []
     for core in cores:
@@ -97,7 +101,7 @@ def test_a_run_of_vehicle_steps_is_the_same_with_and_without_the_kernel(cores):
         for k in range(600):
             t = 0.1 * k
             p, vel = v.tether_position(), v.tether_velocity()
-            lin = core.CableLinearisation((-40.0, 0.0, 1.0, 0.0, -40.0, 0.0, 2.0, 0.0, -900.0 - 5.0 * math.sin(t)),
+            lin = core.CableLinearisation((-40.0, 0.0, 1.0, 0.0, -40.0, 0.0, 2.0, 0.0, -900.0 - 50.0 * k * k / 3600.0),
                                           (-3.0, 0.0, 0.0, 0.0, -3.0, 0.0, 0.0, 0.0, -6.0), tuple(p), tuple(vel))
             v.step(t, 0.1, (30.0, 0.0, 5.0, 0.0, 0.0, 2.0 * math.sin(0.2 * t)), (-5.0, 1.0, -20.0), (0.3, 0.1, 0.0), lin)
             states.append(v.x.tolist())

@@ -29,8 +29,9 @@ numbers refer to that edition):
 Stiffness-aware coupling (CableLinearisation): instead of a force held over the communication step, F^n may
 be given with its derivatives, F^n(p_t, v_t) = F + K (p_t - p_ref) + C (v_t - v_ref), evaluated at every RK4
 stage's tether point p_t = p + R r_t and velocity v_t = R (v + omega x r_t), plus the change of K along the
-references' path, from the secant of this and the last step's K (SECANT_MIN_MOVE); the sub-step is then
-shortened to what K and C demand (COUPLING_RATE_DT).
+references' path, from the secant of this and the last step's K (SECANT_MIN_MOVE), and its curvature from
+the last three steps' K on a nearly straight path (SECANT_STRAIGHT_COS); the sub-step is then shortened to
+what K and C demand (COUPLING_RATE_DT).
 
 State. The integrated state is x = [eta, nu] (absolute nu, as the contract and the FMU outputs need). Its
 derivative follows from the relative equations because v_c is constant in {n}:
@@ -150,12 +151,17 @@ COUPLING_RATE_DT = 0.5
 #: stiffness rises tenfold within a few steps, and the linear model's error is the change of K over the
 #: step; with the secant the snap's peak error is third order in h (benchmarks/bench_snap.py).
 SECANT_MIN_MOVE = 1.0e-6
+#: ... and its curvature from the last three references only where the path is nearly straight: the cosine of
+#: the angle between the last two moves above this. Through a turn (a hovering vehicle's tether point going back
+#: and forth) the three stiffnesses do not lie on one line of the path and the secant alone is taken. With the
+#: curvature the snap's peak error falls further (h = 0.2 s, Jacobi: +3.4 % -> +1.1 %; benchmarks/bench_snap.py).
+SECANT_STRAIGHT_COS = 0.9
 
 #: Optional compiled RK4 step (see the module docstring): file name beside this module, the ABI version it
 #: must report (bumped with every change of _xdot or rk4_integrate, in vehicle_kernel.c too), and the
 #: environment variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_vehicle_kernel.so"
-KERNEL_ABI = 1
+KERNEL_ABI = 2
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_VEHICLE_KERNEL"
 
 
@@ -566,9 +572,9 @@ class _Model:
 
 #: ctypes types of the kernel's arguments (layouts of vehicle_kernel.c): the model, the inputs, the state.
 _KernelModel = ctypes.c_double * 75
-_KernelInputs = ctypes.c_double * 50
+_KernelInputs = ctypes.c_double * 60
 _KernelState = ctypes.c_double * 12
-_NO_LINEARISATION = (0.0,) * 38
+_NO_LINEARISATION = (0.0,) * 48
 
 
 def _load_kernel(path: Path):
@@ -605,7 +611,8 @@ def _kernel_step(md: _Model, x, h: float, sub_step: float, tau, fn, vc, lin) -> 
         extra = _NO_LINEARISATION
     else:
         secant = (0.0,) * 13 if lin.secant is None else (1.0, *lin.secant[0], *lin.secant[1])
-        extra = (1.0, *lin.K, *lin.C, *lin.p_ref, *lin.v_ref, *secant)
+        curvature = (1.0, *lin.secant[2]) if lin.secant is not None and len(lin.secant) == 3 else (0.0,) * 10
+        extra = (1.0, *lin.K, *lin.C, *lin.p_ref, *lin.v_ref, *secant, *curvature)
     state = _KernelState(*x)
     if _kernel_rk4(md.kernel_model, _KernelInputs(*tau, *fn, *vc, *extra), len(sizes), sub_step, sizes[-1], state):
         return None
@@ -718,9 +725,17 @@ def _xdot(md: _Model, x, tau, fn, vc, lin=None) -> list:
         fy += K[3] * dpx + K[4] * dpy + K[5] * dpz + C[3] * dvx + C[4] * dvy + C[5] * dvz
         fz += K[6] * dpx + K[7] * dpy + K[8] * dpz + C[6] * dvx + C[7] * dvy + C[8] * dvz
         if lin.secant is not None:
-            # 1/2 (u . dp) (dK/du) dp: the stiffness's change along the path the references took
-            Kd, (ux, uy, uz) = lin.secant
+            # 1/2 (u . dp) (dK/du) dp: the stiffness's change along the path the references took (and its
+            # curvature, when the secant has one)
+            Kd, (ux, uy, uz) = lin.secant[0], lin.secant[1]
             half = 0.5 * (ux * dpx + uy * dpy + uz * dpz)
+            if len(lin.secant) == 3:
+                # + 1/6 (u . dp)^2 K'' dp: K' taken at this stage's distance, K + 1/3 (u . dp) K''
+                third = (2.0 / 3.0) * half
+                Kdd = lin.secant[2]
+                Kd = (Kd[0] + third * Kdd[0], Kd[1] + third * Kdd[1], Kd[2] + third * Kdd[2],
+                      Kd[3] + third * Kdd[3], Kd[4] + third * Kdd[4], Kd[5] + third * Kdd[5],
+                      Kd[6] + third * Kdd[6], Kd[7] + third * Kdd[7], Kd[8] + third * Kdd[8])
             fx += half * (Kd[0] * dpx + Kd[1] * dpy + Kd[2] * dpz)
             fy += half * (Kd[3] * dpx + Kd[4] * dpy + Kd[5] * dpz)
             fz += half * (Kd[6] * dpx + Kd[7] * dpy + Kd[8] * dpz)
@@ -772,13 +787,15 @@ def state_derivative(t: float, x, tau, cable_force_ned, current_ned, params: Veh
 @dataclass(frozen=True)
 class CableLinearisation:
     """The cable force's model for stiffness-aware coupling: at a tether point p_t [m] moving at v_t [m/s]
-    (NED) the force on the vehicle is F + K dp + C (v_t - v_ref) + 1/2 (u . dp) K' dp, dp = p_t - p_ref,
+    (NED) the force on the vehicle is F + K dp + C (v_t - v_ref) + 1/2 (u . dp) K' dp (+ 1/6 (u . dp)^2 K'' dp),
+    dp = p_t - p_ref,
     F the force given with it (the cable's end_force at p_ref, v_ref).
 
     K (9,) [N/m] row major, K_ij = dF_i / dp_j (the cable's end stiffness); C (9,) [N s/m] row major,
     C_ij = dF_i / dv_j (its damping from relative drag); p_ref (3,) [m], v_ref (3,) [m/s], NED;
-    secant: None, or (K' (9,) [N/m2], u (3,)): the change of K per metre along the unit direction u in
-    which the reference moved since the last step (Vehicle.step fills it in from that step's input)."""
+    secant: None, or (K' (9,) [N/m2], u (3,)) or (K', u, K'' (9,) [N/m3]): the change of K per metre along the
+    unit direction u in which the reference moved since the last step, and its curvature; the force then has
+    + 1/6 (u . dp)^2 K'' dp too (Vehicle.step fills them in from the last steps' inputs)."""
 
     K: tuple
     C: tuple
@@ -802,6 +819,32 @@ class CableLinearisation:
         c = math.sqrt(sum(v * v for v in self.C))
         rate = max(math.sqrt(md.mobility * k), md.mobility * c)
         return math.inf if rate == 0.0 else COUPLING_RATE_DT / rate
+
+
+def _with_secant(lin: CableLinearisation, previous: CableLinearisation | None,
+                 before: CableLinearisation | None) -> CableLinearisation:
+    """`lin` with the stiffness's change along the references' path (CableLinearisation.secant): from this
+    and the last step's K, the secant (K' between them); with the step before too, on a nearly straight path
+    (SECANT_STRAIGHT_COS), the slope at p_ref and the curvature of the parabola through the three K. Each
+    move must exceed SECANT_MIN_MOVE."""
+    if previous is None:
+        return lin
+    d = [a - b for a, b in zip(lin.p_ref, previous.p_ref)]
+    n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if not n > SECANT_MIN_MOVE:
+        return lin
+    u = (d[0] / n, d[1] / n, d[2] / n)
+    if before is not None:
+        e = [a - b for a, b in zip(previous.p_ref, before.p_ref)]
+        n2 = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        if n2 > SECANT_MIN_MOVE and d[0] * e[0] + d[1] * e[1] + d[2] * e[2] > SECANT_STRAIGHT_COS * n * n2:
+            # the parabola K(s) through (0, K), (-n, K_previous), (-n - n2, K_before), s along the path
+            c0, c1, c2 = (2.0 * n + n2) / (n * (n + n2)), (n + n2) / (n * n2), n / (n2 * (n + n2))
+            q0, q1, q2 = 2.0 / (n * (n + n2)), 2.0 / (n * n2), 2.0 / (n2 * (n + n2))
+            slope = tuple(c0 * a - c1 * b + c2 * c for a, b, c in zip(lin.K, previous.K, before.K))
+            curvature = tuple(q0 * a - q1 * b + q2 * c for a, b, c in zip(lin.K, previous.K, before.K))
+            return dataclasses.replace(lin, secant=(slope, u, curvature))
+    return dataclasses.replace(lin, secant=(tuple((a - b) / n for a, b in zip(lin.K, previous.K)), u))
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -864,6 +907,7 @@ class Vehicle:
         _check_pitch(eta[4])
         self._x = list(eta + nu)
         self._previous_lin = None  # the last step's CableLinearisation (for the secant), or None
+        self._before_lin = None    # the one before it (for the secant's curvature), or None
 
     # -- state ---------------------------------------------------------------------------------------------
     @property
@@ -913,10 +957,10 @@ class Vehicle:
         return self._rotate((u + q * rz - r * ry, v + r * rx - p * rz, w + p * ry - q * rx))
 
     def get_state(self) -> dict:
-        """Picklable deep copy of everything that affects later results (the state and the last step's
-        cable linearisation, from which the next step takes its secant)."""
+        """Picklable deep copy of everything that affects later results (the state and the last two steps'
+        cable linearisations, from which the next step takes its secant and the secant's curvature)."""
         return {"x": list(self._x), "params": self._params, "sub_step": self._sub_step,
-                "previous_linearisation": self._previous_lin}
+                "previous_linearisation": self._previous_lin, "before_linearisation": self._before_lin}
 
     def set_state(self, state: Mapping) -> None:
         """Restore a state from get_state()."""
@@ -928,12 +972,14 @@ class Vehicle:
             raise VehicleParameterError(f"state['params'] = {params!r}: expected a VehicleParams")
         x = _floats("state['x']", x, 12)
         _check_pitch(x[4])
-        previous = state.get("previous_linearisation")
-        if previous is not None and not isinstance(previous, CableLinearisation):
-            raise VehicleParameterError(f"state['previous_linearisation'] = {previous!r}: expected a "
-                                        f"CableLinearisation or None")
+        kept = {}
+        for key in ("previous_linearisation", "before_linearisation"):   # absent in older states: None
+            kept[key] = state.get(key)
+            if kept[key] is not None and not isinstance(kept[key], CableLinearisation):
+                raise VehicleParameterError(f"state[{key!r}] = {kept[key]!r}: expected a CableLinearisation or None")
         self.__init__(params, x[ETA], x[NU], sub_step)
-        self._previous_lin = previous
+        self._previous_lin = kept["previous_linearisation"]
+        self._before_lin = kept["before_linearisation"] if self._previous_lin is not None else None
 
     # -- stepping ------------------------------------------------------------------------------------------
     def step(self, t: float, h: float, tau, cable_force_ned, current_ned,
@@ -950,15 +996,7 @@ class Vehicle:
         vc = _floats("current_ned", current_ned, 3)
         md = self._model
         given = None if cable_linearisation is None or cable_linearisation.is_zero else cable_linearisation
-        lin, previous = given, self._previous_lin
-        if lin is not None and previous is not None:
-            # the stiffness's change along the path of the references, from this step's and the last
-            # step's linearisation (a secant, so third order in h: see SECANT_MIN_MOVE)
-            d = [a - b for a, b in zip(lin.p_ref, previous.p_ref)]
-            n = math.sqrt(sum(c * c for c in d))
-            if n > SECANT_MIN_MOVE:
-                lin = dataclasses.replace(lin, secant=(tuple((a - b) / n for a, b in zip(lin.K, previous.K)),
-                                                       tuple(c / n for c in d)))
+        lin = None if given is None else _with_secant(given, self._previous_lin, self._before_lin)
         sub_step = self._sub_step if lin is None else min(self._sub_step, lin.sub_step(md))
 
         def f(_t, x):
@@ -971,4 +1009,6 @@ class Vehicle:
             raise VehicleError(f"state became non-finite in the step from t = {t!r} s over h = {h!r} s: {x_new}")
         _check_pitch(x_new[4])
         self._x = x_new
-        self._previous_lin = given   # the next step's secant uses only its K and p_ref
+        # the next steps' secant uses only their K and p_ref
+        self._before_lin = self._previous_lin if given is not None else None
+        self._previous_lin = given

@@ -19,7 +19,7 @@
  */
 #include <math.h>
 
-#define VEHICLE_KERNEL_ABI 1
+#define VEHICLE_KERNEL_ABI 2
 
 /* Layout of the model array (vehicle.py _Model.kernel_model): */
 enum {
@@ -37,12 +37,13 @@ enum {
 };
 
 /* Layout of the input array: tau (6), fn (3, NED), vc (3, NED), then the linearisation:
- * has_lin, K (9), C (9), p_ref (3), v_ref (3), has_secant, Kd (9), u (3). */
+ * has_lin, K (9), C (9), p_ref (3), v_ref (3), has_secant, Kd (9), u (3), has_curvature, Kdd (9). */
 enum {
     I_TAU = 0, I_FN = 6, I_VC = 9,
     I_HAS_LIN = 12, I_K = 13, I_C = 22, I_PREF = 31, I_VREF = 34,
     I_HAS_SECANT = 37, I_KD = 38, I_U = 47,
-    I_COUNT = 50
+    I_HAS_CURVATURE = 50, I_KDD = 51,
+    I_COUNT = 60
 };
 
 __attribute__((visibility("default"))) int tethersim_vehicle_kernel_abi(void) { return VEHICLE_KERNEL_ABI; }
@@ -136,8 +137,15 @@ static int xdot(const double *md, const double *x, const double *in, double *out
         fy += K[3] * dpx + K[4] * dpy + K[5] * dpz + C[3] * dvx + C[4] * dvy + C[5] * dvz;
         fz += K[6] * dpx + K[7] * dpy + K[8] * dpz + C[6] * dvx + C[7] * dvy + C[8] * dvz;
         if (in[I_HAS_SECANT] != 0.0) {
-            const double *Kd = in + I_KD;
             const double half = 0.5 * (in[I_U] * dpx + in[I_U + 1] * dpy + in[I_U + 2] * dpz);
+            double Kd[9];
+            int j;
+            if (in[I_HAS_CURVATURE] != 0.0) {   /* K' at this stage's distance: K' + 1/3 (u . dp) K'' */
+                const double third = (2.0 / 3.0) * half;
+                for (j = 0; j < 9; j++) Kd[j] = in[I_KD + j] + third * in[I_KDD + j];
+            } else {
+                for (j = 0; j < 9; j++) Kd[j] = in[I_KD + j];
+            }
             fx += half * (Kd[0] * dpx + Kd[1] * dpy + Kd[2] * dpz);
             fy += half * (Kd[3] * dpx + Kd[4] * dpy + Kd[5] * dpz);
             fz += half * (Kd[6] * dpx + Kd[7] * dpy + Kd[8] * dpz);
