@@ -105,6 +105,34 @@ def test_build_calls_fmubuild_and_prints_the_paths(tmp_path, monkeypatch, capsys
                                                     str(tmp_path / "C.fmu"), "D: skipped, it needs the package 'd'"]
 
 
+def test_build_core_no_validate_builds_the_three_and_writes_the_tether_descriptions(tmp_path, monkeypatch, capsys):
+    """--core leaves out the optional FMUs, --no-validate reaches the build, and the OSP descriptions of the
+    two tether models are written beside them by the project layer (not by the FMU build)."""
+    calls = []
+
+    class FakeBuild:
+        @staticmethod
+        def build_all(out_dir, validate=True):
+            calls.append(("all", validate))
+            paths = [Path(out_dir) / f"{m}.fmu" for m in ("UnderwaterVehicle", "UmbilicalCable", "HoverController")]
+            for path in paths:
+                zipfile.ZipFile(path, "w").close()     # an empty archive: no kernel in it
+            return paths
+
+        @staticmethod
+        def build_optional(out_dir, validate=True):
+            calls.append(("optional", validate))
+            return [], []
+
+    monkeypatch.setattr(project, "fmubuild_module", lambda: FakeBuild)
+    assert cli.main(["build", "--out", str(tmp_path), "--core", "--no-validate"]) == 0
+    assert calls == [("all", False)]
+    assert sorted(p.name for p in tmp_path.glob("*_OspModelDescription.xml")) == [
+        "UmbilicalCable_OspModelDescription.xml", "UnderwaterVehicle_OspModelDescription.xml"]
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 3 and "without the compiled kernel" in lines[0] and "kernel" not in lines[2]
+
+
 def test_sigterm_ends_a_run_like_ctrl_c(mocks, tmp_path, capsys):
     import os
     import signal
