@@ -189,6 +189,9 @@ def test_on_a_dask_cluster_the_real_system_is_bit_for_bit_the_local_run(models, 
     reused = [json.loads((tmp_path / "dask" / "runs" / f"case_{i:04d}.result.json").read_text())["instances_reused"]
               for i in range(4)]
     assert sum(reused) >= 3, reused        # at least one case on a Dask worker ran on reset instances
+    # the sweep's worker processes and folders on the Dask workers ended with it
+    with __import__("distributed").Client(cluster.scheduler_address) as client:
+        assert set(client.run(lambda: len(sweep._ON_DASK)).values()) == {0}
 
 
 def test_an_unreachable_scheduler_is_one_line(fault_system, tmp_path, capsys):

@@ -332,10 +332,11 @@ def _bundle(spec: dict) -> dict:
             "inputs": None if spec["inputs"] is None else [str(p.relative_to(common)) for p in inputs]}
 
 
-#: On a Dask worker, per thread: (the bundle's key, the folder it is unpacked in, the _Worker running its
-#: cases or None), so that a worker thread unpacks a sweep's files once and keeps one worker process,
-#: with its FMU instances, from case to case.
-_ON_DASK = threading.local()
+#: On a Dask worker, per task thread (by thread id): (the bundle's key, the folder it is unpacked in, the
+#: _Worker running its cases or None), so that a worker thread unpacks a sweep's files once and keeps one
+#: worker process, with its FMU instances, from case to case; _dask_release ends them with the sweep.
+_ON_DASK: dict[int, tuple] = {}
+_ON_DASK_LOCK = threading.Lock()
 
 
 def _dask_state(bundle: dict):
@@ -343,7 +344,8 @@ def _dask_state(bundle: dict):
     import shutil
     import tempfile
 
-    state = getattr(_ON_DASK, "state", None)
+    with _ON_DASK_LOCK:
+        state = _ON_DASK.get(threading.get_ident())
     if state is not None and state[0] == bundle["key"]:
         return state
     if state is not None:       # another sweep's files: end its worker, drop its folder
@@ -356,8 +358,26 @@ def _dask_state(bundle: dict):
         (folder / "files" / name).parent.mkdir(parents=True, exist_ok=True)
         (folder / "files" / name).write_bytes(data)
     (folder / "out" / "runs").mkdir(parents=True)
-    _ON_DASK.state = (bundle["key"], folder, None)
-    return _ON_DASK.state
+    state = (bundle["key"], folder, None)
+    with _ON_DASK_LOCK:
+        _ON_DASK[threading.get_ident()] = state
+    return state
+
+
+def _dask_release(key: str) -> int:
+    """On a Dask worker, when the sweep of bundle `key` has ended: stop its worker processes (their FMU
+    instances are freed) and remove its folders. Returns how many were released."""
+    import shutil
+
+    with _ON_DASK_LOCK:
+        mine = {ident: state for ident, state in _ON_DASK.items() if state[0] == key}
+        for ident in mine:
+            del _ON_DASK[ident]
+    for _, folder, worker in mine.values():
+        if worker is not None:
+            worker.stop()
+        shutil.rmtree(folder, ignore_errors=True)
+    return len(mine)
 
 
 def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
@@ -380,7 +400,8 @@ def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
         record = _failed(why, elapsed)
         if ended is not None:
             worker = None
-    _ON_DASK.state = (key, folder, worker)
+    with _ON_DASK_LOCK:
+        _ON_DASK[threading.get_ident()] = (key, folder, worker)
     files = {}
     for path in result_path.parent.glob(f"{_case_name(spec['index'])}.*"):
         if path != result_path:
@@ -402,8 +423,9 @@ def _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0) -> None:
         client = Client(settings.scheduler, timeout="10s")
     except (OSError, TimeoutError) as exc:
         raise ConfigurationError(f"cannot reach the Dask scheduler {settings.scheduler}: {exc}") from None
+    packed = _bundle(spec)
     try:
-        bundle = client.scatter(_bundle(spec), broadcast=True)
+        bundle = client.scatter(packed, broadcast=True)
         futures = {client.submit(_dask_case, bundle, {**spec, "index": i, "values": all_cases[i],
                                                       "out": str(out.resolve())},
                                  settings.timeout, pure=False, key=f"tethersim-case-{i}-{time.time_ns()}"): i
@@ -418,6 +440,10 @@ def _run_on_dask(settings, spec, all_cases, todo, out, progress, wall0) -> None:
             done += 1
             _tick(progress, done, len(todo), wall0)
     finally:
+        try:   # the workers' processes and folders of this sweep end with it
+            client.run(_dask_release, packed["key"])
+        except Exception:   # noqa: BLE001 - a lost worker takes its own with it; atexit removes the rest
+            pass
         client.close()
 
 
