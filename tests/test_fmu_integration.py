@@ -663,7 +663,13 @@ HOST_SCRIPT = textwrap.dedent('''
     out["tethersim_modules"] = sorted(m for m in sys.modules if m == "tethersim" or m.startswith("tethersim."))
     out["bundled_modules"] = sorted(m for m in sys.modules if m.startswith("tethersim_"))
     out.update(extra)
-    print(json.dumps(out))
+    print(json.dumps(out), flush=True)
+    # End without the interpreter's finalisation: pythonfmu 0.7's library can abort a process at exit after
+    # all output (glibc "corrupted double-linked list"; seen in two of this project's test runs, one a
+    # clean-clone CI run of this test; README, "Non-Python hosts"). What this host checks is above; the C
+    # hosts of test_fmu_hosts check a clean exit.
+    import os
+    os._exit(0)
 ''')
 
 # Appended to the COPY of each core after the build: every default parameter (a model constant) doubled.

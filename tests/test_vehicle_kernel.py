@@ -141,7 +141,9 @@ result = simulate_fmu(fmu, stop_time=3.0, output_interval=0.1, output=["x", "z",
                                     "tau_N": 2.0, "current_x": 0.3, "current_y": -0.2})
 core = next(m for n, m in sys.modules.items() if n.startswith(prefix) and n.endswith("_core"))
 print(json.dumps({"status": core.KERNEL_STATUS, "kernel": core.KERNEL is not None,
-                  "values": [float(result[n][-1]) for n in ("x", "z", "u", "q")]}))
+                  "values": [float(result[n][-1]) for n in ("x", "z", "u", "q")]}), flush=True)
+import os
+os._exit(0)   # no interpreter finalisation: pythonfmu 0.7 can abort at exit (see test_fmu_integration's host)
 """
 
 
