@@ -213,15 +213,16 @@ def _terminate_as_interrupt():
 
 
 def cmd_build(args) -> int:
-    """Build the FMUs; one line per FMU (path, size, whether it carries the cable kernel), then the skipped."""
+    """Build the FMUs; one line per FMU (path, size, whether it carries its core's kernel), then the skipped."""
     out = args.out if args.out is not None else models_dir()
     paths = project.build("build_all", out, validate=not args.no_validate)
     optional, skipped = ([], []) if args.core else project.build("build_optional", out,
                                                                    validate=not args.no_validate)
+    from .fmus.build import bundles_kernel   # the build ran: its module is there
+
     for p in paths + optional:
         note = ""
         if p.suffix == ".fmu" and p.is_file():
-            from .fmus.build import bundles_kernel
             bundled = bundles_kernel(p)
             note = "" if bundled is None else \
                 "  with the compiled kernel" if bundled else "  without the compiled kernel (pure Python)"

@@ -398,8 +398,6 @@ class Simulation:
             slave = make_slave(name, comp.source, self.descriptions[name])
             slaves[name] = slave
             slave.instantiate()
-            if self.pool is not None:
-                self.pool.created_one()
         starts = self._start_values()
         for name, slave in slaves.items():
             slave.setup_experiment(self.start_time, self.stop_time)

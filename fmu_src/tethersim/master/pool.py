@@ -25,7 +25,6 @@ class InstancePool:
     def __init__(self):
         self._free: dict[tuple, Slave] = {}
         self.taken = 0      # instances served again (for the worker's report and the tests)
-        self.created = 0
 
     @staticmethod
     def _key(name: str, path: Path, guid: str) -> tuple:
@@ -38,9 +37,6 @@ class InstancePool:
         if slave is not None:
             self.taken += 1
         return slave
-
-    def created_one(self) -> None:
-        self.created += 1
 
     def give_back(self, slave: Slave, time: float) -> None:
         """Reset the instance for the next run, or close it where it cannot be reset."""

@@ -146,6 +146,16 @@ def _no_result(code: int, stderr: str | None) -> str:
     return why + (f" ({tail[-1][:200]})" if tail else "")
 
 
+def _worker_failure(ended, timeout: float | None, worker) -> str:
+    """Why a case handed to `worker` left no result: `ended` as _Worker.run gives it ("timeout", the exit
+    status of the process that ended, or None when the worker answered all the same)."""
+    if ended == "timeout":
+        return _timed_out(timeout)
+    if ended is None:
+        return "the worker answered without writing the case's result"
+    return _no_result(ended, worker.log_tail())
+
+
 def _signal_name(code: int) -> str:
     try:
         return signal.Signals(code).name
@@ -228,9 +238,8 @@ def _run_locally(settings, spec, all_cases, todo, out, progress, wall0, workers)
                 case_spec = {**spec, "index": i, "values": all_cases[i], "out": str(out.resolve())}
                 ended, elapsed = worker.run(case_spec, settings.timeout)
                 if ended is not None:           # the process died or was killed: the next case gets a new one
-                    why = _timed_out(settings.timeout) if ended == "timeout" else _no_result(ended, worker.log_tail())
                     if not _result_path(out, i).is_file():
-                        _write_result(out, i, _failed(why, elapsed))
+                        _write_result(out, i, _failed(_worker_failure(ended, settings.timeout, worker), elapsed))
                     worker = None
                 with lock:
                     done[0] += 1
@@ -270,9 +279,7 @@ class _Worker:
         ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
         if not ready:
             self.proc.kill()
-            self.proc.wait()
-            self._close_files()
-            return "timeout", time.perf_counter() - start
+            return "timeout", self._ended(start)[1]
         if not self.proc.stdout.readline():   # end of file: the process died during the case
             return self._ended(start)
         return None, time.perf_counter() - start
@@ -349,9 +356,7 @@ def _dask_state(bundle: dict):
     if state is not None and state[0] == bundle["key"]:
         return state
     if state is not None:       # another sweep's files: end its worker, drop its folder
-        if state[2] is not None:
-            state[2].stop()
-        shutil.rmtree(state[1], ignore_errors=True)
+        _end_dask_state(state)
     folder = Path(tempfile.mkdtemp(prefix="tethersim_sweep_"))
     atexit.register(shutil.rmtree, folder, True)
     for name, data in bundle["files"].items():
@@ -364,19 +369,25 @@ def _dask_state(bundle: dict):
     return state
 
 
-def _dask_release(key: str) -> int:
-    """On a Dask worker, when the sweep of bundle `key` has ended: stop its worker processes (their FMU
-    instances are freed) and remove its folders. Returns how many were released."""
+def _end_dask_state(state: tuple) -> None:
+    """Stop a Dask thread's worker process (its FMU instances are freed) and remove its folder."""
     import shutil
 
+    _, folder, worker = state
+    if worker is not None:
+        worker.stop()
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def _dask_release(key: str) -> int:
+    """On a Dask worker, when the sweep of bundle `key` has ended: end its threads' states
+    (_end_dask_state). Returns how many were released."""
     with _ON_DASK_LOCK:
         mine = {ident: state for ident, state in _ON_DASK.items() if state[0] == key}
         for ident in mine:
             del _ON_DASK[ident]
-    for _, folder, worker in mine.values():
-        if worker is not None:
-            worker.stop()
-        shutil.rmtree(folder, ignore_errors=True)
+    for state in mine.values():
+        _end_dask_state(state)
     return len(mine)
 
 
@@ -395,9 +406,7 @@ def _dask_case(bundle: dict, spec: dict, timeout: float | None) -> dict:
     if ended is None and result_path.is_file():
         record = json.loads(result_path.read_text())
     else:
-        why = _timed_out(timeout) if ended == "timeout" else _no_result(-1 if ended is None else ended,
-                                                                        worker.log_tail())
-        record = _failed(why, elapsed)
+        record = _failed(_worker_failure(ended, timeout, worker), elapsed)
         if ended is not None:
             worker = None
     with _ON_DASK_LOCK:
