@@ -94,6 +94,63 @@ def test_multiple_shooting_stiffness_matches_differences_of_whole_solves():
     assert np.abs(sol.stiffness - K).max() <= 1e-4 * np.abs(K).max(), (sol.stiffness, K)
 
 
+
+def test_multiple_shooting_damping_matches_differences_of_whole_solves():
+    """The damping of a folded cable (multiple shooting, relative drag), from the segments' forward
+    sensitivities in the end velocity, against central differences of cold solves."""
+    end, current, v = np.array([0.0, 0.0, 2.0]), (0.8, 0.0, 0.0), np.array([0.1, 0.05, -0.1])
+    sol = CableSolver().solve(TOP, end, current, end_velocity=v)
+    assert sol.method == "multiple shooting"
+    C = np.empty((3, 3))
+    step = 1e-4
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = step
+        plus = CableSolver().solve(TOP, end, current, end_velocity=v + e)
+        minus = CableSolver().solve(TOP, end, current, end_velocity=v - e)
+        assert plus.method == minus.method == "multiple shooting"
+        C[:, j] = (plus.end_force - minus.end_force) / (2 * step)
+    assert np.abs(C).max() > 0.1
+    assert np.abs(sol.damping - C).max() <= 1e-4 * np.abs(C).max(), (sol.damping, C)
+
+
+#: (length [m], wet weight [N/m], EA [N], end [m], current [m/s]): the vehicle end 1.3e-4 to 4e-3 L from the
+#: top in 0.5-1 m/s (tests/cable_domain.py, regime "short"), the tether streamed into a hairpin. With the
+#: multiple-shooting Jacobian from finite differences (condition up to 1e7 there, their error 1e-7 of an
+#: entry) and the span widened across the current only, all of these ended in CableConvergenceError.
+HAIRPINS = [
+    (60.0, -0.034, 100000.0, (0.0013748006869380878, -0.004144168946784638, -0.003991305549514695),
+     (0.7881253997654093, -0.21941209414324683, 0.0035797958589465994)),
+    (36.19676253446904, 0.1, 100000.0, (-0.007923265695870985, -0.0011573271067160885, -0.0003716817100173968),
+     (-0.8512893110614218, -0.42588191928774893, -0.006933602373480722)),
+    (61.13009029079591, 0.1, 100000.0, (-0.009209755913614283, -0.01244000373631532, -0.02220485573342508),
+     (-0.4058138953359336, -0.7934428303709182, 0.051131413057250316)),
+    (50.56369049587542, 0.1, 100000.0, (0.11694990591769659, 0.1598329166754664, -0.018503561932227314),
+     (-0.3548646205398455, -0.6339907905263543, -0.04913835331553867)),
+    (60.0, -0.034, 100000.0, (0.19648443429817097, 0.06174951503047642, -0.03905097577232801),
+     (-0.7129864041474502, -0.23682060940063016, -0.03413953841329339)),
+    (60.0, -0.034, 100000.0, (-0.014430316060582187, 0.01255220483759651, -0.045013338427203675),
+     (-0.47789103214367173, 0.7938509138592437, -0.06477053111700949)),
+    (60.0, -0.034, 100000.0, (-0.0006227352340965778, 0.001096042931347075, 0.0006973114675829342),
+     (-0.5296097882554992, 0.4412143788086882, 0.01897403386497263)),
+]
+
+
+@pytest.mark.parametrize("length, w, EA, end, current", HAIRPINS)
+def test_ends_nearly_together_in_a_strong_current_converge(length, w, EA, end, current):
+    """They converge, to the solver's own tolerance, with finite forces and error estimate. What this does
+    not show: their accuracy. The tip of such a hairpin has a tension of 1e-3 to 0.1 N and turns within
+    millimetres; neither tests/relative_drag_reference.py nor the equilibrium of the shape resolves it
+    (the latter closes to 1e-3 - 6e-2 on these, as on a quarter of the configurations with ends within
+    0.02 L that were solved before), and the error estimate reports 1e-7 to 1e-2 of the force."""
+    params = CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.method == "multiple shooting"
+    assert sol.residual <= SolverSettings().position_tolerance
+    assert np.all(np.isfinite(sol.end_force)) and np.all(np.isfinite(sol.top_force))
+    assert math.isfinite(sol.error_estimate)
+
+
 def test_warm_solves_follow_a_dive_from_the_folded_start():
     """The vehicle dives from 2 m below the top to 40 m in 0.8 m/s, 0.2 m per solve, with the end drifting
     downstream: every warm solve converges, agrees with a cold solve of the same point within a few error

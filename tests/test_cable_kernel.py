@@ -170,6 +170,64 @@ def test_integrate_seeded_grid_covers_both_outcomes(fast):
     assert outcomes["ok"] > 100 and outcomes["step limit"] > 10, outcomes
 
 
+
+# ---------------------------------------------------------------------------------------------------
+# _tangent (forward sensitivities): kernel == Python, bit for bit, in passes of TANGENTS_MAX seeds
+# ---------------------------------------------------------------------------------------------------
+seed_entry = st.one_of(st.sampled_from([0.0, 1.0, -1.0]), st.floats(-3.0, 3.0))
+gradient = st.one_of(st.just((0.0, 0.0, 0.0)), st.tuples(*[st.floats(-0.02, 0.02)] * 3))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(EA=st.sampled_from([0.0, 1.0e5, 3.0e3]), wet_weight=st.sampled_from([0.1, -0.05, 2.0]),
+       speed=st.one_of(st.floats(0.0, 1.5), st.just(0.0)), azimuth=st.floats(0.0, 2.0 * math.pi),
+       elevation=st.floats(-math.pi / 2, math.pi / 2), G=gradient, length=st.floats(0.5, 200.0),
+       T0=st.tuples(tension, tension, tension), max_steps=st.sampled_from([2000, 40, 3]),
+       seeds=st.lists(st.tuples(*[seed_entry] * 9), min_size=1, max_size=7))
+def test_tangent_kernel_equals_python_bitwise(fast, EA, wet_weight, speed, azimuth, elevation, G, length, T0,
+                                              max_steps, seeds):
+    """Values and derivatives, uniform and graded water velocity, 1-7 seeds (one or two kernel passes)."""
+    params = fast.CableParams(length=length, wet_weight=wet_weight, EA=EA)
+    prob = fast._Problem(params, fast.SolverSettings(max_steps=max_steps), (1.0, 2.0, 3.0), length,
+                         _current(speed, azimuth, elevation), G)
+    assert _run(lambda *a: fast._tangent(*a, seeds), fast, prob, T0) == \
+        _run(lambda *a: fast._tangent_python(*a, seeds), fast, prob, T0)
+
+
+def test_tangent_values_are_the_integration_and_its_derivatives_the_differences():
+    """The tangent pass's values are _integrate's bits; its derivatives in T(0) and in the water velocity
+    (value and gradient: the damping's directions) agree with central differences of _integrate_python
+    to 1e-8 of the largest entry (measured: at most 4e-9). Graded problems only for the gradient: at
+    G = 0 a difference in G switches the step rule to the graded one, another discrete map."""
+    rng = np.random.default_rng(20261217)
+    unit = np.eye(9)
+    checked = 0
+    for _ in range(12):
+        current = _current(float(rng.uniform(0.2, 1.0)), rng.uniform(0, 2 * math.pi), rng.uniform(-0.1, 0.1))
+        G = tuple(float(v) for v in rng.uniform(-0.005, 0.005, 3))
+        prob = cable._Problem(cable.CableParams(), cable.SolverSettings(), (20.0, 0.0, 30.0), 60.0, current, G)
+        T0 = tuple(float(v) for v in rng.uniform(-5.0, 5.0, 3))
+        seeds = [tuple(row) for row in unit]
+        TL, r, rows, steps = cable._tangent(prob, *T0, seeds)
+        assert _bits(TL + r) == _bits(cable._integrate_python(prob, *T0)[:6])
+        J = np.array(rows)
+        assert J.shape == (6, 9)
+        for j in range(9):
+            # steps: 1e-6 of |T(0)| and 1e-6 m/s; 1e-7 1/s of the gradient (at 1e-6 its differences pick up
+            # the graded step rule's switches: 6e-8 off, 5e-10 at 1e-7)
+            d = 1e-6 * max(np.linalg.norm(T0), 1.0) if j < 3 else (1e-6 if j < 6 else 1e-7)
+
+            def moved(sign):
+                e = sign * d * unit[j]
+                varied = prob.replaced(V=tuple(np.add(prob.V, e[3:6])), G=tuple(np.add(prob.G, e[6:9])))
+                return np.array(cable._integrate_python(varied, *np.add(T0, e[0:3]))[:6])
+
+            fd = (moved(1.0) - moved(-1.0)) / (2.0 * d)
+            assert np.abs(J[:, j] - fd).max() <= 1e-8 * max(np.abs(fd).max(), 1.0), (j, J[:, j], fd)
+            checked += 1
+    assert checked == 108
+
+
 def test_step_limit_reports_the_same_steps_and_s(fast):
     prob = _problem(fast, 1.0e5, 0.1, 0.0076, 1.2, 0.015, (0.5, 0.2, 0.0), 60.0, 10.0, 0.2, 1e-2, 7)
     with pytest.raises(fast._StepLimit) as c_error:

@@ -97,8 +97,11 @@ under the load on a cable across the current, the shape a current streams a slac
 catenary under the weight; after a failed warm solve, the last solution's profile) MINPACK's hybrid
 Powell method (scipy.optimize.root "hybr", a dogleg trust region: a plain Newton line search stalls
 in local minima of the miss there) finds the solution, Newton then converges it like single shooting.
-Ends so close together that no start works are first moved MULTIPLE_SHOOTING_WIDENING L apart across
-the current and brought back by continuation. Warm solves continue on the segments and return to
+Its Jacobians are the exact derivatives of each segment's discrete map, from forward sensitivities
+integrated beside it (:func:`_tangent`; the kernel has its port): near a fold their condition reaches
+1e7, and finite differences, 1e-7 off an entry, left a Newton step with no descent. Ends so close
+together that no start works are first moved MULTIPLE_SHOOTING_WIDENING L apart (across the current,
+then across and down, then along it) and brought back by continuation. Warm solves continue on the segments and return to
 single shooting once it is well conditioned (MULTIPLE_SHOOTING_HANDBACK). The forces then differ from
 single shooting's at the discretisation level (another discrete map); solution.method says which.
 
@@ -107,13 +110,16 @@ the steps, one Newton step from the solution; computed when read): on the refere
 matches the true error within a few per cent (tests/test_cable_domain.py).
 
 Known gaps (README, benchmarks/bench_cable_domain.py): ends within about 0.005 L of each other in a
-strong current can still end in ``CableConvergenceError`` (about 1 in 200 of the short-span regime).
+strong current can still end in ``CableConvergenceError`` (5 of the 3,000 short-span configurations of
+seeds 0-4). Such hairpins whose tip tension falls to 1e-3 - 0.1 N converge, but no independent check
+resolves their tip: the equilibrium of the shape closes only to 1e-3 - 6e-2 there.
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
 branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Slack cables with a tension minimum narrower
 than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
 
 Optional compiled kernel: the shooting integration (:func:`_integrate`, which is nearly all the time
-of a solve with current; with or without recording the step nodes for the shape) can run in a C port, ``tethersim/cores/cable_kernel.c``,
+of a solve with current; with or without recording the step nodes for the shape; and with forward
+sensitivities, :func:`_tangent`) can run in a C port, ``tethersim/cores/cable_kernel.c``,
 written operation for operation in the order of the Python code and compiled without FMA
 contraction or fast-math, so its results are bit-identical to the pure-Python path
 (``tests/test_cable_kernel.py`` compares them with ==). It is found only beside this file, as
@@ -222,11 +228,17 @@ MULTIPLE_SHOOTING_ITERATIONS = 25
 MULTIPLE_SHOOTING_ACCEPT = 1.0e-4
 MULTIPLE_SHOOTING_PENALTY = 1.0e3
 MULTIPLE_SHOOTING_HANDBACK = 100.0
-#: The finite-difference steps of a segment are relative to its start tension, but not below this fraction
-#: of the largest.
-MULTIPLE_SHOOTING_TENSION_FLOOR = 1.0e-6
-#: Ends together: multiple shooting starts with the ends this fraction of L apart across the current.
+#: The budget max_integrations counts a tangent sweep (the multiple-shooting Jacobian from forward
+#: sensitivities) as the 3 sweeps of the forward differences it replaced. Its time is that of about 5.5
+#: sweeps (instructions counted with callgrind: 0.67 M against 0.12 M for a 115-step integration).
+TANGENT_SWEEP_COST = 3
+#: Ends together: multiple shooting starts with the ends this fraction of L apart.
 MULTIPLE_SHOOTING_WIDENING = 0.05
+#: ... in these directions, in turn (see CableSolver._ms_span_continuation). With ends 2e-5 to 4e-3 L apart in
+#: 0.7-1 m/s, of 6 configurations that the first left unsolved, the second solved 2 and the third 1 more.
+#: Such hairpins can have several equilibria (two found 0.6 % apart in force): the first that converges is
+#: returned.
+MULTIPLE_SHOOTING_WIDENINGS = ("across", "across and down", "along")
 #: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
 #: 16/15 of its difference from the solution at h/2.
 RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
@@ -277,7 +289,7 @@ GRADED_STEP_FRACTION = 1.0 / 96.0
 #: version it must report (bumped with every change of _integrate or _constant_load_position, in
 #: cable_kernel.c too), and the environment variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 5
+KERNEL_ABI = 6
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -864,6 +876,268 @@ def _recorded_nodes(prob, T0x, T0y, T0z):
     return np.array(record, dtype=float)
 
 
+# ---------------------------------------------------------------------------------------------
+# Forward sensitivities of the shooting map (the stiffness and the damping in one integration)
+# ---------------------------------------------------------------------------------------------
+# A dual number is (value, [tangent_1 ... tangent_nt]): the value is computed by exactly the operations
+# of _integrate_python (so it is the same bits), each tangent by the chain rule of that operation, in the
+# order written here, which cable_kernel.c's tangent integrator follows operation for operation. Branches
+# (the step rule's limits, the last step, the floors, the load frame's cases) go by the value: the tangents
+# are the derivative of the discrete map on the side the value takes. Where a square root's argument is 0
+# (|V_n| with the current along the tangent, a straight cable's turning rate) its tangent is set to 0: the
+# products it enters (|V_n| V_n, sqrt(kappa ...)) are then differentiable with derivative 0 there.
+def _dual(v, nt):
+    return (v, [0.0] * nt)
+
+
+def _dadd(a, b):
+    return (a[0] + b[0], [x + y for x, y in zip(a[1], b[1])])
+
+
+def _dsub(a, b):
+    return (a[0] - b[0], [x - y for x, y in zip(a[1], b[1])])
+
+
+def _dmul(a, b):
+    av, ad = a
+    bv, bd = b
+    return (av * bv, [x * bv + av * y for x, y in zip(ad, bd)])
+
+
+def _dscale(c, a):
+    """c a for a constant float c."""
+    return (c * a[0], [c * x for x in a[1]])
+
+
+def _dshift(c, a):
+    """c + a for a constant float c."""
+    return (c + a[0], list(a[1]))
+
+
+def _drsub(c, a):
+    """c - a for a constant float c."""
+    return (c - a[0], [-x for x in a[1]])
+
+
+def _ddivc(a, c):
+    """a / c for a constant float c."""
+    return (a[0] / c, [x / c for x in a[1]])
+
+
+def _ddiv(a, b):
+    bv = b[0]
+    v = a[0] / bv
+    return (v, [(x - v * y) / bv for x, y in zip(a[1], b[1])])
+
+
+def _dinverse(a):
+    """1 / a if a > TENSION_FLOOR else 0 (the guarded inverse tension of _integrate_python)."""
+    av = a[0]
+    if not av > TENSION_FLOOR:
+        return _dual(0.0, len(a[1]))
+    v = 1.0 / av
+    return (v, [-(v * x) / av for x in a[1]])
+
+
+def _dsqrt(a):
+    v = math.sqrt(a[0])
+    c = 0.5 / v if v > 0.0 else 0.0
+    return (v, [x * c for x in a[1]])
+
+
+def _dlog1p(a):
+    c = 1.0 / (1.0 + a[0])
+    return (math.log1p(a[0]), [x * c for x in a[1]])
+
+
+def _dasinh(a):
+    c = 1.0 / math.sqrt(1.0 + a[0] * a[0])
+    return (math.asinh(a[0]), [x * c for x in a[1]])
+
+
+def _dabs(a):
+    v = a[0]
+    if v > 0.0:
+        return (v, list(a[1]))
+    if v < 0.0:
+        return (-v, [-x for x in a[1]])
+    return (abs(v), [0.0] * len(a[1]))
+
+
+def _ddot(a, b):
+    return _dadd(_dadd(_dmul(a[0], b[0]), _dmul(a[1], b[1])), _dmul(a[2], b[2]))
+
+
+def _dload(T, V, w, cn, ct):
+    """f and |T| of _integrate_python's load(), as duals."""
+    n = _dsqrt(_ddot(T, T))
+    m = _dinverse(n)
+    t = tuple(_dmul(c, m) for c in T)
+    vt = _ddot(V, t)
+    nv = tuple(_dsub(V[i], _dmul(vt, t[i])) for i in range(3))
+    an = _dscale(cn, _dsqrt(_ddot(nv, nv)))
+    at = _dmul(_dscale(ct, _dabs(vt)), vt)
+    return (_dadd(_dmul(an, nv[0]), _dmul(at, t[0])), _dadd(_dmul(an, nv[1]), _dmul(at, t[1])),
+            _dadd(_dshift(w, _dmul(an, nv[2])), _dmul(at, t[2]))), n
+
+
+def _dconstant_load_position(T, F, h, iEA):
+    """_constant_load_position as duals (T, F: 3 duals; h a dual)."""
+    nt = len(h[1])
+    fn = _dsqrt(_ddot(F, F))
+    if fn[0] < TENSION_FLOOR:
+        e, fn = (_dual(0.0, nt), _dual(0.0, nt), _dual(1.0, nt)), _dual(TENSION_FLOOR, nt)
+    else:
+        e = tuple(_ddiv(c, fn) for c in F)
+    u0 = _ddot(T, e)
+    P = tuple(_dsub(T[i], _dmul(u0, e[i])) for i in range(3))
+    p2 = _ddot(P, P)
+    u1 = _dsub(u0, _dmul(fn, h))
+    n0 = _dsqrt(_dadd(p2, _dmul(u0, u0)))
+    n1 = _dsqrt(_dadd(p2, _dmul(u1, u1)))
+    q = _ddiv(_dadd(u0, u1), _dadd(n0, n1)) if n0[0] + n1[0] > 0.0 else _dual(0.0, nt)
+    if p2[0] == 0.0:
+        a = _dual(0.0, nt)
+    elif u0[0] >= 0.0 and u1[0] >= 0.0:
+        a = _ddiv(_dlog1p(_ddiv(_dmul(_dmul(fn, h), _dshift(1.0, q)), _dadd(u1, n1))), fn)
+    elif u0[0] <= 0.0 and u1[0] <= 0.0:
+        a = _ddiv(_dlog1p(_ddiv(_dmul(_dmul(fn, h), _drsub(1.0, q)), _dsub(n0, u0))), fn)
+    else:
+        p = _dsqrt(p2)
+        a = _ddiv(_dsub(_dasinh(_ddiv(u0, p)), _dasinh(_ddiv(u1, p))), fn)
+    b = _dmul(h, q)
+    el = _dscale(iEA, h)
+    hh = _dscale(0.5, h)
+    return tuple(_dadd(_dadd(_dmul(P[i], a), _dmul(e[i], b)), _dmul(el, _dsub(T[i], _dmul(F[i], hh))))
+                 for i in range(3))
+
+
+def _dvelocity(V0, G, s, graded):
+    """The water velocity V0 + s G at s: with graded = False the value is V0 itself (as in
+    _integrate_python, which takes V constant), the tangent still that of V0 + s G."""
+    V = tuple(_dadd(V0[i], _dmul(s, G[i])) for i in range(3))
+    return V if graded else tuple((V0[i][0], V[i][1]) for i in range(3))
+
+
+#: The seeds of the derivatives in T(0) (see _tangent_python).
+_UNIT_VECTORS = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+_TENSION_SEEDS = ((1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                  (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+#: Tangents per pass of the kernel (TANGENTS_MAX in cable_kernel.c); more are carried in several passes, whose
+#: values are the same bits (each tangent's arithmetic is independent of the others).
+TANGENTS_MAX = 4
+
+
+def _tangent(prob, T0x, T0y, T0z, seeds):
+    """The integration from T(0) with the derivatives of its results along ``seeds``: the kernel's
+    tethersim_cable_tangent when it is loaded (in passes of TANGENTS_MAX seeds), else
+    :func:`_tangent_python` (arguments, result and bits of the latter)."""
+    if _kernel_tangent is None or prob.max_steps > KERNEL_MAX_STEPS:
+        return _tangent_python(prob, T0x, T0y, T0z, seeds)
+    problem, columns = prob.kernel_problem(), [[] for _ in range(6)]
+    for first in range(0, len(seeds), TANGENTS_MAX):
+        chunk = seeds[first:first + TANGENTS_MAX]
+        nt = len(chunk)
+        out = (ctypes.c_double * (7 + 6 * nt))()
+        flat = (ctypes.c_double * (9 * nt))(*(float(x) for seed in chunk for x in seed))
+        steps = _kernel_tangent(problem, prob.max_steps, T0x, T0y, T0z, nt, flat, out)
+        if steps < 0:
+            raise _StepLimit(prob.max_steps, out[6 + 6 * nt])
+        for i in range(6):
+            columns[i].extend(out[6 + nt * i:6 + nt * (i + 1)])
+    return tuple(out[0:3]), tuple(out[3:6]), tuple(map(tuple, columns)), steps
+
+
+def _tangent_python(prob, T0x, T0y, T0z, seeds):
+    """_integrate_python with forward sensitivities: the reference of the kernel's tangent integrator.
+
+    seeds: nt directions, each 9 floats (dT(0) x y z [N], dV x y z [m/s], dG x y z [1/s]: the water
+    velocity's value at s = 0 and gradient, see _integrate_python). Returns (T(L) x y z, r(L) x y z, the
+    6 x nt matrix of their derivatives along the seeds as a tuple of 6 rows, steps); raises _StepLimit
+    like _integrate. The values are _integrate's to the bit.
+    """
+    nt = len(seeds)
+    L, w, cn, ct, iEA = prob.L, prob.w, prob.cn, prob.ct, prob.iEA
+    seed = lambda k, v: (v, [float(d[k]) for d in seeds])  # noqa: E731
+    T = (seed(0, T0x), seed(1, T0y), seed(2, T0z))
+    V0 = tuple(seed(3 + i, prob.V[i]) for i in range(3))
+    G = tuple(seed(6 + i, prob.G[i]) for i in range(3))
+    graded = prob.G[0] != 0.0 or prob.G[1] != 0.0 or prob.G[2] != 0.0
+    if graded:
+        g2 = _ddot(G, G)
+        inv_g = _ddiv(_dual(1.0, nt), _dsqrt(g2))
+        s_min = _dscale(-1.0, _ddiv(_ddot(V0, G), g2))
+        h_floor = _dual(VELOCITY_STEP_FLOOR * prob.Ls, nt)
+        h_graded = _dual(GRADED_STEP_FRACTION * prob.Ls, nt)
+    inv_hmax, inv_turn, max_steps = 1.0 / prob.h_max, 1.0 / prob.turn, prob.max_steps
+    speed = _dsqrt(_ddot(V0, V0))
+    inv_eps = 1.0 / prob.load_change
+    zero = _dual(0.0, nt)
+    s = zero
+    Vs = Vm = Ve = V0
+    k1, n = _dload(T, V0, w, cn, ct)
+    r = (zero, zero, zero)
+    steps = 0
+    while True:
+        if graded:
+            Vs = Ve
+            speed = _dsqrt(_ddot(Vs, Vs))
+        m = _dinverse(n)
+        ft = _dmul(_dmul(_ddot(k1, T), m), m)
+        p = tuple(_dsub(k1[i], _dmul(ft, T[i])) for i in range(3))
+        kappa = _dmul(_dsqrt(_ddot(p, p)), m)
+        vt = _dmul(_ddot(Vs, T), m)
+        vn2 = _dsub(_dmul(speed, speed), _dmul(vt, vt))
+        vn = _dsqrt(zero if 0.0 > vn2[0] else vn2)
+        dfdt = _dmul(speed, _dadd(_dscale(2.0 * cn, vn), _dscale(3.0 * ct, _dabs(vt))))
+        h = _ddiv(_dual(1.0, nt), _dadd(_dshift(inv_hmax, _dscale(inv_turn, kappa)),
+                                       _dsqrt(_dmul(_dmul(_dscale(inv_eps, dfdt), kappa), m))))
+        if graded:
+            hv = _dmul(_dscale(VELOCITY_CHANGE_PER_STEP, speed), inv_g)
+            if hv[0] < h_floor[0]:
+                hv = h_floor
+            if h_graded[0] < hv[0]:
+                hv = h_graded
+            if hv[0] < h[0]:
+                h = hv
+            if s[0] < s_min[0] < s[0] + h[0]:
+                h = _dsub(s_min, s)
+        rem = _drsub(L, s)
+        last = h[0] >= rem[0]
+        if last:
+            h = rem
+        hh = _dscale(0.5, h)
+        Vm = _dvelocity(V0, G, _dadd(s, hh), graded)
+        Ve = _dvelocity(V0, G, _dadd(s, h), graded)
+        Y2 = tuple(_dsub(T[i], _dmul(hh, k1[i])) for i in range(3))
+        k2, n2 = _dload(Y2, Vm, w, cn, ct)
+        Y3 = tuple(_dsub(T[i], _dmul(hh, k2[i])) for i in range(3))
+        k3, n3 = _dload(Y3, Vm, w, cn, ct)
+        Y4 = tuple(_dsub(T[i], _dmul(h, k3[i])) for i in range(3))
+        k4, n4 = _dload(Y4, Ve, w, cn, ct)
+        F = tuple(_ddivc(_dadd(_dadd(k1[i], _dscale(2.0, _dadd(k2[i], k3[i]))), k4[i]), 6.0) for i in range(3))
+        Tb = tuple(_dsub(T[i], _dmul(h, F[i])) for i in range(3))
+        kb, nb = _dload(Tb, Ve, w, cn, ct)
+        d = _dconstant_load_position(T, F, h, iEA)
+        M = tuple(_dsub(T[i], _dmul(hh, F[i])) for i in range(3))
+        nm = _dsqrt(_ddot(M, M))
+        c2, c3, c4, cb = (_dshift(iEA, _dinverse(x)) for x in (n2, n3, n4, nb))
+        cm = _dscale(2.0, _dshift(iEA, _dinverse(nm)))
+        q = _ddivc(h, 6.0)
+        r = tuple(_dadd(r[i], _dadd(d[i], _dmul(q, _dsub(_dadd(_dscale(2.0, _dsub(_dadd(
+            _dmul(c2, Y2[i]), _dmul(c3, Y3[i])), _dmul(cm, M[i]))), _dmul(c4, Y4[i])), _dmul(cb, Tb[i])))))
+            for i in range(3))
+        T, k1, n = Tb, kb, nb
+        s = _dadd(s, h)
+        steps += 1
+        if last:
+            break
+        if steps >= max_steps:
+            raise _StepLimit(steps, s[0])
+    out = T + r
+    return tuple(c[0] for c in out[:3]), tuple(c[0] for c in out[3:]), tuple(tuple(c[1]) for c in out), steps
+
+
 class _HybridLimit(Exception):
     """Internal: the hybrid method of multiple shooting used its iterations from one start."""
 
@@ -906,7 +1180,7 @@ def _load_kernel(path):
     try:
         library = ctypes.CDLL(str(path))  # by path: a library elsewhere can never stand in for it
         abi, integrate = library.tethersim_cable_kernel_abi, library.tethersim_cable_integrate
-        profile = library.tethersim_cable_profile
+        profile, tangent = library.tethersim_cable_profile, library.tethersim_cable_tangent
     except (OSError, AttributeError) as exc:
         return None, f"unloadable ({path}): {exc}"
     abi.argtypes, abi.restype = (), ctypes.c_int
@@ -919,11 +1193,16 @@ def _load_kernel(path):
                         ctypes.c_longlong, ctypes.POINTER(ctypes.c_double), ctypes.c_longlong,
                         ctypes.POINTER(ctypes.c_double))
     profile.restype = ctypes.c_longlong
-    return (integrate, profile), f"loaded from {path}"
+    tangent.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.c_double, ctypes.c_double,
+                        ctypes.c_double, ctypes.c_longlong, ctypes.POINTER(ctypes.c_double),
+                        ctypes.POINTER(ctypes.c_double))
+    tangent.restype = ctypes.c_longlong
+    return (integrate, profile, tangent), f"loaded from {path}"
 
 
 _kernel_functions, KERNEL_STATUS = _load_kernel(Path(__file__).resolve().with_name(KERNEL_FILENAME))
-_kernel_integrate, _kernel_profile = _kernel_functions if _kernel_functions is not None else (None, None)
+_kernel_integrate, _kernel_profile, _kernel_tangent = (_kernel_functions if _kernel_functions is not None
+                                                       else (None, None, None))
 #: Path of the loaded kernel library, or None when the pure-Python integrator runs (KERNEL_STATUS: why).
 KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_functions is not None else None
 
@@ -1009,11 +1288,13 @@ class CableSolution:
     error_estimate [N]       estimated discretisation error of the forces (see the property)
     stiffness    (3, 3) [N/m] d(end_force)/d(end position), top end fixed; computed on first
                              access (closed form: analytic; shooting: finite-difference
-                             Jacobian of the shooting map at the converged T(0)) and cached
+                             Jacobian of the shooting map at the converged T(0); multiple
+                             shooting: the segments' forward sensitivities) and cached
     damping      (3, 3) [N s/m] d(end_force)/d(end velocity), top end and its velocity fixed:
                              the drag relative to the cable's motion (zero when relative_drag
-                             = 0); computed on first access (central differences in the end
-                             velocity at the converged T(0)) and cached
+                             = 0); computed on first access (shooting: central differences in
+                             the end velocity at the converged T(0); multiple shooting: forward
+                             sensitivities) and cached
     shape(n_points)          (n, 3) [m] positions from top to end, equally spaced in s
     tension_profile(n_points) (n, 3) [N] T(s) at the same points
     profile(n_points)        both at once
@@ -1473,35 +1754,55 @@ class CableSolver:
         """Continuity of the tension at the M - 1 joints [N], then the miss of the far end [m]."""
         return np.concatenate(((out[:-1, 0:3] - X[1:]).ravel(), out[:, 3:6].sum(axis=0) - np.array(prob.D)))
 
-    def _ms_jacobian(self, segments, X, out, relative_step, reproducer, central=False):
-        """(J, A_last): J the (3M, 3M) Jacobian of the residual in the start tensions, by finite
-        differences of each segment (3 or, central, 6 sweeps) with steps relative to each segment's own
-        start tension (near a fold it is far below the cable's largest); A_last = d(tension at the far
-        end)/d X[M-1]."""
+    def _ms_jacobian(self, segments, X, reproducer, velocity_seeds=None):
+        """(J, A_last, extra): J the (3M, 3M) Jacobian of the residual in the start tensions, A_last =
+        d(tension at the far end)/d X[M-1], from the forward sensitivities of each segment's integration
+        (_tangent: exact derivatives of the discrete map, one tangent sweep). Finite differences were
+        used before; near a fold, where the Jacobian's condition reaches 1e7, their error (1e-7 of an
+        entry) turned the Newton step into no descent at all (tests/test_cable_domain.py, ends together).
+        velocity_seeds: optionally, for each segment k, 3 seeds (9 floats: see _tangent_python) of its water
+        velocity; then extra = (dR (3M, 3), dT_far (3, 3)), the residual's and the far-end tension's
+        derivatives along them at fixed start tensions, else None. One tangent sweep counts as
+        TANGENT_SWEEP_COST sweeps of the budget."""
+        if self._budget is not None:
+            self._budget -= TANGENT_SWEEP_COST
+            if self._budget < 0:
+                raise CableConvergenceError(
+                    f"multiple shooting used its budget of max_integrations = {self.settings.max_integrations} "
+                    f"sweeps without converging; reproduce with: {reproducer}")
         M = len(segments)
         J = np.zeros((3 * M, 3 * M))
         A_last = np.empty((3, 3))
+        extra = None if velocity_seeds is None else (np.zeros((3 * M, 3)), np.empty((3, 3)))
         for k in range(M - 1):
             J[3 * k:3 * k + 3, 3 * k + 3:3 * k + 6] = -np.eye(3)
-        norms = np.sqrt((X * X).sum(axis=1))
-        delta = relative_step * np.maximum(norms, MULTIPLE_SHOOTING_TENSION_FLOOR * norms.max())
-        for j in range(3):
-            Xp = X.copy()
-            Xp[:, j] += delta
-            if central:
-                Xm = X.copy()
-                Xm[:, j] -= delta
-                d = (self._ms_sweep(segments, Xp, reproducer) - self._ms_sweep(segments, Xm, reproducer)) \
-                    / (2.0 * delta[:, None])
+        steps = 0
+        for k, seg in enumerate(segments):
+            seeds = _TENSION_SEEDS if velocity_seeds is None else _TENSION_SEEDS + tuple(velocity_seeds[k])
+            try:
+                _, _, rows, n = _tangent(seg, X[k, 0], X[k, 1], X[k, 2], seeds)
+            except _StepLimit as exc:
+                n = exc.steps
+                rows = None
+            steps += n
+            if rows is None or steps >= seg.max_steps:
+                raise CableConvergenceError(
+                    f"multiple shooting exceeded max_steps = {seg.max_steps} in segment {k} of {M}; "
+                    f"reproduce with: {reproducer}")
+            D = np.array(rows)
+            if k < M - 1:
+                J[3 * k:3 * k + 3, 3 * k:3 * k + 3] = D[0:3, 0:3]
             else:
-                d = (self._ms_sweep(segments, Xp, reproducer) - out) / delta[:, None]
-            for k in range(M):
+                A_last[:] = D[0:3, 0:3]
+            J[3 * M - 3:, 3 * k:3 * k + 3] = D[3:6, 0:3]
+            if extra is not None:
+                dR, dT_far = extra
                 if k < M - 1:
-                    J[3 * k:3 * k + 3, 3 * k + j] = d[k, 0:3]
+                    dR[3 * k:3 * k + 3] = D[0:3, 3:6]
                 else:
-                    A_last[:, j] = d[k, 0:3]
-                J[3 * M - 3:, 3 * k + j] = d[k, 3:6]
-        return J, A_last
+                    dT_far[:] = D[0:3, 3:6]
+                dR[3 * M - 3:] += D[3:6, 3:6]
+        return J, A_last, extra
 
     @staticmethod
     def _ms_weights(prob, M, scale):
@@ -1525,11 +1826,9 @@ class CableSolver:
         R = self._ms_residual(prob, X, out)
         merit = float(np.linalg.norm(R * weights))
         fresh = J is None
-        central = False   # forward differences, central ones once they gave no descent
         for it in range(1, int(st.max_iterations) + 1):
             if J is None:
-                J = self._ms_jacobian(segments, X, out, STIFFNESS_FD_RELATIVE_STEP if central else FD_RELATIVE_STEP,
-                                      reproducer, central=central)[0]
+                J = self._ms_jacobian(segments, X, reproducer)[0]
                 fresh = True
             try:
                 step = -np.linalg.solve(J, R).reshape(M, 3)
@@ -1561,10 +1860,8 @@ class CableSolver:
                     break
                 alpha *= 0.5
             else:
-                if not fresh or not central:
-                    # a stale Jacobian, or forward differences across the kinks of the discrete map (a fold
-                    # takes many short steps): take a fresh one, central at the second attempt, and try again
-                    central = fresh
+                if not fresh:
+                    # a stale Jacobian: take a fresh one and try again
                     J = None
                     continue
                 if miss <= st.position_tolerance and size <= STALL_FORCE_FRACTION * scale:
@@ -1582,7 +1879,7 @@ class CableSolver:
     def _ms_global(self, prob, segments, X0, reproducer):
         """The multiple-shooting equations solved from a rough start X0 by MINPACK's hybrid Powell
         method (scipy.optimize.root, method "hybr": a dogleg trust region, which leaves the local minima
-        of the miss where a line search stalls) with the finite-difference Jacobian; None if it fails."""
+        of the miss where a line search stalls) with the exact Jacobian (_ms_jacobian); None if it fails."""
         from scipy.optimize import root
 
         M = len(segments)
@@ -1607,8 +1904,7 @@ class CableSolver:
                 raise _HybridLimit
             X = x.reshape(M, 3)
             try:
-                out = self._ms_sweep(segments, X, reproducer)
-                return self._ms_jacobian(segments, X, out, FD_RELATIVE_STEP, reproducer)[0] * weights[:, None]
+                return self._ms_jacobian(segments, X, reproducer)[0] * weights[:, None]
             except CableConvergenceError:
                 if self._budget is not None and self._budget < 0:
                     raise
@@ -1687,31 +1983,40 @@ class CableSolver:
                     failure = str(exc)
                     continue
                 return self._finish_ms(prob, segments, X, out, hybrid_iterations + it, top_v, end_v, reproducer)
-        self._budget = int(self.settings.max_integrations)
-        try:
-            X, out, it = self._ms_span_continuation(prob, loads[0], reproducer)
-        except CableConvergenceError as exc:
-            if self._budget is not None and self._budget < 0:
-                raise
-            raise CableConvergenceError(f"multiple shooting failed ({failure}; then continuation from a wider "
-                                        f"span: {exc}); reproduce with: {reproducer}") from None
+        for widening in MULTIPLE_SHOOTING_WIDENINGS:   # each with its own budget
+            self._budget = int(self.settings.max_integrations)
+            try:
+                X, out, it = self._ms_span_continuation(prob, loads[0], reproducer, widening)
+                break
+            except CableConvergenceError as exc:
+                failure = f"{failure}; then continuation from a span widened {widening}: {exc}"
+        else:
+            raise CableConvergenceError(f"multiple shooting failed ({failure}); reproduce with: {reproducer}")
         M = MULTIPLE_SHOOTING_SEGMENTS[1]
         return self._finish_ms(prob, self._segments(prob, M), X, out, it, top_v, end_v, reproducer)
 
-    def _ms_span_continuation(self, prob, load, reproducer):
-        """Multiple shooting with the ends first moved apart, across the current, then brought back.
+    def _ms_span_continuation(self, prob, load, reproducer, widening):
+        """Multiple shooting with the ends first moved apart, then brought back.
 
         Ends (nearly) together in a current make a hairpin whose plane only the small span and the weight
         fix: no start profile is close enough for the hybrid method. With the ends MULTIPLE_SHOOTING_WIDENING
-        L apart across the current the hairpin is well defined; the span then follows the straight path to
-        the true one (Newton from the last stage's solution moved by its first-order prediction, the step
-        halved on failure). Returns (X, out, iterations) on MULTIPLE_SHOOTING_SEGMENTS[1] segments."""
+        L apart the hairpin is well defined; the span then follows the straight path to the true one
+        (Newton from the last stage's solution moved by its first-order prediction, the step halved on
+        failure). ``widening`` (one of MULTIPLE_SHOOTING_WIDENINGS) is the line the far end is moved along,
+        away from the start: "across" the current (horizontally), "across and down" (45 degrees below that),
+        or "along" the current.
+        Returns (X, out, iterations) on MULTIPLE_SHOOTING_SEGMENTS[1] segments."""
         M = MULTIPLE_SHOOTING_SEGMENTS[1]
         D = np.array(prob.D)
         V = np.array(_add_scaled(prob.V, 0.5 * prob.L, prob.G))
         across = np.cross(V, (0.0, 0.0, 1.0)) if np.linalg.norm(V[:2]) > 0.0 else np.array([1.0, 0.0, 0.0])
         across /= np.linalg.norm(across)
-        if float(D @ across) < 0.0:
+        if widening == "across and down":
+            across = across + np.array([0.0, 0.0, 1.0])
+        elif widening == "along" and np.linalg.norm(V) > 0.0:
+            across = V
+        across = across / np.linalg.norm(across)
+        if float(D @ across) < 0.0:   # the far end moves away from the start
             across = -across
         wide = D + MULTIPLE_SHOOTING_WIDENING * prob.L * across
 
@@ -1760,8 +2065,8 @@ class CableSolver:
     def _finish_ms(self, prob, segments, X, out, iterations, top_v, end_v, reproducer, J=None):
         """The solution of multiple shooting, and the warm start: the segments' start tensions with the
         Jacobian and the sensitivity of the start tensions to the far end, S = dX/dD. After a cold solve
-        the Jacobian is taken by central differences at the solution (the stiffness and the damping come
-        from it); a warm solve keeps the one it converged with and takes the central one on demand. When
+        the Jacobian is taken at the solution (the stiffness and the damping come from it, see exact());
+        a warm solve keeps the one it converged with and takes the one at the solution on demand. When
         single shooting from the top is well conditioned there (the sensitivity of its miss, assembled from
         the segments' Jacobians, below MULTIPLE_SHOOTING_HANDBACK), the next solve starts single shooting."""
         M = X.shape[0]
@@ -1770,32 +2075,25 @@ class CableSolver:
         E[3 * M - 3:] = np.eye(3)   # the residual's derivative in the far end D is -E
         cache = {}
 
-        def central():
+        def exact():
+            # the Jacobian at the solution and, with relative drag, the derivatives in the end velocity: from
+            # the top, v_end moves the gradient G by -dv/L, so segment k's water velocity V + s_k G by -s_k dv/L
             if "J" not in cache:
-                cache["J"] = self._ms_jacobian(segments, X, out, STIFFNESS_FD_RELATIVE_STEP, reproducer,
-                                               central=True)
+                seeds = None
+                if self.params.relative_drag:
+                    seeds = [tuple((0.0, 0.0, 0.0) + tuple(-k * seg.L / prob.L * e for e in unit)
+                                   + tuple(-e / prob.L for e in unit) for unit in _UNIT_VECTORS)
+                             for k, seg in enumerate(segments)]
+                cache["J"] = self._ms_jacobian(segments, X, reproducer, velocity_seeds=seeds)
             return cache["J"]
 
         def stiffness():
-            Jc, A_last = central()
+            Jc, A_last, _ = exact()
             S = np.linalg.solve(Jc, E)
             return -A_last @ S[3 * M - 3:]
 
         def damping():
-            # d/d v_end at fixed start tensions moves the water velocity gradient G by -dv/L (from the top)
-            Jc, A_last = central()
-            dR, dTL = np.empty((3 * M, 3)), np.empty((3, 3))
-            for j in range(3):
-                moved = []
-                for sign in (1.0, -1.0):
-                    dv = [0.0, 0.0, 0.0]
-                    dv[j] = sign * VELOCITY_FD_STEP
-                    varied = self._segments(prob.replaced(G=_add_scaled(prob.G, -1.0 / prob.L, dv), Ls=prob.Ls), M)
-                    o = self._ms_sweep(varied, X, reproducer)
-                    moved.append((self._ms_residual(prob, X, o), o[-1, 0:3]))
-                (Rp, Tp), (Rm, Tm) = moved
-                dR[:, j] = (Rp - Rm) / (2.0 * VELOCITY_FD_STEP)
-                dTL[:, j] = (Tp - Tm) / (2.0 * VELOCITY_FD_STEP)
+            Jc, A_last, (dR, dTL) = exact()
             dX = -np.linalg.solve(Jc, dR)
             return -(A_last @ dX[3 * M - 3:] + dTL)
 
@@ -1815,7 +2113,7 @@ class CableSolver:
             return np.vstack(parts)
 
         if J is None:
-            J = central()[0]
+            J = exact()[0]
             K = stiffness()
             stiffness_fn = lambda: K  # noqa: E731
         else:
@@ -1851,7 +2149,7 @@ class CableSolver:
             merit, first = float(np.linalg.norm(R * weights)), None
             for _ in range(2 * ESTIMATE_ITERATIONS):
                 # Newton with the refined map's own Jacobian and a backtracking line search, to its noise floor
-                Jf = self._ms_jacobian(fine, Xf, outf, FD_RELATIVE_STEP, reproducer)[0]
+                Jf = self._ms_jacobian(fine, Xf, reproducer)[0]
                 step = -np.linalg.solve(Jf, R).reshape(M, 3)
                 for halving in range(SHOOTING_LINE_SEARCH_HALVINGS):
                     trial = Xf + 0.5 ** halving * step

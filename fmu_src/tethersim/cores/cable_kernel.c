@@ -11,15 +11,17 @@
  *   - sqrt, log1p, asinh, fabs from the libm the Python process uses, exactly where cable.py calls
  *     math.sqrt, math.log1p, math.asinh and abs;
  *   - a + b + c is (a + b) + c in both languages; Python's max(a, 0.0) is (0.0 > a ? 0.0 : a).
- * Any change to _integrate() or _constant_load_position() in cable.py must be mirrored here and
- * KERNEL_ABI bumped in both files (cable.py refuses a kernel of another ABI).
+ * The same holds for the forward sensitivities (tethersim_cable_tangent: cable.py _tangent_python), whose
+ * dual numbers need GCC's or Clang's vector extension (typedef ... vector_size).
+ * Any change to _integrate(), _constant_load_position() or _tangent_python() in cable.py must be mirrored
+ * here and KERNEL_ABI bumped in both files (cable.py refuses a kernel of another ABI).
  *
  * Built by tethersim/fmus/kernelbuild.py (build_fmu.py / `tethersim build`) into
  * fmu_src/tethersim/cores/tethersim_cable_kernel.so and into the UmbilicalCable FMU's resources/.
  */
 #include <math.h>
 
-#define KERNEL_ABI 5
+#define KERNEL_ABI 6
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -302,4 +304,347 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
         o[5] = rz;
     }
     return 0;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Forward sensitivities of the shooting map (cable.py _tangent_python, operation for operation).
+ * A dual number carries a value, computed exactly as tethersim_cable_integrate computes it, and nt
+ * tangents, each by the chain rule in the order cable.py writes it (cable.py's _d* helpers; the comment
+ * above _dual says why branches go by the value and where a square root's tangent is 0). */
+#define TANGENTS_MAX 4
+
+/* the tangents as one GCC/Clang vector: each element's arithmetic is the IEEE operation on that element
+ * (no contraction under -ffp-contract=off), so the bits are those of an element-by-element loop; the
+ * vector only lets the compiler use packed instructions */
+#define TANGENT_LANES TANGENTS_MAX
+typedef double Tangents __attribute__((vector_size(TANGENT_LANES * sizeof(double))));
+typedef struct {
+    double v;
+    Tangents d;
+} Dual;
+
+static inline __attribute__((always_inline)) Dual dconst(double v)
+{
+    Dual r;
+    r.v = v;
+    r.d = (Tangents){0.0};
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dadd(Dual a, Dual b)
+{
+    Dual r;
+    r.v = a.v + b.v;
+    r.d = a.d + b.d;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dsub(Dual a, Dual b)
+{
+    Dual r;
+    r.v = a.v - b.v;
+    r.d = a.d - b.d;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dmul(Dual a, Dual b)
+{
+    Dual r;
+    r.v = a.v * b.v;
+    r.d = a.d * b.v + a.v * b.d;
+    return r;
+}
+
+/* c a, c + a, c - a, a / c for a constant c */
+static inline __attribute__((always_inline)) Dual dscale(double c, Dual a)
+{
+    Dual r;
+    r.v = c * a.v;
+    r.d = c * a.d;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dshift(double c, Dual a)
+{
+    Dual r;
+    r.v = c + a.v;
+    r.d = a.d;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual drsub(double c, Dual a)
+{
+    Dual r;
+    r.v = c - a.v;
+    r.d = -a.d;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual ddivc(Dual a, double c)
+{
+    Dual r;
+    r.v = a.v / c;
+    r.d = a.d / c;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual ddiv(Dual a, Dual b)
+{
+    Dual r;
+    r.v = a.v / b.v;
+    r.d = (a.d - r.v * b.d) / b.v;
+    return r;
+}
+
+/* 1 / a if a > TENSION_FLOOR else 0 */
+static inline __attribute__((always_inline)) Dual dinverse(Dual a)
+{
+    if (!(a.v > TENSION_FLOOR))
+        return dconst(0.0);
+    Dual r;
+    r.v = 1.0 / a.v;
+    r.d = -(r.v * a.d) / a.v;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dsqrt(Dual a)
+{
+    Dual r;
+    r.v = sqrt(a.v);
+    double c = r.v > 0.0 ? 0.5 / r.v : 0.0;
+    r.d = a.d * c;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dlog1p(Dual a)
+{
+    Dual r;
+    double c = 1.0 / (1.0 + a.v);
+    r.v = log1p(a.v);
+    r.d = a.d * c;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dasinh(Dual a)
+{
+    Dual r;
+    double c = 1.0 / sqrt(1.0 + a.v * a.v);
+    r.v = asinh(a.v);
+    r.d = a.d * c;
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual dabs(Dual a)
+{
+    Dual r;
+    r.v = fabs(a.v);
+    r.d = a.v > 0.0 ? a.d : (a.v < 0.0 ? -a.d : (Tangents){0.0});
+    return r;
+}
+
+static inline __attribute__((always_inline)) Dual ddot(const Dual *a, const Dual *b)
+{
+    return dadd(dadd(dmul(a[0], b[0]), dmul(a[1], b[1])), dmul(a[2], b[2]));
+}
+
+/* f (3 duals) and |T| of load() as duals; V: the water velocity there (3 duals) */
+static inline __attribute__((always_inline)) Dual dload(const Dual *T, const Dual *V, double w, double cn, double ct, Dual *f)
+{
+    Dual n = dsqrt(ddot(T, T));
+    Dual m = dinverse(n);
+    Dual t[3], nv[3];
+    for (int i = 0; i < 3; i++)
+        t[i] = dmul(T[i], m);
+    Dual vt = ddot(V, t);
+    for (int i = 0; i < 3; i++)
+        nv[i] = dsub(V[i], dmul(vt, t[i]));
+    Dual an = dscale(cn, dsqrt(ddot(nv, nv)));
+    Dual at = dmul(dscale(ct, dabs(vt)), vt);
+    f[0] = dadd(dmul(an, nv[0]), dmul(at, t[0]));
+    f[1] = dadd(dmul(an, nv[1]), dmul(at, t[1]));
+    f[2] = dadd(dshift(w, dmul(an, nv[2])), dmul(at, t[2]));
+    return n;
+}
+
+/* constant_load_position as duals: the displacement d (3 duals) over h under the constant load F */
+static inline __attribute__((always_inline)) void dconstant_load_position(const Dual *T, const Dual *F, Dual h, double iEA, Dual *d)
+{
+    Dual fn = dsqrt(ddot(F, F));
+    Dual e[3], P[3];
+    if (fn.v < TENSION_FLOOR) {
+        e[0] = dconst(0.0);
+        e[1] = dconst(0.0);
+        e[2] = dconst(1.0);
+        fn = dconst(TENSION_FLOOR);
+    } else {
+        for (int i = 0; i < 3; i++)
+            e[i] = ddiv(F[i], fn);
+    }
+    Dual u0 = ddot(T, e);
+    for (int i = 0; i < 3; i++)
+        P[i] = dsub(T[i], dmul(u0, e[i]));
+    Dual p2 = ddot(P, P);
+    Dual u1 = dsub(u0, dmul(fn, h));
+    Dual n0 = dsqrt(dadd(p2, dmul(u0, u0)));
+    Dual n1 = dsqrt(dadd(p2, dmul(u1, u1)));
+    Dual q = n0.v + n1.v > 0.0 ? ddiv(dadd(u0, u1), dadd(n0, n1)) : dconst(0.0);
+    Dual a;
+    if (p2.v == 0.0) {
+        a = dconst(0.0);
+    } else if (u0.v >= 0.0 && u1.v >= 0.0) {
+        a = ddiv(dlog1p(ddiv(dmul(dmul(fn, h), dshift(1.0, q)), dadd(u1, n1))), fn);
+    } else if (u0.v <= 0.0 && u1.v <= 0.0) {
+        a = ddiv(dlog1p(ddiv(dmul(dmul(fn, h), drsub(1.0, q)), dsub(n0, u0))), fn);
+    } else {
+        Dual p = dsqrt(p2);
+        a = ddiv(dsub(dasinh(ddiv(u0, p)), dasinh(ddiv(u1, p))), fn);
+    }
+    Dual b = dmul(h, q);
+    Dual el = dscale(iEA, h);
+    Dual hh = dscale(0.5, h);
+    for (int i = 0; i < 3; i++)
+        d[i] = dadd(dadd(dmul(P[i], a), dmul(e[i], b)), dmul(el, dsub(T[i], dmul(F[i], hh))));
+}
+
+/* the water velocity V0 + s G at s (cable.py _dvelocity): ungraded, its value is V0 itself */
+static inline __attribute__((always_inline)) void dvelocity(const Dual *V0, const Dual *G, Dual s, int graded, Dual *V)
+{
+    for (int i = 0; i < 3; i++) {
+        V[i] = dadd(V0[i], dmul(s, G[i]));
+        if (!graded)
+            V[i].v = V0[i].v;
+    }
+}
+
+/* tethersim_cable_integrate with forward sensitivities (cable.py _tangent_python). seeds: nt <= TANGENTS_MAX
+ * directions of 9 doubles (dT(0) x y z, dV x y z, dG x y z). out: T(L) x y z, r(L) x y z, then the 6 x nt
+ * derivatives (row by row: the row of T(L) x, ..., r(L) z, each nt doubles), then the s reached. Returns
+ * the steps, -1 like tethersim_cable_integrate, or -2 for nt outside 1 ... TANGENTS_MAX. */
+__attribute__((visibility("default"))) long long tethersim_cable_tangent(
+    const double *prob, long long max_steps, double T0x, double T0y, double T0z, long long n_tangents,
+    const double *seeds, double *out)
+{
+    if (n_tangents < 1 || n_tangents > TANGENTS_MAX)
+        return -2;
+    const int nt = (int)n_tangents;
+    const double L = prob[P_L], w = prob[P_W], cn = prob[P_CN], ct = prob[P_CT], iEA = prob[P_IEA];
+    const double T0[3] = {T0x, T0y, T0z};
+    Dual T[3], V0[3], G[3];
+    for (int i = 0; i < 3; i++) {
+        T[i].v = T0[i];
+        V0[i].v = prob[P_VX + i];
+        G[i].v = prob[P_GX + i];
+        for (int k = 0; k < TANGENT_LANES; k++) {   /* all lanes are carried, those beyond nt as 0 */
+            T[i].d[k] = k < nt ? seeds[9 * k + i] : 0.0;
+            V0[i].d[k] = k < nt ? seeds[9 * k + 3 + i] : 0.0;
+            G[i].d[k] = k < nt ? seeds[9 * k + 6 + i] : 0.0;
+        }
+    }
+    const int graded = G[0].v != 0.0 || G[1].v != 0.0 || G[2].v != 0.0;
+    Dual inv_g = dconst(0.0), s_min = dconst(0.0), h_floor = dconst(0.0), h_graded = dconst(0.0);
+    if (graded) {
+        Dual g2 = ddot(G, G);
+        inv_g = ddiv(dconst(1.0), dsqrt(g2));
+        s_min = dscale(-1.0, ddiv(ddot(V0, G), g2));
+        h_floor = dconst(VELOCITY_STEP_FLOOR * prob[P_LS]);
+        h_graded = dconst(GRADED_STEP_FRACTION * prob[P_LS]);
+    }
+    const double inv_hmax = 1.0 / prob[P_H_MAX], inv_turn = 1.0 / prob[P_TURN];
+    Dual speed = dsqrt(ddot(V0, V0));
+    const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
+    const Dual zero = dconst(0.0);
+    Dual s = zero, r[3] = {zero, zero, zero};
+    Dual Vs[3], Vm[3], Ve[3], k1[3], n;
+    for (int i = 0; i < 3; i++)
+        Vs[i] = Vm[i] = Ve[i] = V0[i];
+    n = dload(T, V0, w, cn, ct, k1);
+    long long steps = 0;
+    for (;;) {
+        if (graded) {
+            for (int i = 0; i < 3; i++)
+                Vs[i] = Ve[i];
+            speed = dsqrt(ddot(Vs, Vs));
+        }
+        Dual m = dinverse(n);
+        Dual ft = dmul(dmul(ddot(k1, T), m), m);
+        Dual p[3];
+        for (int i = 0; i < 3; i++)
+            p[i] = dsub(k1[i], dmul(ft, T[i]));
+        Dual kappa = dmul(dsqrt(ddot(p, p)), m);
+        Dual vt = dmul(ddot(Vs, T), m);
+        Dual vn2 = dsub(dmul(speed, speed), dmul(vt, vt));
+        Dual vn = dsqrt(0.0 > vn2.v ? zero : vn2);
+        Dual dfdt = dmul(speed, dadd(dscale(2.0 * cn, vn), dscale(3.0 * ct, dabs(vt))));
+        Dual h = ddiv(dconst(1.0), dadd(dshift(inv_hmax, dscale(inv_turn, kappa)),
+                                                dsqrt(dmul(dmul(dscale(inv_eps, dfdt), kappa), m))));
+        if (graded) {
+            Dual hv = dmul(dscale(VELOCITY_CHANGE_PER_STEP, speed), inv_g);
+            if (hv.v < h_floor.v)
+                hv = h_floor;
+            if (h_graded.v < hv.v)
+                hv = h_graded;
+            if (hv.v < h.v)
+                h = hv;
+            if (s.v < s_min.v && s_min.v < s.v + h.v)
+                h = dsub(s_min, s);
+        }
+        Dual rem = drsub(L, s);
+        int last = h.v >= rem.v;
+        if (last)
+            h = rem;
+        Dual hh = dscale(0.5, h);
+        dvelocity(V0, G, dadd(s, hh), graded, Vm);
+        dvelocity(V0, G, dadd(s, h), graded, Ve);
+        Dual Y2[3], Y3[3], Y4[3], Tb[3], F[3], M[3], k2[3], k3[3], k4[3], kb[3], d[3];
+        for (int i = 0; i < 3; i++)
+            Y2[i] = dsub(T[i], dmul(hh, k1[i]));
+        Dual n2 = dload(Y2, Vm, w, cn, ct, k2);
+        for (int i = 0; i < 3; i++)
+            Y3[i] = dsub(T[i], dmul(hh, k2[i]));
+        Dual n3 = dload(Y3, Vm, w, cn, ct, k3);
+        for (int i = 0; i < 3; i++)
+            Y4[i] = dsub(T[i], dmul(h, k3[i]));
+        Dual n4 = dload(Y4, Ve, w, cn, ct, k4);
+        for (int i = 0; i < 3; i++)
+            F[i] = ddivc(dadd(dadd(k1[i], dscale(2.0, dadd(k2[i], k3[i]))), k4[i]), 6.0);
+        for (int i = 0; i < 3; i++)
+            Tb[i] = dsub(T[i], dmul(h, F[i]));
+        Dual nb = dload(Tb, Ve, w, cn, ct, kb);
+        dconstant_load_position(T, F, h, iEA, d);
+        for (int i = 0; i < 3; i++)
+            M[i] = dsub(T[i], dmul(hh, F[i]));
+        Dual nm = dsqrt(ddot(M, M));
+        Dual c2 = dshift(iEA, dinverse(n2));
+        Dual c3 = dshift(iEA, dinverse(n3));
+        Dual c4 = dshift(iEA, dinverse(n4));
+        Dual cb = dshift(iEA, dinverse(nb));
+        Dual cm = dscale(2.0, dshift(iEA, dinverse(nm)));
+        Dual q = ddivc(h, 6.0);
+        for (int i = 0; i < 3; i++) {
+            Dual inner = dsub(dadd(dmul(c2, Y2[i]), dmul(c3, Y3[i])), dmul(cm, M[i]));
+            Dual simpson = dsub(dadd(dscale(2.0, inner), dmul(c4, Y4[i])), dmul(cb, Tb[i]));
+            r[i] = dadd(r[i], dadd(d[i], dmul(q, simpson)));
+        }
+        for (int i = 0; i < 3; i++) {
+            T[i] = Tb[i];
+            k1[i] = kb[i];
+        }
+        n = nb;
+        s = dadd(s, h);
+        steps += 1;
+        if (last)
+            break;
+        if (steps >= max_steps) {
+            out[6 + 6 * nt] = s.v;
+            return -1;
+        }
+    }
+    const Dual *outputs[6] = {&T[0], &T[1], &T[2], &r[0], &r[1], &r[2]};
+    for (int i = 0; i < 6; i++) {
+        out[i] = outputs[i]->v;
+        for (int k = 0; k < nt; k++)
+            out[6 + nt * i + k] = outputs[i]->d[k];
+    }
+    out[6 + 6 * nt] = s.v;
+    return steps;
 }

@@ -10,7 +10,7 @@ A kernel only makes its core faster: its results are bit-identical to the pure-P
 docstrings of cable.py, vehicle.py and the C files), so a missing compiler or a failed compilation is
 never an error: the build logs a warning and returns None, and the core runs in pure Python.
 The flags forbid what would change the bits: FMA contraction
-(-ffp-contract=off) and fast-math reassociation; symbols other than the two entry points are hidden.
+(-ffp-contract=off) and fast-math reassociation; symbols other than the entry points are hidden.
 """
 from __future__ import annotations
 
