@@ -17,18 +17,31 @@ DIVE_TABLE = ("time,vehicle.tau_X,vehicle.tau_Y,vehicle.tau_Z,vehicle.tau_K,vehi
               "0,0,0,25,0,0,0\n60,0,0,25,0,0,0\n")
 
 
-@pytest.mark.parametrize("speed", [0.5, 0.8])
-def test_a_dive_from_2_m_below_the_top_runs_through_in_a_strong_current(models, tmp_path, capsys, speed):
+#: Initial heading [rad]: 1 degree off the current. The vehicle has no autopilot here, and facing exactly
+#: into the current it sits on an unstable equilibrium (it weathervanes as soon as anything breaks the
+#: symmetry): started exactly symmetric in 0.8 m/s it stays symmetric (the cable's forces have y = 0 to the
+#: bit) and pitches up to the Euler-angle limit (see the test below). This test's earlier version (heading
+#: 0) got through only because the cable's multiple-shooting start, with finite-difference Jacobians, left
+#: a y-force of 1e-35 N at t = 0, which that instability grew until the vehicle turned downstream at 30 s.
+HEADING = 0.0174533
+
+
+def _dive(models, tmp_path, speed, heading):
     table = tmp_path / "dive.csv"
     table.write_text(DIVE_TABLE)
     out = tmp_path / "dive_result.csv"
     code = cli.main(["run", str(models / "TetheredVehicle.ssd"), "--set", "vehicle.z0=2", "--set",
-                     f"current_x={speed}", "--input", str(table), "--stop-time", "60", "-o", str(out),
-                     "--progress", "off"])
+                     f"vehicle.psi0={heading}", "--set", f"current_x={speed}", "--input", str(table),
+                     "--stop-time", "60", "-o", str(out), "--progress", "off"])
+    header, data = read_csv(out)
+    return code, {name: i for i, name in enumerate(header)}, data
+
+
+@pytest.mark.parametrize("speed", [0.5, 0.8])
+def test_a_dive_from_2_m_below_the_top_runs_through_in_a_strong_current(models, tmp_path, capsys, speed):
+    code, col, data = _dive(models, tmp_path, speed, HEADING)
     err = capsys.readouterr().err
     assert code == 0, err
-    header, data = read_csv(out)
-    col = {name: i for i, name in enumerate(header)}
     assert data[-1, 0] == pytest.approx(60.0) and len(data) == 601
     force = data[:, [col["cable.end_force_x"], col["cable.end_force_y"], col["cable.end_force_z"]]]
     assert np.all(np.isfinite(force))
@@ -36,3 +49,18 @@ def test_a_dive_from_2_m_below_the_top_runs_through_in_a_strong_current(models, 
     # the vehicle, thrusting down, dives
     assert force[0, 0] > 0.0
     assert data[-1, col["vehicle.z"]] > 10.0
+    # and it weathervanes: within 20 s it faces downstream
+    assert abs(abs(np.degrees(data[200, col["vehicle.psi"]])) - 180.0) < 20.0
+
+
+def test_started_exactly_into_a_strong_current_the_open_loop_vehicle_pitches_up_to_its_limit(
+        models, tmp_path, capsys):
+    """The same dive at heading 0 in 0.8 m/s: symmetric to the bit, the cable solved at every step, the
+    run stopped by the vehicle's pitch limit (Discard), the rows before it kept."""
+    code, col, data = _dive(models, tmp_path, 0.8, 0.0)
+    err = capsys.readouterr().err
+    assert code != 0 and "PITCH_LIMIT" in err and "'vehicle'" in err, err
+    assert 30.0 < data[-1, 0] < 60.0
+    assert np.all(data[:, col["cable.end_force_y"]] == 0.0) and np.all(data[:, col["vehicle.psi"]] == 0.0)
+    assert np.all(np.isfinite(data[:, col["cable.end_force_x"]]))
+    assert np.degrees(abs(data[-1, col["vehicle.theta"]])) > 80.0
