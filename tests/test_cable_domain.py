@@ -77,22 +77,26 @@ def test_error_estimate_tracks_the_error_against_an_independent_reference(end, c
     assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (sol.method, sol.error_estimate, error)
 
 
+def _folded_differences(solve, x):
+    """Central differences (1e-4) of the end force of cold solves of a folded cable in the 3-vector x."""
+    D = np.empty((3, 3))
+    step = 1e-4
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = step
+        plus, minus = solve(x + e), solve(x - e)
+        assert plus.method == minus.method == "multiple shooting"
+        D[:, j] = (plus.end_force - minus.end_force) / (2 * step)
+    return D
+
+
 def test_multiple_shooting_stiffness_matches_differences_of_whole_solves():
     """The stiffness of a folded cable (multiple shooting) against central differences of cold solves."""
     end, current = np.array([0.0, 0.0, 2.0]), (0.8, 0.0, 0.0)
     sol = CableSolver().solve(TOP, end, current)
     assert sol.method == "multiple shooting"
-    K = np.empty((3, 3))
-    step = 1e-4
-    for j in range(3):
-        e = np.zeros(3)
-        e[j] = step
-        plus = CableSolver().solve(TOP, end + e, current)
-        minus = CableSolver().solve(TOP, end - e, current)
-        assert plus.method == minus.method == "multiple shooting"
-        K[:, j] = (plus.end_force - minus.end_force) / (2 * step)
+    K = _folded_differences(lambda p: CableSolver().solve(TOP, p, current), end)
     assert np.abs(sol.stiffness - K).max() <= 1e-4 * np.abs(K).max(), (sol.stiffness, K)
-
 
 
 def test_multiple_shooting_damping_matches_differences_of_whole_solves():
@@ -101,15 +105,7 @@ def test_multiple_shooting_damping_matches_differences_of_whole_solves():
     end, current, v = np.array([0.0, 0.0, 2.0]), (0.8, 0.0, 0.0), np.array([0.1, 0.05, -0.1])
     sol = CableSolver().solve(TOP, end, current, end_velocity=v)
     assert sol.method == "multiple shooting"
-    C = np.empty((3, 3))
-    step = 1e-4
-    for j in range(3):
-        e = np.zeros(3)
-        e[j] = step
-        plus = CableSolver().solve(TOP, end, current, end_velocity=v + e)
-        minus = CableSolver().solve(TOP, end, current, end_velocity=v - e)
-        assert plus.method == minus.method == "multiple shooting"
-        C[:, j] = (plus.end_force - minus.end_force) / (2 * step)
+    C = _folded_differences(lambda u: CableSolver().solve(TOP, end, current, end_velocity=u), v)
     assert np.abs(C).max() > 0.1
     assert np.abs(sol.damping - C).max() <= 1e-4 * np.abs(C).max(), (sol.damping, C)
 
