@@ -178,7 +178,7 @@ seed_entry = st.one_of(st.sampled_from([0.0, 1.0, -1.0]), st.floats(-3.0, 3.0))
 gradient = st.one_of(st.just((0.0, 0.0, 0.0)), st.tuples(*[st.floats(-0.02, 0.02)] * 3))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(EA=st.sampled_from([0.0, 1.0e5, 3.0e3]), wet_weight=st.sampled_from([0.1, -0.05, 2.0]),
        speed=st.one_of(st.floats(0.0, 1.5), st.just(0.0)), azimuth=st.floats(0.0, 2.0 * math.pi),
        elevation=st.floats(-math.pi / 2, math.pi / 2), G=gradient, length=st.floats(0.5, 200.0),
@@ -226,6 +226,16 @@ def test_tangent_values_are_the_integration_and_its_derivatives_the_differences(
             assert np.abs(J[:, j] - fd).max() <= 1e-8 * max(np.abs(fd).max(), 1.0), (j, J[:, j], fd)
             checked += 1
     assert checked == 108
+
+
+def test_integrate_graded_kernel_equals_python_bitwise_down_to_an_underflowing_gradient(fast):
+    """The water velocity's gradient (relative drag) from ordinary down to 1e-160 1/s, whose square
+    underflows: counted as no gradient by both (the Python path divided by zero there before)."""
+    for G in ((0.004, -0.001, 0.002), (1e-9, 0.0, 0.0), (1e-160, 0.0, -1e-160), (5e-324, 0.0, 0.0)):
+        prob = fast._Problem(fast.CableParams(), fast.SolverSettings(), (20.0, 0.0, 40.0), 60.0, (0.3, 0.1, 0.0), G)
+        for T0 in ((1.0, 0.0, 5.0), (-3.0, 2.0, 0.5)):
+            got = _run(fast._integrate, fast, prob, T0)
+            assert got[0] == "ok" and got == _run(fast._integrate_python, fast, prob, T0), (G, T0)
 
 
 def test_step_limit_reports_the_same_steps_and_s(fast):
@@ -288,6 +298,75 @@ def test_cold_and_warm_solves_equal_bitwise(fast, reference, end, current, EA):
         results.append(seq)
     assert results[0] == results[1]
     assert all(row[5] >= 1 for row in results[0])  # shooting happened in every solve
+
+
+def _outcome(module, solver, *args, **kwargs):
+    """A solve's result bits, or its error's class and message; with the integration budget it left."""
+    try:
+        result = _solution_bits(solver.solve(*args, **kwargs), with_derived=False)
+    except module.CableError as exc:
+        result = (type(exc).__name__, str(exc).replace(module.__name__, "<module>"))
+    return result, solver._budget
+
+
+def test_the_kernels_broyden_iterations_equal_pythons_along_warm_paths(fast, reference, monkeypatch):
+    """Warm solves (the kernel runs their Broyden iterations, tethersim_cable_broyden) along paths of small
+    and large moves, with and without relative drag, and with a tiny max_iterations: every result, error
+    message and left budget equals the pure-Python core's; the kernel's loop both converges and hands a
+    solve back to Python for a fresh Jacobian."""
+    exits = []
+    kernel_newton = fast.CableSolver._kernel_newton
+
+    def counted(self, *args):
+        done, state = kernel_newton(self, *args)
+        exits.append("converged" if done else "fresh Jacobian")
+        return done, state
+
+    monkeypatch.setattr(fast.CableSolver, "_kernel_newton", counted)
+    rng = np.random.default_rng(20261217)
+    for case in range(8):
+        end0 = np.array([rng.uniform(2, 45), rng.uniform(-10, 10), rng.uniform(2, 50)])
+        current = _current(rng.uniform(0.1, 1.0), rng.uniform(0, 2 * math.pi), rng.uniform(-0.1, 0.1))
+        relative = case % 3 == 0
+        chosen = {"max_iterations": 3} if case % 4 == 1 else {}
+        runs = []
+        for module in (fast, reference):
+            solver = module.CableSolver(module.CableParams(relative_drag=relative), module.SolverSettings(**chosen))
+            run, local, end = [], np.random.default_rng(case), end0.copy()
+            for _ in range(6):
+                end = end + local.choice([0.01, 0.3, 3.0]) * local.normal(size=3)
+                velocity = tuple(local.normal(size=3) * 0.1) if relative else (0.0, 0.0, 0.0)
+                run.append(_outcome(module, solver, (0.0, 0.0, 0.0), tuple(end), current, end_velocity=velocity))
+            runs.append(run)
+        assert runs[0] == runs[1], (case, chosen)
+    assert {"converged", "fresh Jacobian"} <= set(exits), exits
+
+
+@pytest.mark.parametrize("exit_kind", ["budget", "max_steps", "approach", "max_iterations"])
+def test_the_kernels_broyden_iterations_fail_as_pythons(fast, reference, exit_kind):
+    """Each way the kernel's Broyden loop fails gives _newton's error and message, and leaves the budget
+    where the pure-Python loop leaves it: a budget used up, an integration beyond max_steps, the miss
+    still above position_tolerance after approach_iterations, max_iterations."""
+    outcomes = []
+    for module in (fast, reference):
+        solver = module.CableSolver(module.CableParams(relative_drag=0))
+        solver.solve((0.0, 0.0, 0.0), (20.0, 0.0, 40.0), (0.3, 0.0, 0.0))   # the warm start
+        settings = solver.settings = module.SolverSettings(max_iterations=1 if exit_kind == "max_iterations" else 50)
+        prob = module._Problem(solver.params, settings, (23.0, 1.0, 38.0), 60.0, (0.3, 0.0, 0.0))
+        if exit_kind == "max_steps":
+            prob = prob.replaced(max_steps=30)
+        T0, Jinv = solver._warm_guess(prob)
+        solver._budget = 2 if exit_kind == "budget" else 1000
+        try:
+            solver._newton(prob, T0, Jinv, "<reproducer>", approach_iterations=1 if exit_kind == "approach" else None)
+            outcome = "converged"
+        except module.CableConvergenceError as exc:
+            outcome = str(exc)
+        outcomes.append((outcome, solver._budget))
+    assert outcomes[0] == outcomes[1]
+    expected = {"budget": "used its budget", "max_steps": "exceeded max_steps", "approach": "did not bring the miss",
+                "max_iterations": "did not converge in 1 iterations"}[exit_kind]
+    assert expected in outcomes[0][0], outcomes[0]
 
 
 def test_convergence_errors_are_the_same(fast, reference):

@@ -119,7 +119,9 @@ than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error es
 
 Optional compiled kernel: the shooting integration (:func:`_integrate`, which is nearly all the time
 of a solve with current; with or without recording the step nodes for the shape; and with forward
-sensitivities, :func:`_tangent`) can run in a C port, ``tethersim/cores/cable_kernel.c``,
+sensitivities, :func:`_tangent`), and the Broyden iterations of a shooting solve around it
+(:meth:`CableSolver._newton` while it has an inverse Jacobian: a warm solve is then one call), can run in
+a C port, ``tethersim/cores/cable_kernel.c``,
 written operation for operation in the order of the Python code and compiled without FMA
 contraction or fast-math, so its results are bit-identical to the pure-Python path
 (``tests/test_cable_kernel.py`` compares them with ==). It is found only beside this file, as
@@ -289,7 +291,7 @@ GRADED_STEP_FRACTION = 1.0 / 96.0
 #: version it must report (bumped with every change of _integrate or _constant_load_position, in
 #: cable_kernel.c too), and the environment variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 6
+KERNEL_ABI = 7
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -745,17 +747,17 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
     """The pure-Python integrator: the reference of the kernel (arguments and result of _integrate).
 
     The water velocity relative to the cable is V(s) = V + s G (prob.V at s = 0, prob.G its
-    gradient along s; G = 0 for a cable at rest or relative_drag = 0). With G = 0 the loads use
+    gradient along s; G = 0 for a cable at rest or relative_drag = 0). With G = 0 (or |G|^2 below the smallest double) the loads use
     the constant V and the arithmetic is that of the uniform-current integrator, operation for
     operation; otherwise each RK4 stage takes V at its own s (s, s + h/2, s + h) and the step rule
     takes |V| at the step's start."""
     L, w, cn, ct, iEA = prob.L, prob.w, prob.cn, prob.ct, prob.iEA
     V0x, V0y, V0z = prob.V
     Gx, Gy, Gz = prob.G
-    graded = Gx != 0.0 or Gy != 0.0 or Gz != 0.0
+    g2 = Gx * Gx + Gy * Gy + Gz * Gz
+    graded = g2 > 0.0   # a gradient whose square underflows (|G| below 1e-154 1/s) counts as none
     if graded:
         # |V(s)| is smallest at s_min (where V passes through or near 0: the kink of |V| V)
-        g2 = Gx * Gx + Gy * Gy + Gz * Gz
         inv_g = 1.0 / math.sqrt(g2)
         s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2
         h_floor = VELOCITY_STEP_FLOOR * prob.Ls
@@ -1062,9 +1064,9 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
     T = (seed(0, T0x), seed(1, T0y), seed(2, T0z))
     V0 = tuple(seed(3 + i, prob.V[i]) for i in range(3))
     G = tuple(seed(6 + i, prob.G[i]) for i in range(3))
-    graded = prob.G[0] != 0.0 or prob.G[1] != 0.0 or prob.G[2] != 0.0
+    g2 = _ddot(G, G)
+    graded = g2[0] > 0.0
     if graded:
-        g2 = _ddot(G, G)
         inv_g = _ddiv(_dual(1.0, nt), _dsqrt(g2))
         s_min = _dscale(-1.0, _ddiv(_ddot(V0, G), g2))
         h_floor = _dual(VELOCITY_STEP_FLOOR * prob.Ls, nt)
@@ -1181,6 +1183,7 @@ def _load_kernel(path):
         library = ctypes.CDLL(str(path))  # by path: a library elsewhere can never stand in for it
         abi, integrate = library.tethersim_cable_kernel_abi, library.tethersim_cable_integrate
         profile, tangent = library.tethersim_cable_profile, library.tethersim_cable_tangent
+        broyden = library.tethersim_cable_broyden
     except (OSError, AttributeError) as exc:
         return None, f"unloadable ({path}): {exc}"
     abi.argtypes, abi.restype = (), ctypes.c_int
@@ -1197,12 +1200,16 @@ def _load_kernel(path):
                         ctypes.c_double, ctypes.c_longlong, ctypes.POINTER(ctypes.c_double),
                         ctypes.POINTER(ctypes.c_double))
     tangent.restype = ctypes.c_longlong
-    return (integrate, profile, tangent), f"loaded from {path}"
+    broyden.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.POINTER(ctypes.c_double),
+                        ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.c_longlong,
+                        ctypes.POINTER(ctypes.c_longlong), ctypes.c_longlong, ctypes.POINTER(ctypes.c_double))
+    broyden.restype = ctypes.c_longlong
+    return (integrate, profile, tangent, broyden), f"loaded from {path}"
 
 
 _kernel_functions, KERNEL_STATUS = _load_kernel(Path(__file__).resolve().with_name(KERNEL_FILENAME))
-_kernel_integrate, _kernel_profile, _kernel_tangent = (_kernel_functions if _kernel_functions is not None
-                                                       else (None, None, None))
+_kernel_integrate, _kernel_profile, _kernel_tangent, _kernel_broyden = (
+    _kernel_functions if _kernel_functions is not None else (None, None, None, None))
 #: Path of the loaded kernel library, or None when the pure-Python integrator runs (KERNEL_STATUS: why).
 KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_functions is not None else None
 
@@ -2244,12 +2251,24 @@ class CableSolver:
         force_tolerance |T(0)| plus its round-off floor; that correction is then applied (see
         :meth:`_final_correction`). CableConvergenceError after max_iterations iterations, or
         after ``approach_iterations`` (if given) while the miss is still above position_tolerance.
+        With the kernel loaded, the iterations with a Broyden inverse run in it (_kernel_newton: the same
+        operations, so the same bits); the loop below then continues where they need a fresh Jacobian.
+        Any change here, in _evaluate, _line_search, _broyden or _final_correction must be mirrored in
+        cable_kernel.c (tethersim_cable_broyden).
         """
         st = self.settings
         max_iterations = int(st.max_iterations)
-        TL, R = self._evaluate(prob, T0, reproducer)
-        rnorm = _norm(R)
-        for it in range(1, max_iterations + 1):
+        first = 1
+        if Jinv is not None and _kernel_broyden is not None and prob.max_steps <= KERNEL_MAX_STEPS:
+            done, state = self._kernel_newton(prob, T0, Jinv, reproducer, approach_iterations)
+            if done:
+                return state
+            T0, TL, R, rnorm, first = state   # where the loop below takes a fresh Jacobian
+            Jinv = None
+        else:
+            TL, R = self._evaluate(prob, T0, reproducer)
+            rnorm = _norm(R)
+        for it in range(first, max_iterations + 1):
             if approach_iterations is not None and it > approach_iterations and rnorm > st.position_tolerance:
                 raise CableConvergenceError(
                     f"shooting did not bring the miss within position_tolerance {st.position_tolerance!r} m in "
@@ -2284,6 +2303,47 @@ class CableSolver:
             f"shooting did not converge in {max_iterations} iterations: residual {rnorm!r} m "
             f"(position_tolerance {st.position_tolerance!r} m) at T(0) = {list(T0)!r} N; "
             f"reproduce with: {reproducer}")
+
+    def _kernel_newton(self, prob, T0, Jinv, reproducer, approach_iterations):
+        """The iterations of _newton with a Broyden inverse, in the kernel (tethersim_cable_broyden, the same
+        operations): (True, _newton's result), or (False, (T0, T(L), R, |R|, iteration)) where the loop
+        continues with a fresh Jacobian. Raises what _newton (and _evaluate) would, with the same messages,
+        and leaves the integration budget where they would."""
+        st = self.settings
+        max_iterations = int(st.max_iterations)
+        state = (ctypes.c_double * 21)(*T0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *Jinv[0], *Jinv[1], *Jinv[2], 0.0,
+                                       0.0)
+        settings = (ctypes.c_double * 6)(st.position_tolerance, st.force_tolerance, prob.L, ROUNDOFF_MISS_FRACTION,
+                                         LINE_SEARCH_ARMIJO, BROYDEN_MIN_REDUCTION)
+        budget = ctypes.c_longlong(0 if self._budget is None else self._budget)
+        status = _kernel_broyden(prob.kernel_problem(), prob.max_steps, (ctypes.c_double * 3)(*prob.D), settings,
+                                 max_iterations, -1 if approach_iterations is None else int(approach_iterations),
+                                 ctypes.byref(budget), self._budget is not None, state)
+        if self._budget is not None:
+            self._budget = budget.value
+        T0, TL, R = tuple(state[0:3]), tuple(state[3:6]), tuple(state[6:9])
+        rnorm, it = state[9], int(state[19])
+        if status == 0:
+            return True, (T0, TL, R, it, (tuple(state[10:13]), tuple(state[13:16]), tuple(state[16:19])))
+        if status == 1:
+            return False, (T0, TL, R, rnorm, it)
+        if status == 2:
+            raise CableConvergenceError(
+                f"shooting did not bring the miss within position_tolerance {st.position_tolerance!r} m in "
+                f"{approach_iterations} iterations: residual {rnorm!r} m at T(0) = {list(T0)!r} N; "
+                f"reproduce with: {reproducer}")
+        if status == 3:
+            raise CableConvergenceError(
+                f"shooting did not converge in {max_iterations} iterations: residual {rnorm!r} m "
+                f"(position_tolerance {st.position_tolerance!r} m) at T(0) = {list(T0)!r} N; "
+                f"reproduce with: {reproducer}")
+        if status == 4:
+            raise CableConvergenceError(
+                f"shooting used its budget of max_integrations = {self.settings.max_integrations} "
+                f"integrations without converging; reproduce with: {reproducer}")
+        raise CableConvergenceError(
+            f"shooting integration exceeded max_steps = {prob.max_steps} at s = {state[20]!r} m of "
+            f"{prob.L!r} m with T(0) = {list(T0)!r} N; reproduce with: {reproducer}")
 
     def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer):
         """The converged result (T0, T(L), R, iterations, Jinv) at iteration ``it``.

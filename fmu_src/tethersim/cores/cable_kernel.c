@@ -12,16 +12,18 @@
  *     math.sqrt, math.log1p, math.asinh and abs;
  *   - a + b + c is (a + b) + c in both languages; Python's max(a, 0.0) is (0.0 > a ? 0.0 : a).
  * The same holds for the forward sensitivities (tethersim_cable_tangent: cable.py _tangent_python), whose
- * dual numbers need GCC's or Clang's vector extension (typedef ... vector_size).
- * Any change to _integrate(), _constant_load_position() or _tangent_python() in cable.py must be mirrored
- * here and KERNEL_ABI bumped in both files (cable.py refuses a kernel of another ABI).
+ * dual numbers need GCC's or Clang's vector extension (typedef ... vector_size), and for the Broyden
+ * iterations of a shooting solve (tethersim_cable_broyden: cable.py CableSolver._newton with an inverse
+ * Jacobian, _evaluate, _line_search, _broyden, _final_correction and the small-vector helpers).
+ * Any change to those functions in cable.py must be mirrored here and KERNEL_ABI bumped in both files
+ * (cable.py refuses a kernel of another ABI).
  *
  * Built by tethersim/fmus/kernelbuild.py (build_fmu.py / `tethersim build`) into
  * fmu_src/tethersim/cores/tethersim_cable_kernel.so and into the UmbilicalCable FMU's resources/.
  */
 #include <math.h>
 
-#define KERNEL_ABI 6
+#define KERNEL_ABI 7
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -132,10 +134,10 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     const double L = prob[P_L], cn = prob[P_CN], ct = prob[P_CT], iEA = prob[P_IEA];
     const double V0x = prob[P_VX], V0y = prob[P_VY], V0z = prob[P_VZ];
     const double Gx = prob[P_GX], Gy = prob[P_GY], Gz = prob[P_GZ];
-    const int graded = Gx != 0.0 || Gy != 0.0 || Gz != 0.0;
+    const double g2 = Gx * Gx + Gy * Gy + Gz * Gz;
+    const int graded = g2 > 0.0; /* a gradient whose square underflows counts as none (cable.py) */
     double inv_g = 0.0, s_min = 0.0, h_floor = 0.0, h_graded = 0.0;
     if (graded) {
-        double g2 = Gx * Gx + Gy * Gy + Gz * Gz;
         inv_g = 1.0 / sqrt(g2);
         s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2;
         h_floor = VELOCITY_STEP_FLOOR * prob[P_LS];
@@ -540,10 +542,10 @@ __attribute__((visibility("default"))) long long tethersim_cable_tangent(
             G[i].d[k] = k < nt ? seeds[9 * k + 6 + i] : 0.0;
         }
     }
-    const int graded = G[0].v != 0.0 || G[1].v != 0.0 || G[2].v != 0.0;
+    const Dual g2 = ddot(G, G);
+    const int graded = g2.v > 0.0;
     Dual inv_g = dconst(0.0), s_min = dconst(0.0), h_floor = dconst(0.0), h_graded = dconst(0.0);
     if (graded) {
-        Dual g2 = ddot(G, G);
         inv_g = ddiv(dconst(1.0), dsqrt(g2));
         s_min = dscale(-1.0, ddiv(ddot(V0, G), g2));
         h_floor = dconst(VELOCITY_STEP_FLOOR * prob[P_LS]);
@@ -647,4 +649,175 @@ __attribute__((visibility("default"))) long long tethersim_cable_tangent(
     }
     out[6 + 6 * nt] = s.v;
     return steps;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The Broyden iterations of a shooting solve (cable.py CableSolver._newton while it has an inverse
+ * Jacobian, with _evaluate, _line_search with full = False, _broyden and _final_correction), operation for
+ * operation, so that a warm solve makes one call instead of a Python loop around each integration. It
+ * stops where the Python loop would take a fresh finite-difference Jacobian (that path, and its 3x3
+ * inversion by numpy, stays in Python) and hands its state back. */
+enum {
+    NEWTON_CONVERGED = 0,   /* state holds the result (T0, TL, R, Jinv, iterations) */
+    NEWTON_FRESH = 1,       /* a fresh Jacobian is needed: state holds T0, TL, R, |R| and the next iteration */
+    NEWTON_APPROACH = 2,    /* the miss is above position_tolerance after approach_iterations (T0, |R|) */
+    NEWTON_MAX_ITERATIONS = 3, /* max_iterations without convergence (T0, |R|) */
+    NEWTON_BUDGET = 4,      /* the integration budget is used up */
+    NEWTON_STEP_LIMIT = 5   /* an integration exceeded max_steps (its T0 and the s reached) */
+};
+
+/* the state array: T0 (0-2), TL (3-5), R (6-8), |R| (9), Jinv by rows (10-18), iteration (19), s (20) */
+enum { S_T0 = 0, S_TL = 3, S_R = 6, S_RNORM = 9, S_JINV = 10, S_IT = 19, S_S = 20, S_COUNT = 21 };
+/* the settings array: position_tolerance, force_tolerance, L, ROUNDOFF_MISS_FRACTION, LINE_SEARCH_ARMIJO,
+ * BROYDEN_MIN_REDUCTION (cable.py passes its own values) */
+enum { C_PTOL, C_FTOL, C_L, C_ROUNDOFF, C_ARMIJO, C_BROYDEN_MIN, C_COUNT };
+
+static double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static double norm3(const double *a)
+{
+    return sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+}
+
+/* _evaluate: T(L) and the miss r(L) - D from T(0); counts against the budget first. Returns 0, NEWTON_BUDGET or
+ * NEWTON_STEP_LIMIT (then *s is the s reached). */
+static int evaluate(const double *prob, long long max_steps, const double *D, const double *T0, long long *budget,
+                    int budgeted, double *TL, double *R, double *s)
+{
+    if (budgeted) {
+        *budget -= 1;
+        if (*budget < 0)
+            return NEWTON_BUDGET;
+    }
+    double out[7];
+    if (tethersim_cable_integrate(prob, max_steps, T0[0], T0[1], T0[2], out, 0) < 0) {
+        *s = out[6];
+        return NEWTON_STEP_LIMIT;
+    }
+    for (int i = 0; i < 3; i++) {
+        TL[i] = out[i];
+        R[i] = out[3 + i] - D[i];
+    }
+    return 0;
+}
+
+/* _broyden: the updated inverse in J (returns 1), or 0 (J unchanged) when the update is not finite */
+static int broyden(double *J, const double *dx, const double *dR)
+{
+    double u[3], row[3], w[3], updated[9];
+    for (int i = 0; i < 3; i++)
+        u[i] = dot3(J + 3 * i, dR);
+    double denom = dot3(dx, u);
+    if (denom == 0.0 || !isfinite(denom))
+        return 0;
+    for (int j = 0; j < 3; j++)   /* _vecmat: ((dx0 J0) + dx1 J1) + dx2 J2 */
+        row[j] = (dx[0] * J[j] + dx[1] * J[3 + j]) + dx[2] * J[6 + j];
+    for (int i = 0; i < 3; i++)
+        w[i] = dx[i] - u[i];
+    double total = 0.0;
+    for (int i = 0; i < 3; i++) {
+        double k = w[i] / denom;
+        for (int j = 0; j < 3; j++)
+            updated[3 * i + j] = J[3 * i + j] + k * row[j];
+        total += (updated[3 * i] + updated[3 * i + 1]) + updated[3 * i + 2];   /* _all_finite */
+    }
+    if (!isfinite(total))
+        return 0;
+    for (int k = 0; k < 9; k++)
+        J[k] = updated[k];
+    return 1;
+}
+
+__attribute__((visibility("default"))) long long tethersim_cable_broyden(
+    const double *prob, long long max_steps, const double *D, const double *settings, long long max_iterations,
+    long long approach_iterations, long long *budget, long long budgeted, double *state)
+{
+    double *T0 = state + S_T0, *TL = state + S_TL, *R = state + S_R, *J = state + S_JINV;
+    const double ptol = settings[C_PTOL], ftol = settings[C_FTOL], L = settings[C_L];
+    int status = evaluate(prob, max_steps, D, T0, budget, (int)budgeted, TL, R, state + S_S);
+    if (status)
+        return status;
+    double rnorm = norm3(R);
+    state[S_RNORM] = rnorm;
+    for (long long it = 1; it <= max_iterations; it++) {
+        state[S_IT] = (double)it;
+        if (approach_iterations >= 0 && it > approach_iterations && rnorm > ptol)
+            return NEWTON_APPROACH;
+        double step[3];
+        for (int i = 0; i < 3; i++)
+            step[i] = -1.0 * dot3(J + 3 * i, R);   /* _scale(-1.0, _matvec(Jinv, R)) */
+        double step_norm = norm3(step);
+        if (rnorm <= ptol) {
+            double floor = settings[C_ROUNDOFF] * L * sqrt((dot3(J, J) + dot3(J + 3, J + 3)) + dot3(J + 6, J + 6));
+            if (step_norm <= ftol * norm3(T0) + floor) {   /* _final_correction */
+                if (step_norm > floor) {
+                    double T0c[3], TLc[3], Rc[3];
+                    for (int i = 0; i < 3; i++)
+                        T0c[i] = T0[i] + step[i];
+                    status = evaluate(prob, max_steps, D, T0c, budget, (int)budgeted, TLc, Rc, state + S_S);
+                    if (status) {
+                        for (int i = 0; i < 3; i++)
+                            T0[i] = T0c[i];
+                        return status;
+                    }
+                    if (norm3(Rc) <= rnorm) {
+                        for (int i = 0; i < 3; i++) {
+                            T0[i] = T0c[i];
+                            TL[i] = TLc[i];
+                            R[i] = Rc[i];
+                        }
+                        state[S_RNORM] = norm3(Rc);
+                        return NEWTON_CONVERGED;
+                    }
+                }
+                state[S_IT] = (double)(it - 1);
+                return NEWTON_CONVERGED;
+            }
+        }
+        /* _line_search with a Broyden inverse (full = False): two tries */
+        double alpha = 1.0, T0n[3], TLn[3], Rn[3], rn = 0.0;
+        int found = 0;
+        for (int k = 0; k < 2; k++) {
+            for (int i = 0; i < 3; i++)
+                T0n[i] = T0[i] + alpha * step[i];
+            status = evaluate(prob, max_steps, D, T0n, budget, (int)budgeted, TLn, Rn, state + S_S);
+            if (status) {
+                for (int i = 0; i < 3; i++)
+                    T0[i] = T0n[i];
+                return status;
+            }
+            rn = norm3(Rn);
+            if (rn <= (1.0 - settings[C_ARMIJO] * alpha) * rnorm || rn == 0.0) {
+                found = 1;
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if (!found) {   /* no decrease: a fresh Jacobian at the next iteration, the state unchanged */
+            state[S_IT] = (double)(it + 1);
+            return NEWTON_FRESH;
+        }
+        double dx[3], dR[3];
+        for (int i = 0; i < 3; i++) {
+            dx[i] = alpha * step[i];
+            dR[i] = Rn[i] - R[i];
+        }
+        int kept = broyden(J, dx, dR) && !(rn > settings[C_BROYDEN_MIN] * rnorm);
+        for (int i = 0; i < 3; i++) {
+            T0[i] = T0n[i];
+            TL[i] = TLn[i];
+            R[i] = Rn[i];
+        }
+        rnorm = rn;
+        state[S_RNORM] = rnorm;
+        if (!kept) {   /* the update was not finite, or progress was slow: a fresh Jacobian next */
+            state[S_IT] = (double)(it + 1);
+            return NEWTON_FRESH;
+        }
+    }
+    state[S_IT] = (double)(max_iterations + 1);
+    return NEWTON_MAX_ITERATIONS;
 }

@@ -764,10 +764,10 @@ def _xdot(md: _Model, x, tau, fn, vc, lin=None) -> list:
 
 def _floats(name: str, value, n: int) -> tuple:
     try:
-        out = tuple(float(v) for v in value)
+        out = tuple(map(float, value))   # map, not a generator: about twice as fast, and this runs 7 times a step
     except (TypeError, ValueError):
         raise VehicleParameterError(f"{name} = {value!r}: expected {n} finite numbers") from None
-    if len(out) != n or not all(math.isfinite(v) for v in out):
+    if len(out) != n or not all(map(math.isfinite, out)):
         raise VehicleParameterError(f"{name} = {value!r}: expected {n} finite numbers")
     return out
 
