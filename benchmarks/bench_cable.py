@@ -106,9 +106,11 @@ def ours_warm(core, params, read_stiffness):
 
 def integrations_per_warm_solve(core, params, n_moves=60):
     """Mean shooting integrations per warm solve along the path of ours_warm (untimed: the
-    integrator is wrapped by a counter for this pass only)."""
+    integrator is wrapped by a counter for this pass only, and the kernel's Broyden loop, which
+    integrates in C, is switched off for it: it takes the very same steps as the Python loop)."""
     count = [0]
-    integrate = core._integrate
+    integrate, broyden = core._integrate, getattr(core, "_kernel_broyden", None)
+    core._kernel_broyden = None
 
     def counting(*args):
         count[0] += 1
@@ -128,7 +130,7 @@ def integrations_per_warm_solve(core, params, n_moves=60):
                 solver.solve(TOP, p, cur)
             per_case.append(count[0] / n_moves)
     finally:
-        core._integrate = integrate
+        core._integrate, core._kernel_broyden = integrate, broyden
     return statistics.mean(per_case)
 
 

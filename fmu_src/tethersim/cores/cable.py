@@ -1156,6 +1156,12 @@ class _StepLimit(Exception):
 #: and the output (T(L) x y z, r(L) x y z, s reached).
 _KernelProblem = ctypes.c_double * 15
 _KernelOutput = ctypes.c_double * 7
+#: ... and of the Broyden iterations (tethersim_cable_broyden): the state (T0, T(L), R, |R|, Jinv, iteration,
+#: s), the settings (position_tolerance, force_tolerance, L and three constants of this module), the span D.
+_NewtonState = ctypes.c_double * 21
+_NewtonSettings = ctypes.c_double * 6
+_Vector3 = ctypes.c_double * 3
+_ZEROS7 = (0.0,) * 7
 _DOUBLE_POINTER = ctypes.POINTER(ctypes.c_double)
 #: The kernel's node buffers, per thread (ctypes releases the GIL during the call: a host such as libcosim
 #: may step two instances at once) and per size.
@@ -2311,20 +2317,20 @@ class CableSolver:
         and leaves the integration budget where they would."""
         st = self.settings
         max_iterations = int(st.max_iterations)
-        state = (ctypes.c_double * 21)(*T0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *Jinv[0], *Jinv[1], *Jinv[2], 0.0,
-                                       0.0)
-        settings = (ctypes.c_double * 6)(st.position_tolerance, st.force_tolerance, prob.L, ROUNDOFF_MISS_FRACTION,
-                                         LINE_SEARCH_ARMIJO, BROYDEN_MIN_REDUCTION)
+        state = _NewtonState(*T0, *_ZEROS7, *Jinv[0], *Jinv[1], *Jinv[2], 0.0, 0.0)
+        settings = _NewtonSettings(st.position_tolerance, st.force_tolerance, prob.L, ROUNDOFF_MISS_FRACTION,
+                                   LINE_SEARCH_ARMIJO, BROYDEN_MIN_REDUCTION)
         budget = ctypes.c_longlong(0 if self._budget is None else self._budget)
-        status = _kernel_broyden(prob.kernel_problem(), prob.max_steps, (ctypes.c_double * 3)(*prob.D), settings,
+        status = _kernel_broyden(prob.kernel_problem(), prob.max_steps, _Vector3(*prob.D), settings,
                                  max_iterations, -1 if approach_iterations is None else int(approach_iterations),
                                  ctypes.byref(budget), self._budget is not None, state)
         if self._budget is not None:
             self._budget = budget.value
-        T0, TL, R = tuple(state[0:3]), tuple(state[3:6]), tuple(state[6:9])
-        rnorm, it = state[9], int(state[19])
+        v = state[:]
+        T0, TL, R = tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9])
+        rnorm, it = v[9], int(v[19])
         if status == 0:
-            return True, (T0, TL, R, it, (tuple(state[10:13]), tuple(state[13:16]), tuple(state[16:19])))
+            return True, (T0, TL, R, it, (tuple(v[10:13]), tuple(v[13:16]), tuple(v[16:19])))
         if status == 1:
             return False, (T0, TL, R, rnorm, it)
         if status == 2:
@@ -2342,7 +2348,7 @@ class CableSolver:
                 f"shooting used its budget of max_integrations = {self.settings.max_integrations} "
                 f"integrations without converging; reproduce with: {reproducer}")
         raise CableConvergenceError(
-            f"shooting integration exceeded max_steps = {prob.max_steps} at s = {state[20]!r} m of "
+            f"shooting integration exceeded max_steps = {prob.max_steps} at s = {v[20]!r} m of "
             f"{prob.L!r} m with T(0) = {list(T0)!r} N; reproduce with: {reproducer}")
 
     def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer):
