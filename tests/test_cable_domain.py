@@ -110,8 +110,8 @@ def test_multiple_shooting_damping_matches_differences_of_whole_solves():
     assert np.abs(sol.damping - C).max() <= 1e-4 * np.abs(C).max(), (sol.damping, C)
 
 
-#: (length [m], wet weight [N/m], EA [N], end [m], current [m/s]): the vehicle end 1.3e-4 to 4e-3 L from the
-#: top in 0.5-1 m/s (tests/cable_domain.py, regime "short"), the tether streamed into a hairpin. With the
+#: (length [m], wet weight [N/m], EA [N], end [m], current [m/s]): the vehicle end 2.4e-5 to 3.9e-3 L from
+#: the top in 0.69-0.95 m/s (tests/cable_domain.py, regime "short"), the tether streamed into a hairpin. With the
 #: multiple-shooting Jacobian from finite differences (condition up to 1e7 there, their error 1e-7 of an
 #: entry) and the span widened across the current only, all of these ended in CableConvergenceError.
 HAIRPINS = [

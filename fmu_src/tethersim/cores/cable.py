@@ -101,9 +101,10 @@ Its Jacobians are the exact derivatives of each segment's discrete map, from for
 integrated beside it (:func:`_tangent`; the kernel has its port): near a fold their condition reaches
 1e7, and finite differences, 1e-7 off an entry, left a Newton step with no descent. Ends so close
 together that no start works are first moved MULTIPLE_SHOOTING_WIDENING L apart (across the current,
-then across and down, then along it) and brought back by continuation. Warm solves continue on the segments and return to
-single shooting once it is well conditioned (MULTIPLE_SHOOTING_HANDBACK). The forces then differ from
-single shooting's at the discretisation level (another discrete map); solution.method says which.
+then across and down, then along it) and brought back by continuation. Warm solves continue on the
+segments and return to single shooting once it is well conditioned (MULTIPLE_SHOOTING_HANDBACK). The
+forces then differ from single shooting's at the discretisation level (another discrete map);
+solution.method says which.
 
 Every solution carries an ``error_estimate`` [N] (Richardson: the same equations once more at half
 the steps, one Newton step from the solution; computed when read): on the reference cases it
@@ -111,8 +112,8 @@ matches the true error within a few per cent (tests/test_cable_domain.py).
 
 Known gaps (README, benchmarks/bench_cable_domain.py): ends within about 0.005 L of each other in a
 strong current can still end in ``CableConvergenceError`` (5 of the 3,000 short-span configurations of
-seeds 0-4). Such hairpins whose tip tension falls to 1e-3 - 0.1 N converge, but no independent check
-resolves their tip: the equilibrium of the shape closes only to 1e-3 - 6e-2 there.
+seeds 0-4, all within 0.0018 L). Such hairpins whose tip tension falls to 1e-3 - 0.1 N converge, but no
+independent check resolves their tip: the equilibrium of the shape closes only to 1e-3 - 6e-2 there.
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
 branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Slack cables with a tension minimum narrower
 than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
@@ -236,8 +237,9 @@ MULTIPLE_SHOOTING_HANDBACK = 100.0
 TANGENT_SWEEP_COST = 3
 #: Ends together: multiple shooting starts with the ends this fraction of L apart.
 MULTIPLE_SHOOTING_WIDENING = 0.05
-#: ... in these directions, in turn (see CableSolver._ms_span_continuation). With ends 2e-5 to 4e-3 L apart in
-#: 0.7-1 m/s, of 6 configurations that the first left unsolved, the second solved 2 and the third 1 more.
+#: ... in these directions, in turn (see CableSolver._ms_span_continuation). Of 6 configurations with the ends
+#: 2e-5 to 1.3e-3 L apart in 0.7-1 m/s that failed before the exact Jacobians, "across" solved 2, "across and
+#: down" 1 more and "along" 1 more.
 #: Such hairpins can have several equilibria (two found 0.6 % apart in force): the first that converges is
 #: returned.
 MULTIPLE_SHOOTING_WIDENINGS = ("across", "across and down", "along")
@@ -747,10 +749,10 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
     """The pure-Python integrator: the reference of the kernel (arguments and result of _integrate).
 
     The water velocity relative to the cable is V(s) = V + s G (prob.V at s = 0, prob.G its
-    gradient along s; G = 0 for a cable at rest or relative_drag = 0). With G = 0 (or |G|^2 below the smallest double) the loads use
-    the constant V and the arithmetic is that of the uniform-current integrator, operation for
-    operation; otherwise each RK4 stage takes V at its own s (s, s + h/2, s + h) and the step rule
-    takes |V| at the step's start."""
+    gradient along s; G = 0 for a cable at rest or relative_drag = 0). With G = 0 (or |G|^2 below the
+    smallest double) the loads use the constant V and the arithmetic is that of the uniform-current
+    integrator, operation for operation; otherwise each RK4 stage takes V at its own s (s, s + h/2,
+    s + h) and the step rule takes |V| at the step's start."""
     L, w, cn, ct, iEA = prob.L, prob.w, prob.cn, prob.ct, prob.iEA
     V0x, V0y, V0z = prob.V
     Gx, Gy, Gz = prob.G

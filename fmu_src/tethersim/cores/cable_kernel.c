@@ -450,7 +450,8 @@ static inline __attribute__((always_inline)) Dual ddot(const Dual *a, const Dual
 }
 
 /* f (3 duals) and |T| of load() as duals; V: the water velocity there (3 duals) */
-static inline __attribute__((always_inline)) Dual dload(const Dual *T, const Dual *V, double w, double cn, double ct, Dual *f)
+static inline __attribute__((always_inline)) Dual dload(const Dual *T, const Dual *V, double w, double cn, double ct,
+                                                      Dual *f)
 {
     Dual n = dsqrt(ddot(T, T));
     Dual m = dinverse(n);
@@ -469,7 +470,8 @@ static inline __attribute__((always_inline)) Dual dload(const Dual *T, const Dua
 }
 
 /* constant_load_position as duals: the displacement d (3 duals) over h under the constant load F */
-static inline __attribute__((always_inline)) void dconstant_load_position(const Dual *T, const Dual *F, Dual h, double iEA, Dual *d)
+static inline __attribute__((always_inline)) void dconstant_load_position(const Dual *T, const Dual *F, Dual h,
+                                                                         double iEA, Dual *d)
 {
     Dual fn = dsqrt(ddot(F, F));
     Dual e[3], P[3];
