@@ -16,7 +16,7 @@ import pytest
 from cable_domain import REGIMES, sample
 from cable_equilibrium import equilibrium_residuals
 from relative_drag_reference import reference_relative
-from tethersim.cores.cable import CableParams, CableSolver, SolverSettings
+from tethersim.cores.cable import CableConvergenceError, CableParams, CableSolver, SolverSettings
 
 TOP = (0.0, 0.0, 0.0)
 #: Configurations per regime in the default test run (the benchmark runs 200).
@@ -145,6 +145,23 @@ def test_ends_nearly_together_in_a_strong_current_converge(length, w, EA, end, c
     assert sol.residual <= SolverSettings().position_tolerance
     assert np.all(np.isfinite(sol.end_force)) and np.all(np.isfinite(sol.top_force))
     assert math.isfinite(sol.error_estimate)
+
+
+
+def test_a_warm_solve_follows_a_hairpin_that_a_cold_solve_cannot_find():
+    """Ends 8 mm apart in 0.95 m/s, then the vehicle end 1 cm on: the direct warm Newton fails there, the
+    continuation from the last solution (CableSolver._ms_follow) converges, and the force moves by 1.2e-4
+    of itself. A cold solve of the moved point fails (it did before this change too)."""
+    length, w, EA, end, current = HAIRPINS[1]
+    params = CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)
+    solver = CableSolver(params)
+    first = solver.solve(TOP, end, current)
+    moved = np.add(end, (0.01, 0.0, 0.0))
+    second = solver.solve(TOP, moved, current)
+    assert second.method == "multiple shooting" and second.residual <= SolverSettings().position_tolerance
+    assert np.linalg.norm(second.end_force - first.end_force) <= 1e-3 * np.linalg.norm(first.end_force)
+    with pytest.raises(CableConvergenceError):
+        CableSolver(params).solve(TOP, moved, current)
 
 
 def test_warm_solves_follow_a_dive_from_the_folded_start():

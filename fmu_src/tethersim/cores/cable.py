@@ -102,7 +102,8 @@ integrated beside it (:func:`_tangent`; the kernel has its port): near a fold th
 1e7, and finite differences, 1e-7 off an entry, left a Newton step with no descent. Ends so close
 together that no start works are first moved MULTIPLE_SHOOTING_WIDENING L apart (across the current,
 then across and down, then along it) and brought back by continuation. Warm solves continue on the
-segments and return to single shooting once it is well conditioned (MULTIPLE_SHOOTING_HANDBACK). The
+segments (Newton from the first-order prediction, else continuation in the span from the last solution)
+and return to single shooting once it is well conditioned (MULTIPLE_SHOOTING_HANDBACK). The
 forces then differ from single shooting's at the discretisation level (another discrete map);
 solution.method says which.
 
@@ -2047,13 +2048,23 @@ class CableSolver:
         if found is None:
             raise CableConvergenceError("the hybrid method did not converge on the widened span")
         X, out, J, total = self._ms_converge(first, segments, found[0], reproducer)
+        X, out, _, it = self._ms_follow(prob, wide, X, J, reproducer)
+        return X, out, total + it
+
+    def _ms_follow(self, prob, start, X, J, reproducer):
+        """Continuation of multiple shooting in the span: from a solution (X, its Jacobian J) with the far
+        end at ``start`` [m] along the straight path to prob.D, Newton at each stage from the last one moved
+        by its first-order prediction, the stage doubled after a success and halved after a failure (down
+        to WARM_CONTINUATION_MIN_STEP). Returns (X, out, J, iterations) on X's segments."""
+        M = X.shape[0]
+        D, start = np.array(prob.D), np.asarray(start, dtype=float)
         E = np.zeros((3 * M, 3))
         E[3 * M - 3:] = np.eye(3)
-        mu, dmu = 0.0, CONTINUATION_FIRST_STEP
+        mu, dmu, total, out = 0.0, CONTINUATION_FIRST_STEP, 0, None
         while mu < 1.0:
             trial = min(1.0, mu + dmu)
-            target = stage(trial)
-            predicted = X + (np.linalg.solve(J, E) @ ((trial - mu) * (D - wide))).reshape(M, 3)
+            target = prob.replaced(D=tuple((start + trial * (D - start)).tolist()))
+            predicted = X + (np.linalg.solve(J, E) @ ((trial - mu) * (D - start))).reshape(M, 3)
             try:
                 Xn, outn, Jn, it = self._ms_converge(target, self._segments(target, M), predicted, reproducer)
             except CableConvergenceError:
@@ -2065,16 +2076,23 @@ class CableSolver:
                 continue
             X, out, J, mu, total = Xn, outn, Jn, trial, total + it
             dmu = min(2.0 * dmu, 1.0)
-        return X, out, total
+        return X, out, J, total
 
     def _warm_multiple_shooting(self, prob, top_v, end_v, reproducer):
-        """Newton on the last solve's segments from its start tensions moved by the first-order prediction."""
+        """Newton on the last solve's segments from its start tensions moved by the first-order prediction;
+        if it fails, continuation in the span from the last solution (_ms_follow)."""
         warm = self._warm
         X_last, S, J = warm["ms"], warm["S"], warm["J"]
         M = X_last.shape[0]
         X0 = X_last + (S @ np.subtract(prob.D, warm["D"])).reshape(M, 3)
         segments = self._segments(prob, M)
-        X, out, J, it = self._ms_converge(prob, segments, X0, reproducer, J=J)
+        try:
+            X, out, J, it = self._ms_converge(prob, segments, X0, reproducer, J=J)
+        except CableConvergenceError:
+            if self._budget is not None and self._budget < 0:
+                raise
+            # follow the last solution to this span (a move across a fold's fast change)
+            X, out, J, it = self._ms_follow(prob, warm["D"], X_last, J, reproducer)
         return self._finish_ms(prob, segments, X, out, it, top_v, end_v, reproducer, J=J)
 
     def _finish_ms(self, prob, segments, X, out, iterations, top_v, end_v, reproducer, J=None):
