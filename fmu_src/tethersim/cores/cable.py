@@ -291,8 +291,9 @@ VELOCITY_STEP_FLOOR = 1.0e-3
 #: reference, at most L/64 1.3e-6, at most L/96 4.9e-7 (benchmarks/bench_relative_drag.py).
 GRADED_STEP_FRACTION = 1.0 / 96.0
 #: Optional compiled integrator (see the module docstring): file name beside this module, the ABI
-#: version it must report (bumped with every change of _integrate or _constant_load_position, in
-#: cable_kernel.c too), and the environment variable that disables it when set to "0".
+#: version it must report (bumped with every change of what it ports: _integrate, _constant_load_position,
+#: _tangent_python, CableSolver._newton's Broyden iterations; in cable_kernel.c too), and the environment
+#: variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
 KERNEL_ABI = 7
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
@@ -882,7 +883,7 @@ def _recorded_nodes(prob, T0x, T0y, T0z):
 
 
 # ---------------------------------------------------------------------------------------------
-# Forward sensitivities of the shooting map (the stiffness and the damping in one integration)
+# Forward sensitivities of the shooting map (multiple shooting's Jacobians)
 # ---------------------------------------------------------------------------------------------
 # A dual number is (value, [tangent_1 ... tangent_nt]): the value is computed by exactly the operations
 # of _integrate_python (so it is the same bits), each tangent by the chain rule of that operation, in the
@@ -1026,8 +1027,7 @@ def _dvelocity(V0, G, s, graded):
 
 #: The seeds of the derivatives in T(0) (see _tangent_python).
 _UNIT_VECTORS = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-_TENSION_SEEDS = ((1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-                  (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+_TENSION_SEEDS = tuple(unit + (0.0,) * 6 for unit in _UNIT_VECTORS)
 #: Tangents per pass of the kernel (TANGENTS_MAX in cable_kernel.c); more are carried in several passes, whose
 #: values are the same bits (each tangent's arithmetic is independent of the others).
 TANGENTS_MAX = 4
@@ -1165,6 +1165,8 @@ _NewtonState = ctypes.c_double * 21
 _NewtonSettings = ctypes.c_double * 6
 _Vector3 = ctypes.c_double * 3
 _ZEROS7 = (0.0,) * 7
+#: Its outcomes (the NEWTON_* enum of cable_kernel.c).
+_NEWTON_CONVERGED, _NEWTON_FRESH, _NEWTON_APPROACH, _NEWTON_MAX_ITERATIONS, _NEWTON_BUDGET = range(5)
 _DOUBLE_POINTER = ctypes.POINTER(ctypes.c_double)
 #: The kernel's node buffers, per thread (ctypes releases the GIL during the call: a host such as libcosim
 #: may step two instances at once) and per size.
@@ -1591,17 +1593,36 @@ class CableSolver:
         if self._budget is not None:
             self._budget -= 1
             if self._budget < 0:
-                raise CableConvergenceError(
-                    f"shooting used its budget of max_integrations = {self.settings.max_integrations} "
-                    f"integrations without converging; reproduce with: {reproducer}")
+                raise self._budget_error(reproducer)
         try:
             Tx, Ty, Tz, rx, ry, rz, _ = _integrate(prob, T0[0], T0[1], T0[2])
         except _StepLimit as exc:
-            raise CableConvergenceError(
-                f"shooting integration exceeded max_steps = {prob.max_steps} at s = {exc.s!r} m of "
-                f"{prob.L!r} m with T(0) = {list(T0)!r} N; reproduce with: {reproducer}") from None
+            raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
         Dx, Dy, Dz = prob.D
         return (Tx, Ty, Tz), (rx - Dx, ry - Dy, rz - Dz)
+
+    # The errors of a shooting solve, for _evaluate, _newton and the kernel's loop (_kernel_newton) alike.
+    def _budget_error(self, reproducer):
+        return CableConvergenceError(f"shooting used its budget of max_integrations = {self.settings.max_integrations} "
+                                     f"integrations without converging; reproduce with: {reproducer}")
+
+    @staticmethod
+    def _step_limit_error(prob, s, T0, reproducer):
+        return CableConvergenceError(f"shooting integration exceeded max_steps = {prob.max_steps} at s = {s!r} m of "
+                                     f"{prob.L!r} m with T(0) = {list(T0)!r} N; reproduce with: {reproducer}")
+
+    def _approach_error(self, approach_iterations, rnorm, T0, reproducer):
+        return CableConvergenceError(
+            f"shooting did not bring the miss within position_tolerance {self.settings.position_tolerance!r} m in "
+            f"{approach_iterations} iterations: residual {rnorm!r} m at T(0) = {list(T0)!r} N; "
+            f"reproduce with: {reproducer}")
+
+    def _iterations_error(self, rnorm, T0, reproducer):
+        st = self.settings
+        return CableConvergenceError(
+            f"shooting did not converge in {int(st.max_iterations)} iterations: residual {rnorm!r} m "
+            f"(position_tolerance {st.position_tolerance!r} m) at T(0) = {list(T0)!r} N; "
+            f"reproduce with: {reproducer}")
 
     def _fd_jacobian(self, prob, T0, TL, R, reproducer, central=False, relative_step=None):
         """Finite-difference Jacobians d r(L)/d T(0) and d T(L)/d T(0) (3x3, rows).
@@ -1745,12 +1766,7 @@ class CableSolver:
     def _ms_sweep(self, segments, X, reproducer):
         """Integrate every segment k from its start tension X[k] (M x 3 array): (M, 6) array of the
         tension at its end and its displacement. One sweep counts as one integration of the budget."""
-        if self._budget is not None:
-            self._budget -= 1
-            if self._budget < 0:
-                raise CableConvergenceError(
-                    f"multiple shooting used its budget of max_integrations = {self.settings.max_integrations} "
-                    f"sweeps without converging; reproduce with: {reproducer}")
+        self._charge_sweeps(1, reproducer)
         out = np.empty((len(segments), 6))
         steps = 0
         for k, seg in enumerate(segments):
@@ -1760,10 +1776,23 @@ class CableSolver:
                 n = exc.steps
             steps += n
             if steps >= seg.max_steps:   # max_steps bounds a sweep over all segments as it bounds one pass
-                raise CableConvergenceError(
-                    f"multiple shooting exceeded max_steps = {seg.max_steps} in segment {k} of {len(segments)}; "
-                    f"reproduce with: {reproducer}")
+                raise self._ms_step_limit_error(seg, k, len(segments), reproducer)
         return out
+
+    def _charge_sweeps(self, n, reproducer):
+        """Count n sweeps against the budget of a multiple-shooting stage; CableConvergenceError when it is
+        used up."""
+        if self._budget is not None:
+            self._budget -= n
+            if self._budget < 0:
+                raise CableConvergenceError(
+                    f"multiple shooting used its budget of max_integrations = {self.settings.max_integrations} "
+                    f"sweeps without converging; reproduce with: {reproducer}")
+
+    @staticmethod
+    def _ms_step_limit_error(seg, k, M, reproducer):
+        return CableConvergenceError(f"multiple shooting exceeded max_steps = {seg.max_steps} in segment {k} of {M}; "
+                                     f"reproduce with: {reproducer}")
 
     @staticmethod
     def _ms_residual(prob, X, out):
@@ -1780,12 +1809,7 @@ class CableSolver:
         velocity; then extra = (dR (3M, 3), dT_far (3, 3)), the residual's and the far-end tension's
         derivatives along them at fixed start tensions, else None. One tangent sweep counts as
         TANGENT_SWEEP_COST sweeps of the budget."""
-        if self._budget is not None:
-            self._budget -= TANGENT_SWEEP_COST
-            if self._budget < 0:
-                raise CableConvergenceError(
-                    f"multiple shooting used its budget of max_integrations = {self.settings.max_integrations} "
-                    f"sweeps without converging; reproduce with: {reproducer}")
+        self._charge_sweeps(TANGENT_SWEEP_COST, reproducer)
         M = len(segments)
         J = np.zeros((3 * M, 3 * M))
         A_last = np.empty((3, 3))
@@ -1802,9 +1826,7 @@ class CableSolver:
                 rows = None
             steps += n
             if rows is None or steps >= seg.max_steps:
-                raise CableConvergenceError(
-                    f"multiple shooting exceeded max_steps = {seg.max_steps} in segment {k} of {M}; "
-                    f"reproduce with: {reproducer}")
+                raise self._ms_step_limit_error(seg, k, M, reproducer)
             D = np.array(rows)
             if k < M - 1:
                 J[3 * k:3 * k + 3, 3 * k:3 * k + 3] = D[0:3, 0:3]
@@ -2036,10 +2058,7 @@ class CableSolver:
             across = -across
         wide = D + MULTIPLE_SHOOTING_WIDENING * prob.L * across
 
-        def stage(mu):
-            return prob.replaced(D=tuple((wide + mu * (D - wide)).tolist()))
-
-        first = stage(0.0)
+        first = prob.replaced(D=tuple(wide.tolist()))
         segments = self._segments(first, M)
         X0 = self._ms_start(first, M, load)   # the catenary across the current (see _multiple_shooting)
         if X0 is None:
@@ -2296,10 +2315,7 @@ class CableSolver:
             rnorm = _norm(R)
         for it in range(first, max_iterations + 1):
             if approach_iterations is not None and it > approach_iterations and rnorm > st.position_tolerance:
-                raise CableConvergenceError(
-                    f"shooting did not bring the miss within position_tolerance {st.position_tolerance!r} m in "
-                    f"{approach_iterations} iterations: residual {rnorm!r} m at T(0) = {list(T0)!r} N; "
-                    f"reproduce with: {reproducer}")
+                raise self._approach_error(approach_iterations, rnorm, T0, reproducer)
             fresh = Jinv is None
             if fresh:
                 Jinv = self._invert(self._fd_jacobian(prob, T0, TL, R, reproducer)[0], T0, reproducer)
@@ -2325,10 +2341,7 @@ class CableSolver:
             if rn > BROYDEN_MIN_REDUCTION * rnorm:
                 Jinv = None  # slow progress: fresh Jacobian next iteration (full Newton)
             T0, TL, R, rnorm = T0n, TLn, Rn, rn
-        raise CableConvergenceError(
-            f"shooting did not converge in {max_iterations} iterations: residual {rnorm!r} m "
-            f"(position_tolerance {st.position_tolerance!r} m) at T(0) = {list(T0)!r} N; "
-            f"reproduce with: {reproducer}")
+        raise self._iterations_error(rnorm, T0, reproducer)
 
     def _kernel_newton(self, prob, T0, Jinv, reproducer, approach_iterations):
         """The iterations of _newton with a Broyden inverse, in the kernel (tethersim_cable_broyden, the same
@@ -2349,27 +2362,17 @@ class CableSolver:
         v = state[:]
         T0, TL, R = tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9])
         rnorm, it = v[9], int(v[19])
-        if status == 0:
+        if status == _NEWTON_CONVERGED:
             return True, (T0, TL, R, it, (tuple(v[10:13]), tuple(v[13:16]), tuple(v[16:19])))
-        if status == 1:
+        if status == _NEWTON_FRESH:
             return False, (T0, TL, R, rnorm, it)
-        if status == 2:
-            raise CableConvergenceError(
-                f"shooting did not bring the miss within position_tolerance {st.position_tolerance!r} m in "
-                f"{approach_iterations} iterations: residual {rnorm!r} m at T(0) = {list(T0)!r} N; "
-                f"reproduce with: {reproducer}")
-        if status == 3:
-            raise CableConvergenceError(
-                f"shooting did not converge in {max_iterations} iterations: residual {rnorm!r} m "
-                f"(position_tolerance {st.position_tolerance!r} m) at T(0) = {list(T0)!r} N; "
-                f"reproduce with: {reproducer}")
-        if status == 4:
-            raise CableConvergenceError(
-                f"shooting used its budget of max_integrations = {self.settings.max_integrations} "
-                f"integrations without converging; reproduce with: {reproducer}")
-        raise CableConvergenceError(
-            f"shooting integration exceeded max_steps = {prob.max_steps} at s = {v[20]!r} m of "
-            f"{prob.L!r} m with T(0) = {list(T0)!r} N; reproduce with: {reproducer}")
+        if status == _NEWTON_APPROACH:
+            raise self._approach_error(approach_iterations, rnorm, T0, reproducer)
+        if status == _NEWTON_MAX_ITERATIONS:
+            raise self._iterations_error(rnorm, T0, reproducer)
+        if status == _NEWTON_BUDGET:
+            raise self._budget_error(reproducer)
+        raise self._step_limit_error(prob, v[20], T0, reproducer)
 
     def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer):
         """The converged result (T0, T(L), R, iterations, Jinv) at iteration ``it``.
