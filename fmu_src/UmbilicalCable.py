@@ -276,8 +276,8 @@ class UmbilicalCable(support.TethersimSlave):
                 f"(warned once per run)")
 
     def _fill_lazy_outputs(self, group):
-        """The stiffness and damping of the last solution (group "coupling": central differences of the
-        shooting map, 6 integrations, 12 with relative drag), or its error estimate (group "error"); each
+        """The stiffness and damping of the last solution (group "coupling": forward sensitivities of the
+        shooting map, one tangent integration), or its error estimate (group "error"); each
         only when a host reads it."""
         sol = self._solution
         if group == "shape":

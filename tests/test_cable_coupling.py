@@ -38,6 +38,47 @@ def test_damping_is_the_derivative_of_the_solved_force_in_the_end_velocity(end, 
     np.testing.assert_allclose(sol.damping, fd, atol=1e-4 * scale)
 
 
+#: Configurations (cable, end [m], current [m/s], end velocity [m/s]; relative drag) of the domain benchmark's
+#: regimes where the stiffness and damping from central differences of the shooting map were 0.6-4.3 % off
+#: the differences of whole solves (the discrete map's step rule has kinks there, which a central difference
+#: straddles); the forward sensitivities are within 1.8e-7 of them.
+KINKED = [
+    (cable.CableParams(relative_drag=1), (0.3302649772287334, -16.090820214936294, 25.54632336401296),
+     (0.13946546368383367, 0.08508921584207357, -0.0036948431389542133),
+     (0.1302128203916384, -0.10792666788078722, 0.11616938945522393)),
+    (cable.CableParams(length=145.82484959822466, wet_weight=0.1, relative_drag=1),
+     (4.712073505121611, 19.021228507747395, 16.617922751975385),
+     (-0.36682566536723465, -0.8056266820889515, -0.04104781512486473),
+     (-0.005406157783515553, 0.10479733112291306, 0.2645170502473441)),
+    (cable.CableParams(length=90.73791238179936, wet_weight=0.1, relative_drag=1),
+     (-11.491822951580815, 11.686203861232526, -0.2350668295042943),
+     (-0.18736484630470848, 0.18958527101214237, -0.001934501558723264),
+     (-0.28496456524930297, -0.1660778854719708, 0.07792072208140982)),
+]
+
+
+@pytest.mark.parametrize("params, end, current, v", KINKED)
+def test_stiffness_and_damping_are_the_derivatives_of_the_solved_force_where_the_map_has_kinks(params, end, current,
+                                                                                                 v):
+    def solved(end_at, v_at):
+        # each from a cold solve at the configuration, so that every answer comes by the same short warm path
+        solver = cable.CableSolver(params)
+        solver.solve(TOP, end, current, None, end_velocity=v)
+        return solver.solve(TOP, tuple(end_at), current, None, end_velocity=tuple(v_at))
+
+    moved = tuple(np.add(end, 0.01))
+    sol = solved(moved, v)
+    assert sol.method == "shooting"
+    K, C = np.empty((3, 3)), np.empty((3, 3))
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = 1e-4
+        K[:, j] = (solved(np.add(moved, e), v).end_force - solved(np.subtract(moved, e), v).end_force) / 2e-4
+        C[:, j] = (solved(moved, np.add(v, e)).end_force - solved(moved, np.subtract(v, e)).end_force) / 2e-4
+    np.testing.assert_allclose(sol.stiffness, K, atol=1e-5 * np.abs(K).max())
+    np.testing.assert_allclose(sol.damping, C, atol=1e-5 * np.abs(C).max())
+
+
 @pytest.mark.parametrize("relative_drag", [0, 1])
 @pytest.mark.parametrize("case", [0, 2])
 def test_stiffness_and_damping_do_not_depend_on_the_warm_start_history(relative_drag, case):

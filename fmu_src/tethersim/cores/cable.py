@@ -59,11 +59,11 @@ Newton, warm start and stiffness: cold solves use full Newton with a forward-dif
 Jacobian (3 extra integrations per iteration) from the catenary guess, falling back to the
 other orientation and then to multiple shooting (below) when the miss is not within
 position_tolerance after COLD_DIRECT_ITERATIONS iterations. At convergence of a cold solve the
-Jacobians are recomputed by central differences: they give the stiffness
+Jacobians are recomputed from forward sensitivities (one tangent integration, _linearisation): they give the stiffness
 ``K = d(end_force)/d(end) = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1`` and the warm start. A warm solve (same cable, length and current) predicts
 ``T(0) + J^-1 dD`` from the last solution, then iterates with Broyden updates of ``J^-1`` (no
 sensitivities), refreshing the Jacobian only if progress stalls; the solved move itself gives
-a secant update. Its stiffness is computed on first access (6 integrations).
+a secant update. Its stiffness is computed on first access (one tangent integration).
 
 Convergence: ``|miss| <= position_tolerance`` and the next Newton correction of ``T(0)`` below
 ``force_tolerance * |T(0)|`` (default 1e-12) plus its round-off floor
@@ -177,7 +177,8 @@ INEXTENSIBLE_TAUT_MARGIN = 1.0e-6
 PARALLEL_SPAN_FRACTION = 1.0e-12
 #: Forward finite-difference step of the shooting Jacobian, relative to |T(0)|.
 FD_RELATIVE_STEP = 1.0e-7
-#: Central finite-difference step of the Jacobians behind the stiffness and damping, relative to |T(0)|.
+#: Central finite-difference step of the Jacobians behind the stiffness and damping where the shooting map
+#: has no derivative (CableSolver._central_linearisation; until 2026-12-23 everywhere), relative to |T(0)|.
 #: The stiffness must not depend on the warm-start history beyond round-off (a co-simulation applies it
 #: within each step, and two masters that solve in another order must agree): the same inputs after
 #: another history give a T(0) that differs in the last bits, and the difference quotient amplifies the
@@ -233,8 +234,10 @@ MULTIPLE_SHOOTING_ACCEPT = 1.0e-4
 MULTIPLE_SHOOTING_PENALTY = 1.0e3
 MULTIPLE_SHOOTING_HANDBACK = 100.0
 #: The budget max_integrations counts a tangent sweep (the multiple-shooting Jacobian from forward
-#: sensitivities) as the 3 sweeps of the forward differences it replaced. Its time is that of about 5.5
-#: sweeps (instructions counted with callgrind: 0.67 M against 0.12 M for a 115-step integration).
+#: sensitivities) as the 3 sweeps of the forward differences it replaced, and a single-shooting tangent
+#: integration (the stiffness and damping) as 3 integrations. Its time: 79 us for up to 4 seeds against
+#: 28 us for the plain integration of the default cable (2026-12-23; 150 us before the kernel's dual
+#: numbers kept their broadcasts in registers).
 TANGENT_SWEEP_COST = 3
 #: Ends together: multiple shooting starts with the ends this fraction of L apart.
 MULTIPLE_SHOOTING_WIDENING = 0.05
@@ -275,7 +278,8 @@ KEY_MODEL = slice(3, None)
 #: quotient's noise (1e-10 of K). At 1e-11 that happened about once in 200 solves and left libcosim's
 #: run of the 60 s surge 2.1e-9 from ours; at 1e-9 (once in 2e4 solves) 2.9e-13.
 LINEARISATION_QUANTUM = 1.0e-9
-#: Central finite-difference step [m/s] of the end velocity for the damping d(end_force)/d(end velocity).
+#: Central finite-difference step [m/s] of the end velocity for the damping d(end_force)/d(end velocity), where
+#: the map has no derivative (CableSolver._central_linearisation).
 #: Not larger: with relative drag the step sequence moves with the velocity (the step that ends where |V|
 #: is smallest), and at 1e-5 m/s the damping is 2e-3 off differences of whole solves (1e-4 at 1e-6).
 VELOCITY_FD_STEP = 1.0e-6
@@ -1305,14 +1309,13 @@ class CableSolution:
                              fallback where single shooting is ill-conditioned: folded cables)
     error_estimate [N]       estimated discretisation error of the forces (see the property)
     stiffness    (3, 3) [N/m] d(end_force)/d(end position), top end fixed; computed on first
-                             access (closed form: analytic; shooting: finite-difference
-                             Jacobian of the shooting map at the converged T(0); multiple
-                             shooting: the segments' forward sensitivities) and cached
+                             access (closed form: analytic; shooting and multiple shooting:
+                             forward sensitivities of the shooting map at the converged
+                             start tensions) and cached
     damping      (3, 3) [N s/m] d(end_force)/d(end velocity), top end and its velocity fixed:
                              the drag relative to the cable's motion (zero when relative_drag
-                             = 0); computed on first access (shooting: central differences in
-                             the end velocity at the converged T(0); multiple shooting: forward
-                             sensitivities) and cached
+                             = 0); computed on first access (forward sensitivities in the
+                             end velocity, as the stiffness) and cached
     shape(n_points)          (n, 3) [m] positions from top to end, equally spaced in s
     tension_profile(n_points) (n, 3) [N] T(s) at the same points
     profile(n_points)        both at once
@@ -2433,12 +2436,66 @@ class CableSolver:
             return T0n, TLn, Rn, rn, alpha  # accept the smallest step; max_iterations guards
         return None
 
+    def _linearisation(self, prob, T0, flip, reproducer):
+        """(dT(L)/dT(0), dr(L)/dT(0), dT(L)/dv, dr(L)/dv) at T0, 3x3 arrays, from the forward sensitivities of
+        the integration (_tangent: the exact derivatives of the discrete map, on the side of each of its
+        branches the value takes), v the vehicle end's velocity at fixed T(0); the last two None without
+        relative drag. The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from
+        the vehicle end, V by -dv and G by +dv/L. Central differences (12 integrations with relative drag)
+        gave the same to 1e-7 and took 2.5-3 times as long. One tangent integration counts as
+        TANGENT_SWEEP_COST integrations of the budget."""
+        seeds = _TENSION_SEEDS
+        if self.params.relative_drag:
+            L = prob.L
+            if flip:
+                seeds += tuple((0.0, 0.0, 0.0) + _scale(-1.0, e) + _scale(1.0 / L, e) for e in _UNIT_VECTORS)
+            else:
+                seeds += tuple((0.0,) * 6 + _scale(-1.0 / L, e) for e in _UNIT_VECTORS)
+        if self._budget is not None:
+            self._budget -= TANGENT_SWEEP_COST
+            if self._budget < 0:
+                raise self._budget_error(reproducer)
+        try:
+            _, _, rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds)
+        except _StepLimit as exc:
+            raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
+        D = np.array(rows)   # rows: T(L) x y z, r(L) x y z; columns: the seeds
+        if not self.params.relative_drag:
+            return D[0:3, 0:3], D[3:6, 0:3], None, None
+        return D[0:3, 0:3], D[3:6, 0:3], D[0:3, 3:6], D[3:6, 3:6]
+
+    def _central_linearisation(self, prob, T0, flip, reproducer):
+        """_linearisation by central differences (6 integrations, 12 with relative drag), for where the
+        discrete map has no derivative at T0 (see _finish)."""
+        TL, R = self._evaluate(prob, T0, reproducer)
+        Jr, JT = self._fd_jacobian(prob, T0, TL, R, reproducer, central=True, relative_step=STIFFNESS_FD_RELATIVE_STEP)
+        if not self.params.relative_drag:
+            return np.array(JT), np.array(Jr), None, None
+        dR, dTL = np.empty((3, 3)), np.empty((3, 3))
+        delta = VELOCITY_FD_STEP
+        for j in range(3):
+            e = [0.0, 0.0, 0.0]
+            e[j] = delta
+            moved = []
+            for sign in (1.0, -1.0):
+                dv = _scale(sign, e)
+                if flip:
+                    varied = prob.replaced(V=_sub(prob.V, dv), G=_add_scaled(prob.G, 1.0 / prob.L, dv))
+                else:
+                    varied = prob.replaced(G=_add_scaled(prob.G, -1.0 / prob.L, dv))
+                moved.append(self._evaluate(varied, T0, reproducer))
+            (TLp, Rp), (TLm, Rm) = moved
+            width = 2.0 * delta
+            dTL[:, j] = [(a - b) / width for a, b in zip(TLp, TLm)]
+            dR[:, j] = [(a - b) / width for a, b in zip(Rp, Rm)]
+        return np.array(JT), np.array(Jr), dTL, dR
+
     def _finish(self, prob, flip, top_v, end_v, T0, TL, R, iterations, Jinv, reproducer, cold):
         """Build the solution from the last evaluation and store the warm start.
 
         (T0 ... Jinv are the tuple returned by _newton, in the orientation ``flip``.) After a
-        cold solve the Jacobians are recomputed at the converged T(0) by central differences
-        (6 integrations): they give the stiffness and an accurate predictor for the next, warm,
+        cold solve the Jacobians are recomputed at the converged T(0) (_linearisation: one tangent
+        integration): they give the stiffness and an accurate predictor for the next, warm,
         solve. After a warm solve the Broyden-updated inverse is kept and the stiffness is
         computed on demand.
         """
@@ -2456,54 +2513,44 @@ class CableSolver:
         quantum = 2.0 ** math.floor(math.log2(LINEARISATION_QUANTUM * scale))
         T0q = tuple(round(c / quantum) * quantum for c in T0)
 
-        def jacobians():
-            # (dT(L)/dT(0), the inverse of dr(L)/dT(0)), computed once for the stiffness, the damping and
-            # (after a cold solve) the warm start
+        def linearisation():
+            # (dT(L)/dT(0), the inverse of dr(L)/dT(0), and with relative drag the derivatives of T(L) and r(L) in
+            # the end velocity at fixed T(0)) from one tangent integration at T0q, computed once for the
+            # stiffness, the damping and (after a cold solve) the warm start
             if "J" not in cache:
-                Jr, JT = self._fd_jacobian(prob, T0q, TL, R, reproducer, central=True,
-                                           relative_step=STIFFNESS_FD_RELATIVE_STEP)
-                cache["J"] = JT, self._invert(Jr, T0, reproducer)
+                JT, Jr, dTL, dR = self._linearisation(prob, T0q, flip, reproducer)
+                try:
+                    Jr_inv = self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)
+                except CableConvergenceError:
+                    # the map has no derivative here: a tension through exactly zero (a vertical cable folded
+                    # on itself), where the position grows as |P| log |P| in the lateral tension P and the
+                    # tangent's lateral columns are 0; central differences give its secants instead
+                    JT, Jr, dTL, dR = self._central_linearisation(prob, T0q, flip, reproducer)
+                    Jr_inv = self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)
+                cache["J"] = JT, Jr_inv, dTL, dR
             return cache["J"]
 
-        def stiffness_from(JT, Jr_inv):
+        def stiffness_from(JT, Jr_inv, *_):
             # From the top: end_force = -T(L), T(0) follows the end through r(L) = D,
             #   K = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1.
             # From the vehicle end: end_force = T(0) and D = top - end, so K = -(dr(L)/dT(0))^-1.
             Jr_inv = np.array(Jr_inv)
-            return -Jr_inv if flip else -(np.array(JT) @ Jr_inv)
+            return -Jr_inv if flip else -(JT @ Jr_inv)
 
         def damping():
-            # The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from the
-            # vehicle end, V by -dv and G by +dv/L. At fixed end position T(0) follows through
-            # r(L) = D: dT(0)/dv = -(dr(L)/dT(0))^-1 dR/dv|T(0), and the end force is -T(L) (from the
-            # top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0) (C = dT(0)/dv).
-            JT, Jr_inv = jacobians()
-            dR, dTL = np.empty((3, 3)), np.empty((3, 3))
-            delta = VELOCITY_FD_STEP
-            for j in range(3):
-                e = [0.0, 0.0, 0.0]
-                e[j] = delta
-                moved = []
-                for sign in (1.0, -1.0):
-                    dv = _scale(sign, e)
-                    if flip:
-                        varied = prob.replaced(V=_sub(prob.V, dv), G=_add_scaled(prob.G, 1.0 / prob.L, dv))
-                    else:
-                        varied = prob.replaced(G=_add_scaled(prob.G, -1.0 / prob.L, dv))
-                    moved.append(self._evaluate(varied, T0q, reproducer))
-                (TLp, Rp), (TLm, Rm) = moved
-                width = 2.0 * delta
-                dTL[:, j] = [(a - b) / width for a, b in zip(TLp, TLm)]
-                dR[:, j] = [(a - b) / width for a, b in zip(Rp, Rm)]
+            # At fixed end position T(0) follows through r(L) = D: dT(0)/dv = -(dr(L)/dT(0))^-1 dR/dv|T(0), and
+            # the end force is -T(L) (from the top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0)
+            # (C = dT(0)/dv).
+            JT, Jr_inv, dTL, dR = linearisation()
             dT0 = -np.array(Jr_inv) @ dR
-            return dT0 if flip else -(np.array(JT) @ dT0 + dTL)
+            return dT0 if flip else -(JT @ dT0 + dTL)
 
         if cold:
-            JT, Jinv = jacobians()
+            JT, Jinv, *_ = linearisation()
             K = stiffness_from(JT, Jinv)
             stiffness = lambda: K  # noqa: E731
         else:
-            stiffness = lambda: stiffness_from(*jacobians())  # noqa: E731
+            stiffness = lambda: stiffness_from(*linearisation())  # noqa: E731
             # Secant update along the actual move of the end: the next prediction T0 + Jinv dD
             # is then exact to second order for a smoothly moving vehicle.
             previous = self._warm
