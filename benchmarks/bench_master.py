@@ -2,6 +2,10 @@
 
     python benchmarks/bench_master.py                 real-time factor and master overhead, default system
     python benchmarks/bench_master.py --step 0.05     the same at another communication step
+    python benchmarks/bench_master.py --step 0.05 --record vehicle.x,vehicle.y,vehicle.z,cable.end_tension
+                                                      the same recording only these (as a sweep's --record):
+                                                      outputs nobody reads are not computed (the cable's shape
+                                                      and error estimate)
     python benchmarks/bench_master.py --system mock   the same on the mock mass-spring pair (labelled)
     python benchmarks/bench_master.py --rss           also peak RSS for 1 h and 10 h simulated (subprocesses)
     python benchmarks/bench_master.py --rss --rss-system default   ... on the default system (slow: ~RTF x 11 h)
@@ -46,6 +50,8 @@ from tethersim.master import RunSettings, Simulation, read_system  # noqa: E402
 
 #: --step: the communication step of every run (None: the system's default experiment)
 STEP = None
+#: --record: the variables every run records (None: all outputs, as tethersim run)
+RECORD = None
 
 
 def prepare(kind: str, folder: Path) -> tuple[Path, str]:
@@ -179,7 +185,8 @@ def instrumented_run(system, out: Path) -> tuple[float, float, int, int, dict]:
 
     slave_module.Slave.instantiate = instantiate
     try:
-        sim = Simulation(system, RunSettings(step_size=STEP, output=out / "instrumented.csv", progress=False))
+        sim = Simulation(system, RunSettings(step_size=STEP, record=RECORD, output=out / "instrumented.csv",
+                                             progress=False))
         result = sim.run()
     finally:
         slave_module.Slave.instantiate = original
@@ -216,11 +223,12 @@ def speed(ssd: Path, label: str, out: Path, repeat: int) -> dict:
     system = read_system(ssd)
     master_times, bare_times, whole, same = [], [], [], True
     for _ in range(repeat):
-        sim = Simulation(system, RunSettings(step_size=STEP, output=out / "master.csv", progress=False))
+        sim = Simulation(system, RunSettings(step_size=STEP, record=RECORD, output=out / "master.csv", progress=False))
         result = sim.run()
         master_times.append(result.loop_time)
         whole.append(result.wall_time)
-        bare_sim = Simulation(system, RunSettings(step_size=STEP, output=out / "bare.csv", progress=False))
+        bare_sim = Simulation(system, RunSettings(step_size=STEP, record=RECORD, output=out / "bare.csv",
+                                                  progress=False))
         rows = drive_inputs(bare_sim)
         slaves: dict = {}
         try:
@@ -231,7 +239,8 @@ def speed(ssd: Path, label: str, out: Path, repeat: int) -> dict:
                 s.close(sim.stop_time)
         same = same and all(final[k] == v or (np.isnan(final[k]) and np.isnan(v))
                             for k, v in result.final_values.items())
-    costs = do_step_costs(Simulation(system, RunSettings(step_size=STEP, output=out / "costs.csv", progress=False)), rows)
+    costs = do_step_costs(Simulation(system, RunSettings(step_size=STEP, record=RECORD, output=out / "costs.csv",
+                                                         progress=False)), rows)
     runs = [instrumented_run(system, out) for _ in range(repeat)]
     loop, inside, calls, steps, by_call = min(runs, key=lambda r: r[0])
     steps = sim.n_steps
@@ -277,9 +286,12 @@ def main() -> None:
     parser.add_argument("--rss-system", choices=("default", "mock"), default="mock")
     parser.add_argument("--rss-child", nargs=3, help=argparse.SUPPRESS)
     parser.add_argument("--step", type=float, default=None, help="communication step [s] (default: the system's)")
+    parser.add_argument("--record", default=None, help="comma-separated component.variable to record (default: all "
+                        "outputs)")
     args = parser.parse_args()
-    global STEP
+    global STEP, RECORD
     STEP = args.step
+    RECORD = None if args.record is None else tuple(n.strip() for n in args.record.split(",") if n.strip())
     if args.rss_child:
         rss_child(args.rss_child[0], float(args.rss_child[1]), args.rss_child[2])
         return
