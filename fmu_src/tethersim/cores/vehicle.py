@@ -821,6 +821,18 @@ class CableLinearisation:
         return math.inf if rate == 0.0 else COUPLING_RATE_DT / rate
 
 
+_LINEARISATION_FIELDS = tuple(f.name for f in dataclasses.fields(CableLinearisation))
+
+
+def _with_field_secant(lin: CableLinearisation, secant: tuple) -> CableLinearisation:
+    """lin with its secant set, without validating K, C, p_ref and v_ref again (dataclasses.replace would: four
+    of the eleven vector validations of a coupled step)."""
+    out = object.__new__(CableLinearisation)
+    for name in _LINEARISATION_FIELDS:
+        object.__setattr__(out, name, secant if name == "secant" else getattr(lin, name))
+    return out
+
+
 def _with_secant(lin: CableLinearisation, previous: CableLinearisation | None,
                  before: CableLinearisation | None) -> CableLinearisation:
     """`lin` with the stiffness's change along the references' path (CableLinearisation.secant): from this
@@ -843,8 +855,8 @@ def _with_secant(lin: CableLinearisation, previous: CableLinearisation | None,
             q0, q1, q2 = 2.0 / (n * (n + n2)), 2.0 / (n * n2), 2.0 / (n2 * (n + n2))
             slope = tuple(c0 * a - c1 * b + c2 * c for a, b, c in zip(lin.K, previous.K, before.K))
             curvature = tuple(q0 * a - q1 * b + q2 * c for a, b, c in zip(lin.K, previous.K, before.K))
-            return dataclasses.replace(lin, secant=(slope, u, curvature))
-    return dataclasses.replace(lin, secant=(tuple((a - b) / n for a, b in zip(lin.K, previous.K)), u))
+            return _with_field_secant(lin, (slope, u, curvature))
+    return _with_field_secant(lin, (tuple((a - b) / n for a, b in zip(lin.K, previous.K)), u))
 
 
 # --------------------------------------------------------------------------------------------------------------
