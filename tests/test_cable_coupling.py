@@ -227,3 +227,25 @@ def test_the_vehicle_takes_the_secant_from_its_last_step_and_keeps_it_in_its_sta
     fresh.set_state({**saved, "previous_linearisation": None})
     fresh.step(0.1, 0.1, (10, 0, 0, 0, 0, 0), (1.0, 0.0, 0.5), (0.3, 0.0, 0.0), lin(1))
     assert np.abs(fresh.x - after_secant).max() > 0.0             # and it made a difference
+
+
+def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian():
+    # Two solvers follow the same path; the host of the first reads the stiffness after every solve. Its
+    # warm start then holds the exact inverse Jacobian at the last solution instead of the Broyden estimate:
+    # fewer iterations (measured: 2 instead of 3 for 286 of 300 1-cm moves), the same answer to round-off.
+    params = cable.CableParams()
+    reading, plain = cable.CableSolver(params), cable.CableSolver(params)
+    move = np.array((0.01, 0.002, -0.005))
+    iterations = {"reading": [], "plain": []}
+    for k in range(20):
+        end = np.array((20.0, 0.0, 30.0)) + k * move
+        a = reading.solve(TOP, end, CURRENT, 60.0)
+        b = plain.solve(TOP, end, CURRENT, 60.0)
+        assert a.method == b.method == "shooting"
+        assert np.abs(a.end_force - b.end_force).max() <= 1e-12 * b.end_tension
+        a.stiffness
+        if k:
+            iterations["reading"].append(a.iterations)
+            iterations["plain"].append(b.iterations)
+    assert np.array_equal(a.stiffness, b.stiffness)   # the same T(0) on the linearisation's grid
+    assert sum(iterations["reading"]) <= sum(iterations["plain"]) - 10, iterations

@@ -2528,6 +2528,12 @@ class CableSolver:
                     JT, Jr, dTL, dR = self._central_linearisation(prob, T0q, flip, reproducer)
                     Jr_inv = self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)
                 cache["J"] = JT, Jr_inv, dTL, dR
+                warm = cache.get("warm")
+                if warm is not None and self._warm is warm:
+                    # still this solve's warm start: the next solve predicts and iterates with the exact
+                    # inverse Jacobian at this solution instead of the Broyden estimate (a warm solve after a
+                    # 1 cm move then takes 2 integrations instead of 3; the answer is the same to round-off)
+                    warm["Jinv"] = Jr_inv
             return cache["J"]
 
         def stiffness_from(JT, Jr_inv, *_):
@@ -2573,7 +2579,8 @@ class CableSolver:
             return RICHARDSON_FOURTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
         # all immutable (tuples): the warm start is stored without copies
-        self._warm = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL, "Jinv": Jinv}
+        self._warm = cache["warm"] = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL,
+                                      "Jinv": Jinv}
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
                              "shooting", prob, nodes, stiffness, flipped=flip,
                              damping_fn=damping if self.params.relative_drag else None, error_fn=error_estimate)
