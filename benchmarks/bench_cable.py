@@ -139,8 +139,8 @@ def measure(core, params):
     t_closed = ours_no_current(core, params)
     t_cold = ours_cold(core, params)
     t_warm, it_warm = ours_warm(core, params, read_stiffness=False)
-    t_warm_k, _ = ours_warm(core, params, read_stiffness=True)
-    return {"closed": t_closed, "cold": t_cold, "warm": t_warm, "warm_k": t_warm_k}, it_warm
+    t_warm_k, it_warm_k = ours_warm(core, params, read_stiffness=True)
+    return {"closed": t_closed, "cold": t_cold, "warm": t_warm, "warm_k": t_warm_k}, (it_warm, it_warm_k)
 
 
 def main():
@@ -172,10 +172,11 @@ def main():
     row("no-current solve (closed form)", "closed", True)
     row("cold 3-D current solve", "cold", False)
     row("warm 3-D current solve after 1 cm move", "warm", True)
-    row("same, reading the stiffness (6 extra integrations)", "warm_k", False)
+    row("same, reading the stiffness (one tangent integration)", "warm_k", False)
     for label, _ in paths:
-        it = iterations[label]
-        print(f"  warm Newton iterations ({label}): median {statistics.median(it):.0f}, max {max(it)}")
+        for it, how in zip(iterations[label], ("", ", reading the stiffness: its exact Jacobian warm-starts the next")):
+            print(f"  warm Newton iterations ({label}{how}): median {statistics.median(it):.0f}, "
+                  f"mean {statistics.mean(it):.2f}, max {max(it)}")
     per_solve = integrations_per_warm_solve(kernel_core, kernel_core.CableParams())
     print(f"  shooting integrations per warm solve: {per_solve:.2f}")
     if len(paths) == 2:
