@@ -59,11 +59,13 @@ Newton, warm start and stiffness: cold solves use full Newton with a forward-dif
 Jacobian (3 extra integrations per iteration) from the catenary guess, falling back to the
 other orientation and then to multiple shooting (below) when the miss is not within
 position_tolerance after COLD_DIRECT_ITERATIONS iterations. At convergence of a cold solve the
-Jacobians are recomputed from forward sensitivities (one tangent integration, _linearisation): they give the stiffness
-``K = d(end_force)/d(end) = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1`` and the warm start. A warm solve (same cable, length and current) predicts
-``T(0) + J^-1 dD`` from the last solution, then iterates with Broyden updates of ``J^-1`` (no
-sensitivities), refreshing the Jacobian only if progress stalls; the solved move itself gives
-a secant update. Its stiffness is computed on first access (one tangent integration).
+Jacobians are recomputed from forward sensitivities (one tangent integration, _linearisation): they
+give the stiffness ``K = d(end_force)/d(end) = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1`` and the warm start.
+A warm solve (same cable, length and current) predicts ``T(0) + J^-1 dD`` from the last solution,
+then iterates with Broyden updates of ``J^-1`` (no sensitivities), refreshing the Jacobian only if
+progress stalls; the solved move itself gives a secant update. Its stiffness is computed on first
+access (one tangent integration), and its exact ``J^-1`` then replaces the Broyden estimate in the
+warm start.
 
 Convergence: ``|miss| <= position_tolerance`` and the next Newton correction of ``T(0)`` below
 ``force_tolerance * |T(0)|`` (default 1e-12) plus its round-off floor
@@ -2441,9 +2443,11 @@ class CableSolver:
         the integration (_tangent: the exact derivatives of the discrete map, on the side of each of its
         branches the value takes), v the vehicle end's velocity at fixed T(0); the last two None without
         relative drag. The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from
-        the vehicle end, V by -dv and G by +dv/L. Central differences (12 integrations with relative drag)
-        gave the same to 1e-7 and took 2.5-3 times as long. One tangent integration counts as
-        TANGENT_SWEEP_COST integrations of the budget."""
+        the vehicle end, V by -dv and G by +dv/L. The central differences used before (12 integrations with
+        relative drag, _central_linearisation) took twice as long and, where a kink of the step rule lies
+        within their step, were up to 4.3 % off the differences of whole solves, which these match to 3e-6
+        (tests/test_cable_coupling.py). One tangent integration counts as TANGENT_SWEEP_COST integrations of
+        the budget."""
         seeds = _TENSION_SEEDS
         if self.params.relative_drag:
             L = prob.L
