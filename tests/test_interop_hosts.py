@@ -40,9 +40,10 @@ LIBCOSIMPY_MISSING = "libcosimpy is not installed (pip install libcosimpy)"
 # already freed; glibc reports "free(): corrupted unsorted chunks" and raises SIGABRT (measured with
 # valgrind: invalid read in finalizePythonInterpreter of a block freed by __run_exit_handlers).
 # Every line the plain C host printed before exit is complete; its tests accept this exit status and
-# no other failure. libcosim's C host unloads the FMUs before exit and exits cleanly; a Python process
-# running libcosim was seen once (in a CI run) to abort the same way at exit ("corrupted double-linked
-# list": glibc's wording depends on which heap check trips), after printing its complete result.
+# no other failure. libcosim's C host unloads the FMUs before exit and mostly exits cleanly: it aborted the
+# same way in 5 of 1,300 runs of the OSP system (2026-12-23, "corrupted double-linked list": glibc's wording
+# depends on which heap check trips), and a Python process running libcosim was seen once (in a CI run) to,
+# each after printing its complete result.
 PYTHONFMU_EXIT_ABORT = -signal.SIGABRT
 
 
@@ -264,6 +265,9 @@ def test_host_environment_recipe():
     paths = env["PYTHONPATH"].split(os.pathsep)
     assert paths[-1] == "/opt/lib"
     assert any(Path(np.__file__).resolve().is_relative_to(Path(p).resolve()) for p in paths[:-1])
+    assert env["OPENBLAS_NUM_THREADS"] == "1"                     # no BLAS thread pool beside the host's threads
+    assert hostenv.host_environment({"OPENBLAS_NUM_THREADS": "4"})["OPENBLAS_NUM_THREADS"] == "4"   # a user's kept
+    assert "export OPENBLAS_NUM_THREADS=1\n" in hostenv.shell_exports()
 
 
 def test_shell_exports_run_the_c_host(fmi2_host, spring_dir, tmp_path):

@@ -18,6 +18,7 @@ import csv
 import dataclasses
 import json
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -525,7 +526,12 @@ def test_a_c_process_runs_the_osp_system_through_libcosim_with_the_recipe(export
     refs = {v.name: v.valueReference for v in variables}
     done = subprocess.run([str(host), str(path), str(N_STEPS), "vehicle", str(refs["x"]), str(refs["z"])],
                           env=hostenv.host_environment(), capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    # 0, or pythonfmu 0.7's abort at the exit of a non-Python process after the results are out (see
+    # tests/test_interop_hosts.py, PYTHONFMU_EXIT_ABORT): this host met it in 5 of 1,300 runs on 2026-12-23
+    # (glibc: "corrupted double-linked list", detected in the exit destructor of numpy's libgfortran), a CI
+    # run among them; what it printed before is complete and checked below, bit for bit
+    aborted_at_exit = done.returncode == -signal.SIGABRT and ("corrupted" in done.stderr or "free()" in done.stderr)
+    assert done.returncode == 0 or aborted_at_exit, done.stdout[-2000:] + done.stderr[-2000:]
     printed = dict(line.split("=", 1) for line in done.stdout.splitlines() if "=" in line and not line.startswith("["))
     log_output_level(CosimLogLevel.WARNING)
     execution = CosimExecution.from_osp_config_file(str(path))
