@@ -2446,8 +2446,8 @@ class CableSolver:
         the vehicle end, V by -dv and G by +dv/L. The central differences used before (12 integrations with
         relative drag, _central_linearisation) took twice as long and, where a kink of the step rule lies
         within their step, were up to 4.3 % off the differences of whole solves, which these match to
-        3e-6 in 16 of such 17 cases (benchmarks/bench_cable_linearisation.py; tests/test_cable_coupling.py). One tangent integration counts as TANGENT_SWEEP_COST integrations of
-        the budget."""
+        3e-6 in 16 of such 17 cases (benchmarks/bench_cable_linearisation.py; tests/test_cable_coupling.py).
+        One tangent integration counts as TANGENT_SWEEP_COST integrations of the budget."""
         seeds = _TENSION_SEEDS
         if self.params.relative_drag:
             L = prob.L
