@@ -6,7 +6,6 @@ The FMUs are built once per session into a temporary folder (never into models/)
 import json
 import math
 import shutil
-import signal
 import subprocess
 import sys
 import textwrap
@@ -25,6 +24,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu as fmpy_validate
 
+from interop_fmus.probes import PYTHONFMU_EXIT_ABORT
 from tethersim.cores import cable, controller, vehicle
 from tethersim.fmus import build as fmubuild
 
@@ -810,9 +810,9 @@ def test_a_c_host_runs_the_fmu_with_ld_preload_of_libpython(unzipped, tmp_path):
                           capture_output=True, text=True, timeout=120)
     # pythonfmu 0.7's library may abort a non-Python process at exit, after all output is written: its
     # interpreter finalisation resets a static that the C++ exit handlers already freed (README,
-    # "Non-Python hosts"; tests/test_interop_hosts.py PYTHONFMU_EXIT_ABORT). That abort, and only it, is
+    # "Non-Python hosts"; tests/interop_fmus/probes.py PYTHONFMU_EXIT_ABORT). That abort, and only it, is
     # accepted; the numbers below must be complete and exact either way.
-    assert proc.returncode in (0, -signal.SIGABRT), proc.stderr
+    assert proc.returncode in (0, PYTHONFMU_EXIT_ABORT), proc.stderr
     status, x = proc.stdout.split()
     # the same calls from this (Python) host give the same number to the last bit
     inst = Instance(unzipped, "UnderwaterVehicle", "python_host", [])

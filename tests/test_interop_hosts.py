@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import zipfile
@@ -26,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from interop_fmus.probes import (MASS_DESCRIPTION, SPRING_DESCRIPTION, CHostUnavailable, MassSpring,
-                                 build_c_host, build_probes)
+from interop_fmus.probes import (MASS_DESCRIPTION, PYTHONFMU_EXIT_ABORT, SPRING_DESCRIPTION, CHostUnavailable,
+                                 MassSpring, build_c_host, build_probes)
 from tethersim.interop import hostenv, osp
 
 pytestmark = pytest.mark.integration
@@ -35,16 +34,6 @@ pytestmark = pytest.mark.integration
 N_STEPS = 25
 SYSTEM = MassSpring()
 LIBCOSIMPY_MISSING = "libcosimpy is not installed (pip install libcosimpy)"
-# pythonfmu 0.7 aborts at the exit of a non-Python process: its library destructor
-# (finalizePythonInterpreter) resets a static std::shared_ptr that the C++ static destructors have
-# already freed; glibc reports "free(): corrupted unsorted chunks" and raises SIGABRT (measured with
-# valgrind: invalid read in finalizePythonInterpreter of a block freed by __run_exit_handlers).
-# Every line the plain C host printed before exit is complete; its tests accept this exit status and
-# no other failure. libcosim's C host unloads the FMUs before exit and mostly exits cleanly: it aborted the
-# same way in 5 of 1,300 runs of the OSP system (2026-12-23, "corrupted double-linked list": glibc's wording
-# depends on which heap check trips), and a Python process running libcosim was seen once (in a CI run) to,
-# each after printing its complete result.
-PYTHONFMU_EXIT_ABORT = -signal.SIGABRT
 
 
 def _libcosimpy():

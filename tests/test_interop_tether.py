@@ -18,7 +18,6 @@ import csv
 import dataclasses
 import json
 import shutil
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -507,7 +506,7 @@ def test_a_c_process_runs_the_osp_system_through_libcosim_with_the_recipe(export
     """The real FMUs in a process without Python: libcosim's C API (tests/interop_fmus/
     interop_cosim_host.c) with tethersim.interop.hostenv's LD_PRELOAD/PYTHONHOME/PYTHONPATH. The
     final vehicle position equals the one libcosimpy computes in this process, bit for bit."""
-    from interop_fmus.probes import CHostUnavailable, build_c_host
+    from interop_fmus.probes import PYTHONFMU_EXIT_ABORT, CHostUnavailable, build_c_host
 
     from tethersim.interop import hostenv
 
@@ -526,11 +525,11 @@ def test_a_c_process_runs_the_osp_system_through_libcosim_with_the_recipe(export
     refs = {v.name: v.valueReference for v in variables}
     done = subprocess.run([str(host), str(path), str(N_STEPS), "vehicle", str(refs["x"]), str(refs["z"])],
                           env=hostenv.host_environment(), capture_output=True, text=True, timeout=300)
-    # 0, or pythonfmu 0.7's abort at the exit of a non-Python process after the results are out (see
-    # tests/test_interop_hosts.py, PYTHONFMU_EXIT_ABORT): this host met it in 5 of 1,300 runs on 2026-12-23
-    # (glibc: "corrupted double-linked list", detected in the exit destructor of numpy's libgfortran), a CI
-    # run among them; what it printed before is complete and checked below, bit for bit
-    aborted_at_exit = done.returncode == -signal.SIGABRT and ("corrupted" in done.stderr or "free()" in done.stderr)
+    # 0, or pythonfmu 0.7's abort at exit after the results are out (PYTHONFMU_EXIT_ABORT): this host met it in
+    # 5 of 1,300 runs on 2026-12-23 (glibc: "corrupted double-linked list", detected in the exit destructor of
+    # numpy's libgfortran), a CI run among them; what it printed before is complete and checked below, bit for bit
+    heap_check = "corrupted" in done.stderr or "free()" in done.stderr
+    aborted_at_exit = done.returncode == PYTHONFMU_EXIT_ABORT and heap_check
     assert done.returncode == 0 or aborted_at_exit, done.stdout[-2000:] + done.stderr[-2000:]
     printed = dict(line.split("=", 1) for line in done.stdout.splitlines() if "=" in line and not line.startswith("["))
     log_output_level(CosimLogLevel.WARNING)

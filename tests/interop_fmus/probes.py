@@ -5,12 +5,23 @@ pythonfmu 0.7 writes no units, so the OSP model descriptions of the probes carry
 """
 from __future__ import annotations
 
+import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from tethersim.interop.osp import (Connection, Endpoint, GroupVariable, OspModelDescription, OspSystem,
                                    SI_UNITS, Simulator, VariableGroup)
+
+#: The exit status of a non-Python host that pythonfmu 0.7 aborted at exit. Its library destructor
+#: (finalizePythonInterpreter) resets a static std::shared_ptr that the C++ static destructors have already
+#: freed; glibc reports "free(): corrupted unsorted chunks" and raises SIGABRT (measured with valgrind: invalid
+#: read in finalizePythonInterpreter of a block freed by __run_exit_handlers). Every line the host printed
+#: before exit is complete; the host tests accept this exit status and no other failure. libcosim's C host
+#: unloads the FMUs before exit and mostly exits cleanly: it aborted the same way in 5 of 1,300 runs of the OSP
+#: system (2026-12-23, "corrupted double-linked list": glibc's wording depends on which heap check trips), and
+#: a Python process running libcosim was seen once (in a CI run) to, each after printing its complete result.
+PYTHONFMU_EXIT_ABORT = -signal.SIGABRT
 
 HERE = Path(__file__).resolve().parent
 SCRIPTS = {"InteropProbeMass": HERE / "interop_probe_mass.py", "InteropProbeSpring": HERE / "interop_probe_spring.py"}
