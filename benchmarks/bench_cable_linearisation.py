@@ -33,7 +33,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the regimes live with the tests
 
-from cable_domain import REGIMES, sample  # noqa: E402
+from cable_domain import REGIMES, sample, solved_force_derivatives  # noqa: E402
 from tethersim.cores.cable import KERNEL_STATUS, CableError, CableSolver  # noqa: E402
 
 TOP = (0.0, 0.0, 0.0)
@@ -44,22 +44,6 @@ DISAGREEMENT = 1e-5    # relative: where the reference is computed
 
 def relative(a, b):
     return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
-
-
-def whole_solve_derivatives(params, end, current, v_end):
-    """K and C by central differences of whole solves (each warm from a cold solve at (end, v_end))."""
-    def solved(e, v):
-        solver = CableSolver(params)
-        solver.solve(TOP, end, current, None, end_velocity=v_end)
-        return solver.solve(TOP, tuple(e), current, None, end_velocity=tuple(v)).end_force
-
-    K, C = np.empty((3, 3)), np.empty((3, 3))
-    for j in range(3):
-        d = np.zeros(3)
-        d[j] = REFERENCE_STEP
-        K[:, j] = (solved(np.add(end, d), v_end) - solved(np.subtract(end, d), v_end)) / (2 * REFERENCE_STEP)
-        C[:, j] = (solved(end, np.add(v_end, d)) - solved(end, np.subtract(v_end, d))) / (2 * REFERENCE_STEP)
-    return K, C
 
 
 def main(argv=None):
@@ -101,7 +85,7 @@ def main(argv=None):
             differences.append(difference)
             if difference > DISAGREEMENT:
                 try:
-                    Kr, Cr = whole_solve_derivatives(params, moved, tuple(current), v_end)
+                    Kr, Cr = solved_force_derivatives(params, moved, current, v_end, step=REFERENCE_STEP)
                 except CableError:
                     continue
                 disagreeing.append((regime, index, difference, max(relative(K, Kr), relative(C, Cr)),

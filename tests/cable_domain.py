@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from tethersim.cores.cable import CableParams
+from tethersim.cores.cable import CableParams, CableSolver
 
 REGIMES = ("ordinary", "short", "along", "vertical", "taut")
 #: Largest elevation of the current above or below the horizontal [rad] (5 degrees).
@@ -72,3 +72,25 @@ def sample(regime, rng, index):
     else:
         raise ValueError(f"unknown regime {regime!r} (one of {', '.join(REGIMES)})")
     return params, tuple((frac * L * direction).tolist()), tuple(current.tolist())
+
+
+def solved_force_derivatives(params, at, current, end_velocity, start=None, step=1.0e-4):
+    """(K, C): d(end force)/d(end position) [N/m] and d(end force)/d(end velocity) [N s/m] at the vehicle end
+    ``at`` moving at ``end_velocity`` (top at the origin, at rest), by central differences of whole solves
+    (``step`` m and m/s). Each is a warm solve from a cold one at ``start`` (default ``at``) with
+    ``end_velocity``, so every answer comes by the same short path: the derivatives of the solver's answer, not
+    of its internals (the reference of the stiffness and damping outputs)."""
+    start = at if start is None else start
+
+    def solved(end, velocity):
+        solver = CableSolver(params)
+        solver.solve((0.0, 0.0, 0.0), tuple(start), tuple(current), None, end_velocity=tuple(end_velocity))
+        return solver.solve((0.0, 0.0, 0.0), tuple(end), tuple(current), None, end_velocity=tuple(velocity)).end_force
+
+    K, C = np.empty((3, 3)), np.empty((3, 3))
+    for j in range(3):
+        d = np.zeros(3)
+        d[j] = step
+        K[:, j] = (solved(np.add(at, d), end_velocity) - solved(np.subtract(at, d), end_velocity)) / (2.0 * step)
+        C[:, j] = (solved(at, np.add(end_velocity, d)) - solved(at, np.subtract(end_velocity, d))) / (2.0 * step)
+    return K, C

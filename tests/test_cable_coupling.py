@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cable_domain import solved_force_derivatives
 from tethersim.cores import cable, vehicle
 
 TOP, CURRENT = (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)
@@ -60,21 +61,12 @@ KINKED = [
 @pytest.mark.parametrize("params, end, current, v", KINKED)
 def test_stiffness_and_damping_are_the_derivatives_of_the_solved_force_where_the_map_has_kinks(params, end, current,
                                                                                                  v):
-    def solved(end_at, v_at):
-        # each from a cold solve at the configuration, so that every answer comes by the same short warm path
-        solver = cable.CableSolver(params)
-        solver.solve(TOP, end, current, None, end_velocity=v)
-        return solver.solve(TOP, tuple(end_at), current, None, end_velocity=tuple(v_at))
-
+    solver = cable.CableSolver(params)
+    solver.solve(TOP, end, current, None, end_velocity=v)
     moved = tuple(np.add(end, 0.01))
-    sol = solved(moved, v)
+    sol = solver.solve(TOP, moved, current, None, end_velocity=v)
     assert sol.method == "shooting"
-    K, C = np.empty((3, 3)), np.empty((3, 3))
-    for j in range(3):
-        e = np.zeros(3)
-        e[j] = 1e-4
-        K[:, j] = (solved(np.add(moved, e), v).end_force - solved(np.subtract(moved, e), v).end_force) / 2e-4
-        C[:, j] = (solved(moved, np.add(v, e)).end_force - solved(moved, np.subtract(v, e)).end_force) / 2e-4
+    K, C = solved_force_derivatives(params, moved, current, v, start=end)   # each warm from a cold solve at end
     np.testing.assert_allclose(sol.stiffness, K, atol=1e-5 * np.abs(K).max())
     np.testing.assert_allclose(sol.damping, C, atol=1e-5 * np.abs(C).max())
 
