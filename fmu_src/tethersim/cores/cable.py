@@ -2192,7 +2192,7 @@ class CableSolver:
         if sensitivity <= MULTIPLE_SHOOTING_HANDBACK:
             try:
                 self._warm = {"key": self._key(prob), "flip": False, "D": prob.D, "T0": T0, "TL": TL,
-                              "Jinv": self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)}
+                              "Jinv": self._invert(Jr, T0, reproducer)}
             except CableConvergenceError:
                 pass
         def error_estimate():
@@ -2398,7 +2398,7 @@ class CableSolver:
 
     @staticmethod
     def _invert(J, T0, reproducer):
-        """Inverse of the 3x3 matrix J (rows), or CableConvergenceError when it has none."""
+        """Inverse of the 3x3 matrix J (row tuples or an array), or CableConvergenceError when it has none."""
         try:
             Jinv = np.linalg.inv(np.array(J, dtype=float))
         except np.linalg.LinAlgError:
@@ -2524,13 +2524,13 @@ class CableSolver:
             if "J" not in cache:
                 JT, Jr, dTL, dR = self._linearisation(prob, T0q, flip, reproducer)
                 try:
-                    Jr_inv = self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)
+                    Jr_inv = self._invert(Jr, T0, reproducer)
                 except CableConvergenceError:
                     # the map has no derivative here: a tension through exactly zero (a vertical cable folded
                     # on itself), where the position grows as |P| log |P| in the lateral tension P and the
                     # tangent's lateral columns are 0; central differences give its secants instead
                     JT, Jr, dTL, dR = self._central_linearisation(prob, T0q, flip, reproducer)
-                    Jr_inv = self._invert(tuple(map(tuple, Jr.tolist())), T0, reproducer)
+                    Jr_inv = self._invert(Jr, T0, reproducer)
                 cache["J"] = JT, Jr_inv, dTL, dR
                 warm = cache.get("warm")
                 if warm is not None and self._warm is warm:
