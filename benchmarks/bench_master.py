@@ -21,7 +21,8 @@ Figures:
   inputs, precomputed) and nothing else, on fresh instances in the same process; it must end in
   the bit-identical state (a check that the master adds no hidden calls). Its timing against
   separate master runs is printed too, but on a shared machine it is noise-dominated;
-- peak RSS (ru_maxrss) of a fresh process running 1 h and 10 h of simulated time.
+- peak RSS (ru_maxrss) of a fresh process running 1 h and 10 h of simulated time;
+- the cable's Newton iterations per step (the mean of its solver_iterations output, when recorded).
 The default system is the main job, models/Hovering.ssd (station keeping on the tether, vehicle, cable
 and controller, step 0.1 s), with FMUs freshly built into a temporary folder (until 2026-12-17 it was the
 open-loop surge of TetheredVehicle.ssd, which with the product's buoyant tether pitches over at 27 s); the mock pair is tests/mock_fmus (TsMockMass + TsMockSpring), whose FMU calls are
@@ -30,6 +31,7 @@ nearly free, so its overhead ratio is the worst case.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import resource
@@ -258,7 +260,17 @@ def speed(ssd: Path, label: str, out: Path, repeat: int) -> dict:
         "fmu_calls_per_step": calls / steps, "instrumented_overhead_ratio": (loop - inside) / inside,
         "us_per_step_by_call": {f"{c}.{f}": 1e6 * s / steps for (c, f), s in sorted(by_call.items())},
         "wrapper_cost_us_per_call": wrapper_cost_us(),
+        "cable_iterations_per_step": mean_column(out / "master.csv", "cable.solver_iterations"),
     }
+
+
+def mean_column(csv_path: Path, name: str) -> float | None:
+    """The mean of one column of a result CSV over its rows after t = 0 (None if it was not recorded)."""
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows or name not in rows[0]:
+        return None
+    return float(np.mean([float(r[name]) for r in rows[1:]]))
 
 
 def rss_child(ssd: str, stop: float, out: str) -> None:
@@ -315,6 +327,8 @@ def main() -> None:
         print("  per step, same run: " + ", ".join(f"{k} {v:.0f} us" for k, v in f["us_per_step_by_call"].items()))
         print("  median doStep per FMU: " + ", ".join(f"{k} {v:.1f} us" for k, v in figures["median_do_step_us"].items()))
         print(f"  bare loop reproduces the master's final state bit for bit: {figures['bare_loop_reproduces_master_state']}")
+        if figures["cable_iterations_per_step"] is not None:
+            print(f"  cable Newton iterations per step (solver_iterations, mean): {figures['cable_iterations_per_step']:.2f}")
         if args.rss:
             rss_ssd, rss_label = (ssd, label) if args.rss_system == args.system else prepare(args.rss_system, tmp / "rss")
             rows = rss(rss_ssd, tmp)

@@ -241,3 +241,34 @@ def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian():
             iterations["plain"].append(b.iterations)
     assert np.array_equal(a.stiffness, b.stiffness)   # the same T(0) on the linearisation's grid
     assert sum(iterations["reading"]) <= sum(iterations["plain"]) - 10, iterations
+
+
+@pytest.mark.parametrize("end0, current", [((30.0, 0.0, 30.0), (0.3, 0.0, 0.0)),    # solved from the vehicle end
+                                           ((20.0, 0.0, 40.0), (0.3, 0.0, 0.0))])   # solved from the top
+def test_reading_the_damping_lets_the_next_warm_solve_predict_a_change_of_the_end_velocity(end0, current):
+    # With relative drag the end force depends on the end velocity (the damping, 14 N s/m here), so an
+    # accelerating vehicle changes the solve at every step even where it hardly moves. Once the damping has
+    # been read, the warm start predicts T(0) from dT(0)/dv too; measured: 197 instead of 259 and 236 instead
+    # of 292 iterations over 39 steps of 0.05 s at 0.1 m/s^2, the answers the same to round-off (4e-15, 1.3e-13).
+    # The other solver reads the damping as well, but its warm start is stripped of that derivative.
+    params = cable.CableParams(relative_drag=1)
+    predicting, plain = cable.CableSolver(params), cable.CableSolver(params)
+    acceleration = np.array((0.1, 0.05, -0.05))
+    iterations = {"predicting": 0, "plain": 0}
+    flipped = set()
+    for k in range(40):
+        t = 0.05 * k
+        end, velocity = np.add(end0, 0.5 * acceleration * t * t), acceleration * t
+        a = predicting.solve(TOP, end, current, 60.0, end_velocity=velocity)
+        b = plain.solve(TOP, end, current, 60.0, end_velocity=velocity)
+        assert a.method == b.method == "shooting"
+        assert np.abs(a.end_force - b.end_force).max() <= 1e-12 * b.end_tension
+        a.damping
+        b.damping
+        plain._warm.pop("dT0_dv")
+        flipped.add(a._flipped)
+        if k:
+            iterations["predicting"] += a.iterations
+            iterations["plain"] += b.iterations
+    assert flipped == {end0[2] == 30.0}   # the orientation the case is there for
+    assert iterations["predicting"] <= 0.9 * iterations["plain"], iterations

@@ -61,7 +61,8 @@ other orientation and then to multiple shooting (below) when the miss is not wit
 position_tolerance after COLD_DIRECT_ITERATIONS iterations. At convergence of a cold solve the
 Jacobians are recomputed from forward sensitivities (one tangent integration, _linearisation): they
 give the stiffness ``K = d(end_force)/d(end) = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1`` and the warm start.
-A warm solve (same cable, length and current) predicts ``T(0) + J^-1 dD`` from the last solution,
+A warm solve (same cable, length and current) predicts ``T(0) + J^-1 dD`` from the last solution (with
+relative drag, once the linearisation was read, plus ``dT(0)/dv dv`` for a change of the end velocity),
 then iterates with Broyden updates of ``J^-1`` (no sensitivities), refreshing the Jacobian only if
 progress stalls; the solved move itself gives a secant update. Its stiffness is computed on first
 access (one tangent integration), and its exact ``J^-1`` then replaces the Broyden estimate in the
@@ -1678,9 +1679,27 @@ class CableSolver:
         """First-order prediction (T0 + J^-1 dD, J^-1) from the last shooting solve of the same
         cable in the same orientation. A changed length or current (a winch, a varying current)
         still starts from there; the Broyden iteration absorbs the change, and a failure falls
-        back to a cold solve."""
+        back to a cold solve. With relative drag, once the last solve's damping (or stiffness) was read,
+        a change of the end velocity is predicted too, through dT(0)/dv."""
         warm = self._warm
-        return _add(warm["T0"], _matvec(warm["Jinv"], _sub(prob.D, warm["D"]))), warm["Jinv"]
+        T0 = _add(warm["T0"], _matvec(warm["Jinv"], _sub(prob.D, warm["D"])))
+        dT0_dv = warm.get("dT0_dv")
+        if dT0_dv is not None and prob.L == warm["key"][0]:
+            # the derivative in the end velocity is known (the damping was read): a change of the end velocity
+            # alone, at the same current and top velocity (the same V at the top, see _top_water_velocity), is
+            # predicted too; any other change of the water velocity is left to the iteration
+            V, G = self._top_water_velocity(prob, warm["flip"])
+            if V == warm["V"] and G != warm["G"]:
+                T0 = _add(T0, _matvec(dT0_dv, _scale(-prob.L, _sub(G, warm["G"]))))
+        return T0, warm["Jinv"]
+
+    @staticmethod
+    def _top_water_velocity(prob, flip):
+        """(V, G) of the problem before _oriented: the water velocity relative to the cable at the top and its
+        gradient along s from the top, -(v_end - v_top) / L."""
+        if not flip:
+            return prob.V, prob.G
+        return _add_scaled(prob.V, prob.L, prob.G), _scale(-1.0, prob.G)
 
     def _solve_shooting(self, prob, top_v, end_v, reproducer):
         """Shooting in the better-conditioned orientation.
@@ -2538,7 +2557,19 @@ class CableSolver:
                     # inverse Jacobian at this solution instead of the Broyden estimate (a warm solve after a
                     # 1 cm move then takes 2 integrations instead of 3; the answer is the same to round-off)
                     warm["Jinv"] = Jr_inv
+                    predict_velocity(warm)
             return cache["J"]
+
+        def end_velocity_derivative():
+            # dT(0)/dv at fixed end position: T(0) follows through r(L) = D, -(dr(L)/dT(0))^-1 dR/dv|T(0)
+            _, Jr_inv, _, dR = linearisation()
+            return -np.array(Jr_inv) @ dR
+
+        def predict_velocity(warm):
+            # with relative drag the warm start also predicts the effect of a change of the end velocity alone
+            # (_warm_guess; in the hover run 1.7 iterations per solve instead of 2.7, benchmarks/bench_master.py)
+            if self.params.relative_drag:
+                warm["dT0_dv"] = tuple(map(tuple, end_velocity_derivative().tolist()))
 
         def stiffness_from(JT, Jr_inv, *_):
             # From the top: end_force = -T(L), T(0) follows the end through r(L) = D,
@@ -2548,11 +2579,10 @@ class CableSolver:
             return -Jr_inv if flip else -(JT @ Jr_inv)
 
         def damping():
-            # At fixed end position T(0) follows through r(L) = D: dT(0)/dv = -(dr(L)/dT(0))^-1 dR/dv|T(0), and
-            # the end force is -T(L) (from the top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0)
+            # The end force is -T(L) (from the top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0)
             # (C = dT(0)/dv).
-            JT, Jr_inv, dTL, dR = linearisation()
-            dT0 = -np.array(Jr_inv) @ dR
+            JT, _, dTL, _ = linearisation()
+            dT0 = end_velocity_derivative()
             return dT0 if flip else -(JT @ dT0 + dTL)
 
         if cold:
@@ -2583,8 +2613,11 @@ class CableSolver:
             return RICHARDSON_FOURTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
         # all immutable (tuples): the warm start is stored without copies
+        V, G = self._top_water_velocity(prob, flip)
         self._warm = cache["warm"] = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL,
-                                      "Jinv": Jinv}
+                                      "Jinv": Jinv, "V": V, "G": G}
+        if cold:
+            predict_velocity(self._warm)
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
                              "shooting", prob, nodes, stiffness, flipped=flip,
                              damping_fn=damping if self.params.relative_drag else None, error_fn=error_estimate)
