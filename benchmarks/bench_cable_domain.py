@@ -15,6 +15,13 @@ one warm after a 1 cm move of the vehicle end, and prints:
     force; own accuracy about 1e-12), relative to max(|T|, |w| L), and the ratio of the solver's
     error_estimate to that error. A reference that does not converge is counted, not hidden.
 
+Then the ends together (``--together N``, default 200; a vehicle docked at its cage or TMS): N configurations of
+the short-span regime with the span shrunk to span/L log-uniform in 1e-5 - ENDS_TOGETHER_FRACTION (2e-3), solved
+cold: how many each method solved (the last fallback, "ends together", is the limit of a vanishing span) and the
+failures; and N more at span/L 1e-3 - 3e-2, where the solver converges accurately, for that limit's error against
+its solutions (where their own error estimate is below 5 % of the difference), as a multiple of span/L: what
+ENDS_TOGETHER_ERROR_FACTOR (8) must bound.
+
 The default test run asserts on a sample of the same regimes (tests/test_cable_domain.py).
 """
 
@@ -33,6 +40,7 @@ sys.path.insert(0, str(REPO / "tests"))          # the regimes and the reference
 
 from cable_domain import REGIMES, sample  # noqa: E402
 from relative_drag_reference import reference_relative  # noqa: E402
+from tethersim.cores import cable  # noqa: E402
 from tethersim.cores.cable import KERNEL_STATUS, CableError, CableSolver  # noqa: E402
 
 TOP = (0.0, 0.0, 0.0)
@@ -74,11 +82,57 @@ def run_regime(regime, n, n_reference, seed):
             "ratios": ratios, "reference_failures": reference_failures}
 
 
+def shrunk(rng, index, low, high):
+    """A short-span configuration with span/L log-uniform in [low, high]."""
+    params, end, current = sample("short", rng, index)
+    fraction = 10.0 ** rng.uniform(np.log10(low), np.log10(high))
+    return params, tuple((np.asarray(end) / np.linalg.norm(end) * fraction * params.length).tolist()), current
+
+
+def run_together(n, seed):
+    rng = np.random.default_rng([len(REGIMES), seed])
+    methods, failures, times = {}, [], []
+    for index in range(n):
+        params, end, current = shrunk(rng, index, 1.0e-5, cable.ENDS_TOGETHER_FRACTION)
+        t = time.perf_counter()
+        try:
+            sol = CableSolver(params).solve(TOP, end, current)
+        except CableError as exc:
+            failures.append((end, current, str(exc)[:70]))
+            continue
+        times.append(time.perf_counter() - t)
+        methods[sol.method] = methods.get(sol.method, 0) + 1
+    ratios, wider_failures = [], 0
+    for index in range(n):
+        params, end, current = shrunk(rng, n + index, 1.0e-3, 3.0e-2)
+        solver = CableSolver(params)
+        try:
+            sol = solver.solve(TOP, end, current)
+        except CableError:
+            wider_failures += 1
+            continue
+        prob = cable._Problem(params, solver.settings, end, float(params.length), current)
+        limit = CableSolver(params)._ends_together(prob, TOP) if np.linalg.norm(end) <= \
+            cable.ENDS_TOGETHER_FRACTION * params.length else None
+        if limit is None:   # beyond the fraction the fallback does not apply; the limit itself is the same
+            hanging = CableSolver._free_hanging(prob)
+            t, lam = hanging
+            top = end_force = 0.5 * lam * params.length * t
+        else:
+            top, end_force = limit.top_force, limit.end_force
+        scale = max(sol.top_tension, sol.end_tension, abs(params.wet_weight) * params.length)
+        difference = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - end_force))
+        if sol.error_estimate < 0.05 * difference:
+            ratios.append(difference / scale / (np.linalg.norm(end) / params.length))
+    return methods, failures, times, ratios, wider_failures
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-regime", type=int, default=200)
     parser.add_argument("--reference", type=int, default=8, help="configurations per regime checked against the reference")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--together", type=int, default=200, help="configurations with the ends together (0: none)")
     args = parser.parse_args(argv)
     print(f"cable kernel: {KERNEL_STATUS}")
     print(f"{args.per_regime} configurations per regime, seed {args.seed}; times in ms")
@@ -102,6 +156,19 @@ def main(argv=None):
     print(f"all: {converged}/{total} converged ({100.0 * converged / total:.1f} %)")
     for regime, end, current, text in all_failures:
         print(f"  failed [{regime}] end {np.round(end, 4).tolist()} current {np.round(current, 3).tolist()}: {text}")
+    if args.together:
+        methods, failures, times, ratios, wider_failures = run_together(args.together, args.seed)
+        solved = sum(methods.values())
+        print(f"ends together, span/L 1e-5 - {cable.ENDS_TOGETHER_FRACTION:g}: {solved}/{args.together} solved ("
+              + ", ".join(f"{m}: {k}" for m, k in sorted(methods.items())) + f"); cold median / worst "
+              f"{1e3 * statistics.median(times):.1f} / {1e3 * max(times):.0f} ms" if times else "none solved")
+        for end, current, text in failures:
+            print(f"  failed end {np.round(end, 6).tolist()} current {np.round(current, 3).tolist()}: {text}")
+        print(f"span/L 1e-3 - 3e-2: {args.together - wider_failures}/{args.together} solved")
+        if ratios:
+            print(f"the limit of a vanishing span against {len(ratios)} accurate solutions at span/L 1e-3 - 3e-2: "
+                  f"error / (span/L) {min(ratios):.2f} - {max(ratios):.2f} (median {statistics.median(ratios):.2f}; "
+                  f"the error estimate's factor ENDS_TOGETHER_ERROR_FACTOR = {cable.ENDS_TOGETHER_ERROR_FACTOR:g})")
 
 
 if __name__ == "__main__":

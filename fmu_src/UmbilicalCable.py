@@ -192,6 +192,7 @@ class UmbilicalCable(support.TethersimSlave):
         self._solution = None
         self._validity_warned = False
         self._top_lift_warned = False
+        self._ends_together_warned = False
 
     # -- hooks ---------------------------------------------------------------------------------------
     def _configure(self):
@@ -234,6 +235,7 @@ class UmbilicalCable(support.TethersimSlave):
         self.lazy_outputs_stale()
         self._check_validity(velocities)
         self._check_top_lifted(sol, top)
+        self._check_ends_together(sol, top, end)
         self.rate_tension(max(sol.end_tension, sol.top_tension), self._solver.params.EA,
                           f" (top = {list(top)}, end = {list(end)}, length = {length!r} m)", ("end_x", "end_y", "end_z"))
         limit = self._solver.settings.max_iterations
@@ -258,6 +260,19 @@ class UmbilicalCable(support.TethersimSlave):
             f"z = {top[2]:g} m): with the top at the water surface the solution lies partly above it, where "
             f"a buoyant tether (wet_weight = {self._solver.params.wet_weight:g} N/m) would float on the "
             f"surface instead; this cable model has no surface (warned once per run)")
+
+    def _check_ends_together(self, sol, top, end):
+        """One Warning per instance when a solve returned the limit of a vanishing span (the ends within
+        ENDS_TOGETHER_FRACTION L of each other, where multiple shooting found no solution): its forces are those
+        of the cable folded in half, about 8 span/L of the force off (solver_error_estimate says how much)."""
+        if self._ends_together_warned or sol.method != "ends together":
+            return
+        self._ends_together_warned = True
+        self.log_warning(
+            f"the cable's ends are {sol.residual:.3g} m apart (top = {list(top)}, end = {list(end)}): no solution was "
+            f"found for the hairpin between them, so the forces are those of the cable folded in half at its "
+            f"free-hanging angle (the limit of ends together), within about {sol.error_estimate:.2g} N; the "
+            f"stiffness and damping outputs are 0 (warned once per run)")
 
     def _check_validity(self, velocities):
         """One Warning per instance when the cable's own motion (end relative to top) is faster than the

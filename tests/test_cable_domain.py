@@ -16,7 +16,7 @@ import pytest
 from cable_domain import REGIMES, sample
 from cable_equilibrium import equilibrium_residuals
 from relative_drag_reference import reference_relative
-from tethersim.cores.cable import CableConvergenceError, CableParams, CableSolver, SolverSettings
+from tethersim.cores.cable import CableParams, CableSolver, SolverSettings
 
 TOP = (0.0, 0.0, 0.0)
 #: Configurations per regime in the default test run (the benchmark runs 200).
@@ -132,6 +132,65 @@ HAIRPINS = [
 ]
 
 
+#: The configurations of the domain benchmark's short-span regime (seeds 0-4, 3,000 in all) that multiple shooting
+#: cannot solve: sinking tethers with the ends 0.3 mm to 8 cm apart in 0.6-0.9 m/s (length, w, EA, end, current).
+ENDS_TOGETHER = [
+    (36.42792101421203, 0.1, 0.0, (0.03162832235072233, 0.023519383086160126, -0.024667567259688123),
+     (-0.44932564805491737, -0.6982692213671599, -0.06487032422074011)),
+    (42.05466477680949, 0.1, 100000.0, (0.004891608937476886, 0.0039531690541809526, 0.0074397957175176),
+     (0.6683505172684407, -0.42851299674744825, 0.03347416481702996)),
+    (85.70906601595486, 0.1, 0.0, (0.0003114262703412654, -3.377558013868092e-05, -7.823498405516686e-05),
+     (-0.07459919750319992, -0.6381467859788644, -0.054227868591367745)),
+    (136.75312037013876, 0.1, 100000.0, (0.00019862881679359417, -0.0007547457281378559, 0.0016496120091386579),
+     (0.30243899338301866, 0.6146638429875093, 0.038931548993301514)),
+    (47.2583638230913, 0.1, 100000.0, (-0.04120692847203185, -0.0015143737004122903, -0.06996230526824063),
+     (0.9189402085606663, 0.11976747743744309, 0.0535999936139628)),
+]
+#: tests/folded_reference.py on the first of them (span 1.3e-3 L): its collocation at tol 1e-10 (residual 1e-10; at
+#: tol 1e-8 the same to 1e-15), whose multiple-shooting polish does not converge there: (top force, end force) [N].
+ENDS_TOGETHER_REFERENCE = ((-1.310250303952858, -2.0361790241692996, 0.2383947858426711),
+                           (-1.313867316766532, -2.041800000066501, 0.23905288679661932))
+
+
+@pytest.mark.parametrize("length, w, EA, end, current", ENDS_TOGETHER)
+def test_ends_together_where_multiple_shooting_fails_give_the_cable_folded_at_the_free_hanging_angle(
+        length, w, EA, end, current):
+    """The limit of a vanishing span, checked by what defines it (with the tests' own load function): both ends
+    pulled by lam L / 2 along the direction t in which the load lies along the cable (f(t) = lam t, lam > 0), the
+    shape two straight legs out and back along t, and an error estimate of 8 span/L of the force."""
+    from cable_reference import _load
+    params = CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.method == "ends together"
+    np.testing.assert_array_equal(sol.top_force, sol.end_force)
+    cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
+    ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
+    t = sol.top_force / np.linalg.norm(sol.top_force)
+    f = _load(t, np.array(current), w, cn, ct)
+    lam = float(f @ t)
+    assert lam > 0.0
+    assert np.linalg.norm(f - lam * t) <= 1e-12 * np.linalg.norm(f)          # the load lies along the legs
+    assert np.linalg.norm(sol.top_force) == pytest.approx(0.5 * lam * length, rel=1e-12)
+    shape = sol.shape(5)
+    np.testing.assert_allclose(shape[[0, 4]], 0.0, atol=1e-12)              # out to the tip and back
+    tip = shape[2]
+    stretch = 0.0 if EA == 0.0 else lam * length ** 2 / (8.0 * EA)     # the leg's tension falls linearly to 0
+    assert np.linalg.norm(np.cross(tip, t)) <= 1e-12 * length
+    assert tip @ t == pytest.approx(0.5 * length + stretch, rel=1e-12)
+    span = np.linalg.norm(end)
+    assert sol.error_estimate == pytest.approx(8.0 * span / length * max(sol.top_tension, w * length), rel=1e-12)
+    assert not sol.stiffness.any()
+
+
+def test_the_folded_limit_is_within_its_error_estimate_of_the_independent_reference():
+    length, w, EA, end, current = ENDS_TOGETHER[0]
+    sol = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)).solve(TOP, end, current)
+    top, end_force = (np.array(v) for v in ENDS_TOGETHER_REFERENCE)
+    error = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - end_force))
+    assert error <= sol.error_estimate, (error, sol.error_estimate)   # measured 6.7e-3 N against 3.7e-2 N
+    assert error >= sol.error_estimate / 20.0                           # and the estimate is not absurdly loose
+
+
 @pytest.mark.parametrize("length, w, EA, end, current", HAIRPINS)
 def test_ends_nearly_together_in_a_strong_current_converge(length, w, EA, end, current):
     """They converge, to the solver's own tolerance, with finite forces and error estimate. What this does
@@ -151,7 +210,9 @@ def test_ends_nearly_together_in_a_strong_current_converge(length, w, EA, end, c
 def test_a_warm_solve_follows_a_hairpin_that_a_cold_solve_cannot_find():
     """Ends 8 mm apart in 0.95 m/s, then the vehicle end 1 cm on: the direct warm Newton fails there, the
     continuation from the last solution (CableSolver._ms_follow) converges, and the force moves by 1.2e-4
-    of itself. A cold solve of the moved point fails (it did before this change too)."""
+    of itself. A cold solve of the moved point (6.6e-5 L apart) finds no hairpin (it did not before this change
+    either) and returns the limit of a vanishing span: within its error estimate of the warm solution (measured
+    1.2e-4 N against 1.9e-3 N; the warm solution's own estimate is 8.5e-7 N)."""
     length, w, EA, end, current = HAIRPINS[1]
     params = CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)
     solver = CableSolver(params)
@@ -160,8 +221,11 @@ def test_a_warm_solve_follows_a_hairpin_that_a_cold_solve_cannot_find():
     second = solver.solve(TOP, moved, current)
     assert second.method == "multiple shooting" and second.residual <= SolverSettings().position_tolerance
     assert np.linalg.norm(second.end_force - first.end_force) <= 1e-3 * np.linalg.norm(first.end_force)
-    with pytest.raises(CableConvergenceError):
-        CableSolver(params).solve(TOP, moved, current)
+    cold = CableSolver(params).solve(TOP, moved, current)
+    assert cold.method == "ends together"
+    assert second.error_estimate <= 1e-2 * cold.error_estimate
+    assert max(np.linalg.norm(cold.end_force - second.end_force),
+               np.linalg.norm(cold.top_force - second.top_force)) <= cold.error_estimate
 
 
 def test_warm_solves_follow_a_dive_from_the_folded_start():

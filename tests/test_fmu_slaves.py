@@ -535,3 +535,24 @@ def test_cable_shape_outputs_are_the_cores_profile_and_computed_only_when_read(m
     assert tensions == [math.hypot(*t) for t in ref.tension_profile(n).tolist()]
     assert points[:3] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9) and points[-3:] == pytest.approx([20.0, 0.0, 30.0], abs=1e-6)
     assert tensions[0] == pytest.approx(ref.top_tension) and tensions[-1] == pytest.approx(ref.end_tension)
+
+
+def test_one_warning_per_run_when_the_ends_together_give_the_folded_limit():
+    """A vehicle docked at its cage in 0.64 m/s: the ends 0.3 mm apart, where multiple shooting finds no hairpin. The
+    step succeeds with the core's limit of a vanishing span (tests/test_cable_domain.py checks it), publishes its
+    error estimate and zero stiffness, and says so once per run."""
+    d = Driver("UmbilicalCable")
+    end, current = (0.0003114262703412654, -3.377558013868092e-05, -7.823498405516686e-05), (-0.0746, -0.6381, -0.0542)
+    d.init(wet_weight=0.1, EA=0.0, relative_drag=0, length=85.7, end_x=end[0], end_y=end[1], end_z=end[2],
+           current_x=current[0], current_y=current[1], current_z=current[2])
+    assert d.slave.do_step(0.0, 0.1)
+    d.set(end_x=2.0 * end[0])
+    assert d.slave.do_step(0.1, 0.1)
+    warnings = [m for m in d.messages() if "folded in half" in m[2]]
+    assert len(warnings) == 1 and warnings[0][0] == Fmi2Status.warning
+    sol = cable.CableSolver(cable.CableParams(length=85.7, wet_weight=0.1, EA=0.0, relative_drag=0)).solve(
+        (0, 0, 0), (2.0 * end[0], end[1], end[2]), current)
+    assert sol.method == "ends together"
+    assert d.get("end_force_x", "end_force_y", "end_force_z") == sol.end_force.tolist()
+    assert d.get("solver_error_estimate") == [sol.error_estimate]
+    assert d.get(*(f"end_stiffness_{i}{j}" for i in "xyz" for j in "xyz")) == [0.0] * 9

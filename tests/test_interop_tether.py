@@ -252,11 +252,12 @@ def test_libcosim_runs_the_flat_ssd_and_ssp_like_the_osp_system(exported, tmp_pa
             assert abs(value - master[name][-1]) <= STATE_TOLERANCE * max(scale, 1e-300), (source.name, name)
 
 
-def test_fmpy_simulate_ssp_cannot_start_the_tether_system(exported, tmp_path):
+def test_fmpy_simulate_ssp_starts_the_tether_system_with_the_ends_together(exported, tmp_path):
     """fmpy.ssp sets every connector to 0.0 before the first step: the cable then gets its vehicle
-    end at (0, 0, 0), on its top end, and refuses the step (fmi2Discard); fmpy raises. Pinned here
-    so that a change on either side shows."""
-    from fmpy.fmi1 import FMICallException  # fmpy defines it in fmi1 for both versions
+    end at (0, 0, 0), on its top end. Until 2026-12-24 it refused that step (fmi2Discard) and fmpy
+    raised; now it answers with the limit of ends together (the cable folded in half in the current,
+    exact for coincident ends, with a Warning), so the run goes through, and the vehicle receives that
+    one force in the second step. Pinned here so that a change on either side shows."""
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssv
 
@@ -266,8 +267,10 @@ def test_fmpy_simulate_ssp_cannot_start_the_tether_system(exported, tmp_path):
     written, models = _flat(exported)
     flat_ssp = ssd.write_ssp(written, models, path.parent, tmp_path / "TetheredVehicle.ssp", "TetheredVehicle")
     (tmp_path / "all.ssv").write_bytes(ssd.parameter_set_xml(written))
-    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 2 \\(discard\\)"):
-        simulate_ssp(str(flat_ssp), stop_time=1.0, step_size=STEP, parameter_set=read_ssv(str(tmp_path / "all.ssv")))
+    result = simulate_ssp(str(flat_ssp), stop_time=1.0, step_size=STEP,
+                          parameter_set=read_ssv(str(tmp_path / "all.ssv")))
+    assert len(result) == round(1.0 / STEP)   # fmpy.ssp ends its rows one step before the stop time
+    assert all(np.all(np.isfinite(result[name])) for name in result.dtype.names)
 
 
 def test_fmpy_simulate_ssp_matches_the_master_with_zero_connection_start_in_the_tether_frame(exported, tmp_path):

@@ -114,10 +114,18 @@ Every solution carries an ``error_estimate`` [N] (Richardson: the same equations
 the steps, one Newton step from the solution; computed when read): on the reference cases it
 matches the true error within a few per cent (tests/test_cable_domain.py).
 
-Known gaps (README, benchmarks/bench_cable_domain.py): ends within about 0.005 L of each other in a
-strong current can still end in ``CableConvergenceError`` (5 of the 3,000 short-span configurations of
-seeds 0-4, all within 0.0018 L). Such hairpins whose tip tension falls to 1e-3 - 0.1 N converge, but no
-independent check resolves their tip: the equilibrium of the shape closes only to 1e-3 - 6e-2 there.
+Ends together: where multiple shooting fails with the ends within ENDS_TOGETHER_FRACTION (2e-3) L of each
+other in a uniform water velocity (a vehicle docked at its cage or TMS in a current: 5 of the 3,000
+short-span configurations of seeds 0-4, 600 each; 87 of 400 with span/L 1e-5 - 2e-3), the solution is the
+limit of a vanishing span: the cable folded in half, both legs straight at the free-hanging angle
+(CableSolver._ends_together, method "ends together"), with an error estimate of 8 span/L of the force
+(measured: 0.23 - 5.8 span/L against accurate solutions at span/L 1e-3 - 3e-2).
+
+Known gaps (README; benchmarks/bench_cable_domain.py --together 400 --seed 2): ends further apart than that
+can still end in ``CableConvergenceError`` (3 of 400 at span/L 1e-3 - 3e-2 in 0.6-1 m/s), and so can ends
+together with relative drag while they move apart. Hairpins whose tip tension falls to 1e-3 - 0.1 N
+converge, but no independent check resolves their tip: the equilibrium of the shape closes only to 1e-3 -
+6e-2 there, and their error estimates reach 2e-2 of the force below 1e-3 L.
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
 branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Slack cables with a tension minimum narrower
 than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
@@ -250,6 +258,20 @@ MULTIPLE_SHOOTING_WIDENING = 0.05
 #: Such hairpins can have several equilibria (two found 0.6 % apart in force): the first that converges is
 #: returned.
 MULTIPLE_SHOOTING_WIDENINGS = ("across", "across and down", "along")
+#: Ends together (a vehicle docked at its cage or TMS in a current): where multiple shooting fails with the ends
+#: within this fraction of L of each other and a uniform water velocity, the solution is the limit of a vanishing
+#: span (CableSolver._ends_together): the cable folded in half, both legs straight at the free-hanging angle. Its
+#: hairpin tip, of the span's size, carries a tension that falls with the span (1e-4 N for 0.3 mm), which neither
+#: this solver nor the independent references resolve below about 1e-3 L (solve_bvp exceeds 787,321 mesh nodes).
+ENDS_TOGETHER_FRACTION = 2.0e-3
+#: ... its error estimate: this factor times span / L times the force scale max(|T(0)|, |w| L). Against the solver's
+#: converged solutions at span/L 1e-3 - 3e-2 (249 configurations of the short-span regime whose own error estimate is
+#: below 5 % of the difference) the limit is off by 0.23 - 5.8 times span / L (benchmarks/bench_cable_domain.py
+#: --together 400 --seed 2).
+ENDS_TOGETHER_ERROR_FACTOR = 8.0
+#: ... the free-hanging angle is found by a scan of this many angles in the plane of the current and the vertical,
+#: then bisection of each sign change of the load's normal part.
+FREE_HANGING_SCAN = 720
 #: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
 #: 16/15 of its difference from the solution at h/2.
 RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
@@ -1327,17 +1349,18 @@ class CableSolution:
 
     __slots__ = ("_end_force", "_top_force", "end_tension", "top_tension", "residual", "iterations",
                  "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn",
-                 "_damping", "_damping_fn", "_error_estimate", "_error_fn")
+                 "_damping", "_damping_fn", "_error_estimate", "_error_fn", "_profile_fn")
 
     #: the lazily computed attributes, the only ones that may be filled in after construction
     _LAZY = frozenset(("_stiffness", "_damping", "_nodes", "_error_estimate"))
 
     def __init__(self, start, T0, TL, total_drag, residual, iterations, method, prob, nodes, stiffness_fn,
-                 flipped=False, damping_fn=None, error_fn=None):
+                 flipped=False, damping_fn=None, error_fn=None, profile_fn=None):
         # start (3 floats) [m]: where the integration began (the top, or the vehicle end if
         # flipped); T0, TL (3 floats each): tension at the start and at the far end of the
         # integration; nodes: the step nodes (s, T, r) of that integration, or a function
-        # computing them. Attributes are set through object.__setattr__: __setattr__ refuses them.
+        # computing them; profile_fn (s -> (r - start, T) as (n, 3) arrays), where given, replaces their integration.
+        # Attributes are set through object.__setattr__: __setattr__ refuses them.
         init = object.__setattr__
         if flipped:   # integrated from the vehicle end: T_phys(s) = -T(L - s)
             top, end = _scale(-1.0, TL), T0
@@ -1361,6 +1384,7 @@ class CableSolution:
         init(self, "_damping_fn", damping_fn)
         init(self, "_error_estimate", None)
         init(self, "_error_fn", error_fn)
+        init(self, "_profile_fn", profile_fn)
 
     def __setattr__(self, name, value):
         # immutable once built; only the lazily computed stiffness and nodes may be filled in
@@ -1399,6 +1423,9 @@ class CableSolution:
         if n_points < 2:
             raise CableParameterError(f"n_points = {n_points} must be >= 2")
         L = self._prob.L
+        if self._profile_fn is not None:
+            r, T = self._profile_fn(np.linspace(0.0, L, n_points))
+            return r + np.array(self._start), T
         if callable(self._nodes):
             self._nodes = self._nodes()
         node_array = self._nodes   # (n, 7): s, T x y z, r x y z
@@ -1756,9 +1783,93 @@ class CableSolver:
         try:
             return self._multiple_shooting(prob, top_v, end_v, reproducer)
         except CableConvergenceError as exc:
+            together = self._ends_together(prob, top_v)
+            if together is not None:
+                return together
             if failure is None:
                 raise
             raise CableConvergenceError(f"{exc} (after the warm start failed: {failure})") from None
+
+    @staticmethod
+    def _free_hanging(prob):
+        """(t, lam): the unit tangent t along which the load lies, f(t) = lam t with lam > 0 [N/m] (the direction of
+        a leg hanging free in the uniform water velocity prob.V, its tension falling to 0 at its tip; the towing
+        cable's critical angle), or None. f(-t) = f(t), so the roots of the load's normal part come in pairs t, -t
+        of which one has lam > 0; they lie in the plane of V and the vertical."""
+        V = np.array(prob.V, dtype=float)
+        speed = float(np.linalg.norm(V))
+        z = np.array([0.0, 0.0, 1.0])
+        if speed == 0.0:
+            return None
+        u1 = V / speed
+        u2 = z - float(z @ u1) * u1
+        if np.linalg.norm(u2) <= 1.0e-12:   # a vertical current: the legs hang vertically
+            candidates = [z, -z]
+        else:
+            u2 = u2 / np.linalg.norm(u2)
+
+            def normal(theta):
+                t = math.cos(theta) * u1 + math.sin(theta) * u2
+                return float(np.array(prob.load(tuple(t))) @ (-math.sin(theta) * u1 + math.cos(theta) * u2))
+
+            thetas = np.linspace(0.0, 2.0 * math.pi, FREE_HANGING_SCAN + 1)
+            values = [normal(theta) for theta in thetas]
+            candidates = []
+            for a, b, ga, gb in zip(thetas[:-1], thetas[1:], values[:-1], values[1:]):
+                if ga == 0.0 or ga * gb < 0.0:
+                    for _ in range(60):   # bisection to the last bits of the angle
+                        m = 0.5 * (a + b)
+                        gm = normal(m)
+                        if (gm < 0.0) == (ga < 0.0) and gm != 0.0:
+                            a, ga = m, gm
+                        else:
+                            b = m
+                    theta = 0.5 * (a + b)
+                    candidates.append(math.cos(theta) * u1 + math.sin(theta) * u2)
+        best = None
+        for t in candidates:
+            lam = float(np.array(prob.load(tuple(t))) @ t)
+            if lam > 0.0 and (best is None or lam > best[1]):
+                best = (t, lam)
+        return best
+
+    def _ends_together(self, prob, top_v):
+        """The solution for ends within ENDS_TOGETHER_FRACTION L of each other in a uniform water velocity, where
+        multiple shooting failed: the limit of a vanishing span, or None where it does not apply.
+
+        With the ends together the cable hangs folded in half: both legs straight along the free-hanging direction
+        t (_free_hanging: the load is along the leg, f(t) = lam t, so T(s) = T(0) - lam t s is the exact solution of
+        dT/ds = -f through the tip at s = L/2, where the tension passes through 0 and the tangent reverses), with
+        T(0) = lam L/2 t: both ends are pulled towards the tip by lam L/2. Its forces do not depend on the span, so
+        its stiffness is 0 (and its damping, with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR
+        span/L of the force scale, and the next solve starts cold. method: "ends together"."""
+        span = _norm(prob.D)
+        if span > ENDS_TOGETHER_FRACTION * prob.L or any(prob.G):
+            return None
+        hanging = self._free_hanging(prob)
+        if hanging is None:
+            return None
+        t, lam = hanging
+        L, iEA = prob.L, prob.iEA
+        T0 = tuple((0.5 * lam * L * t).tolist())
+        TL = tuple((-0.5 * lam * L * t).tolist())
+        total_drag = tuple((lam * L * t - np.array([0.0, 0.0, prob.w * L])).tolist())
+        scale = max(_norm(T0), abs(prob.w) * L)
+
+        def profile(s):
+            # T(s) = T(0) - lam t s; position along t: the leg out (stretched by 1 + |T|/EA) and back
+            s = np.asarray(s, dtype=float)
+            a = np.minimum(s, 0.5 * L)
+            b = np.maximum(s - 0.5 * L, 0.0)
+            out = a + iEA * lam * (0.5 * L * a - 0.5 * a * a)
+            back = b + iEA * lam * 0.5 * b * b
+            return np.outer(out - back, t), np.array(T0) - np.outer(s, lam * t)
+
+        nodes = np.array([(0.0, *T0, 0.0, 0.0, 0.0), (L, *TL, 0.0, 0.0, 0.0)])
+        self._warm = None   # no warm start from here: the next solve is cold
+        return CableSolution(top_v, T0, TL, total_drag, span, 0, "ends together", prob, nodes, lambda: np.zeros((3, 3)),
+                             damping_fn=(lambda: np.zeros((3, 3))) if self.params.relative_drag else None,
+                             error_fn=lambda: ENDS_TOGETHER_ERROR_FACTOR * span / L * scale, profile_fn=profile)
 
     def _warm_profile(self, warm):
         """M -> the start tensions of M segments along the last solution (from the top), for multiple shooting."""

@@ -450,8 +450,9 @@ def centred_on_tether_point(system, vehicle: str = "vehicle", cable: str = "cabl
     """The same system with the earth frame translated so that the tether point starts at the origin.
 
     fmpy.ssp starts every connector at 0.0, so in its first step the cable receives the vehicle end at
-    (0, 0, 0); in the standard frame that is the cable's own top and the step fails. In this frame it is
-    the true initial end position (and a vehicle starting at rest has zero end velocity too): only the
+    (0, 0, 0); in the standard frame that is the cable's own top (the cable answers with its limit of ends
+    together, and the vehicle receives that force in the second step; until 2026-12-24 the step failed). In
+    this frame it is the true initial end position (and a vehicle starting at rest has zero end velocity too): only the
     force the vehicle receives in the first step stays wrong (0 instead of the cable's force), which
     tethersim's master reproduces with RunSettings(connection_start="zero"). The vehicle's equations
     do not depend on its absolute position, so the motion is the standard one, translated.
