@@ -246,3 +246,25 @@ def test_warm_solves_follow_a_dive_from_the_folded_start():
             assert gap <= 5.0 * max(sol.error_estimate, cold.error_estimate) + 1e-9, (k, sol.method, cold.method, gap)
     assert methods[0] == "multiple shooting" and methods[-1] == "shooting"
     assert methods.count("multiple shooting") < 190
+
+
+def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_searching_again(monkeypatch):
+    """A docked vehicle moves a little with the ship: the solve after the limit gives the limit again, without the
+    multiple-shooting attempts that failed (a second each), and once the ends are apart solving resumes cold."""
+    length, w, EA, end, current = ENDS_TOGETHER[2]
+    solver = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0))
+    assert solver.solve(TOP, end, current).method == "ends together"
+    searched = []
+    original = solver._multiple_shooting
+
+    def counted(*args, **kwargs):
+        searched.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(solver, "_multiple_shooting", counted)
+    again = solver.solve(TOP, np.multiply(end, 3.0), (current[0], current[1] * 1.01, current[2]))
+    assert again.method == "ends together" and not searched
+    fresh = CableSolver(solver.params).solve(TOP, np.multiply(end, 3.0), (current[0], current[1] * 1.01, current[2]))
+    np.testing.assert_array_equal(again.top_force, fresh.top_force)   # the same answer as a cold solve's
+    apart = solver.solve(TOP, (5.0, 0.0, 20.0), current)
+    assert apart.method in ("shooting", "multiple shooting")

@@ -1744,6 +1744,14 @@ class CableSolver:
         """
         warm = self._warm
         failure = None
+        if warm is not None and "together" in warm:
+            # the last solve was the limit of ends together: while the ends stay together, so is this one (multiple
+            # shooting found no hairpin there, each failed attempt costs about a second, and a docked vehicle would
+            # pay it every step, its force jumping between the two answers)
+            together = self._ends_together(prob, top_v)
+            if together is not None:
+                return together
+            warm = None
         if warm is not None and warm["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
             if "ms" in warm:
                 try:
@@ -1842,7 +1850,8 @@ class CableSolver:
         dT/ds = -f through the tip at s = L/2, where the tension passes through 0 and the tangent reverses), with
         T(0) = lam L/2 t: both ends are pulled towards the tip by lam L/2. Its forces do not depend on the span, so
         its stiffness is 0 (and its damping, with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR
-        span/L of the force scale, and the next solve starts cold. method: "ends together"."""
+        span/L of the force scale. The next solve gives the limit again while it applies (_solve_shooting), else
+        starts cold. method: "ends together"."""
         span = _norm(prob.D)
         if span > ENDS_TOGETHER_FRACTION * prob.L or any(prob.G):
             return None
@@ -1866,7 +1875,7 @@ class CableSolver:
             return np.outer(out - back, t), np.array(T0) - np.outer(s, lam * t)
 
         nodes = np.array([(0.0, *T0, 0.0, 0.0, 0.0), (L, *TL, 0.0, 0.0, 0.0)])
-        self._warm = None   # no warm start from here: the next solve is cold
+        self._warm = {"together": True}   # the next solve gives the limit again while it applies, else starts cold
         return CableSolution(top_v, T0, TL, total_drag, span, 0, "ends together", prob, nodes, lambda: np.zeros((3, 3)),
                              damping_fn=(lambda: np.zeros((3, 3))) if self.params.relative_drag else None,
                              error_fn=lambda: ENDS_TOGETHER_ERROR_FACTOR * span / L * scale, profile_fn=profile)
