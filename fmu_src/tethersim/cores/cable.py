@@ -1824,16 +1824,23 @@ class CableSolver:
             values = [normal(theta) for theta in thetas]
             candidates = []
             for a, b, ga, gb in zip(thetas[:-1], thetas[1:], values[:-1], values[1:]):
-                if ga == 0.0 or ga * gb < 0.0:
+                if ga == 0.0:
+                    theta = a
+                elif ga * gb < 0.0:
                     for _ in range(60):   # bisection to the last bits of the angle
                         m = 0.5 * (a + b)
                         gm = normal(m)
-                        if (gm < 0.0) == (ga < 0.0) and gm != 0.0:
+                        if gm == 0.0:
+                            a = b = m
+                            break
+                        if (gm < 0.0) == (ga < 0.0):
                             a, ga = m, gm
                         else:
                             b = m
                     theta = 0.5 * (a + b)
-                    candidates.append(math.cos(theta) * u1 + math.sin(theta) * u2)
+                else:
+                    continue
+                candidates.append(math.cos(theta) * u1 + math.sin(theta) * u2)
         best = None
         for t in candidates:
             lam = float(np.array(prob.load(tuple(t))) @ t)
