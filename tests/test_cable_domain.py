@@ -268,3 +268,14 @@ def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_sea
     np.testing.assert_array_equal(again.top_force, fresh.top_force)   # the same answer as a cold solve's
     apart = solver.solve(TOP, (5.0, 0.0, 20.0), current)
     assert apart.method in ("shooting", "multiple shooting")
+
+
+@pytest.mark.parametrize("w, current", [(-0.034, (0.8, 0.0, 0.0)), (0.1, (0.5, 0.3, 0.0))])
+def test_a_launch_from_the_cage_in_a_strong_current_runs_through(w, current):
+    """The vehicle leaves the cage at the top, 2 cm down per solve: the first solves (ends within 2e-3 L = 0.12 m)
+    give the limit of ends together, then multiple shooting takes over from a cold start, and no solve fails
+    (measured over 200 solves, to 4 m, in three currents for each tether: the same)."""
+    solver = CableSolver(CableParams(wet_weight=w, relative_drag=0))
+    methods = [solver.solve(TOP, (0.0, 0.0, 0.02 * k), current).method for k in range(20)]
+    assert methods[:7] == ["ends together"] * 7
+    assert set(methods[7:]) <= {"multiple shooting", "shooting"}
