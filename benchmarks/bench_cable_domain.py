@@ -20,7 +20,8 @@ the short-span regime with the span shrunk to span/L log-uniform in 1e-5 - ENDS_
 cold: how many each method solved (the last fallback, "ends together", is the limit of a vanishing span) and the
 failures; and N more at span/L 1e-3 - 3e-2, where the solver converges accurately, for that limit's error against
 its solutions (where their own error estimate is below 5 % of the difference), as a multiple of span/L: what
-ENDS_TOGETHER_ERROR_FACTOR (8) must bound.
+ENDS_TOGETHER_ERROR_FACTOR (8) must bound; and a launch from the cage (the vehicle end leaving the top, 2 cm
+down per solve, on both tethers in three strong currents): the solves by method, failures and the worst.
 
 The default test run asserts on a sample of the same regimes (tests/test_cable_domain.py).
 """
@@ -127,6 +128,31 @@ def run_together(n, seed):
     return methods, failures, times, ratios, wider_failures
 
 
+#: The launch from the cage (--together): tether wet weights [N/m] x currents [m/s]; 200 solves, 2 cm down each.
+LAUNCH_TETHERS = (-0.034, 0.1)
+LAUNCH_CURRENTS = ((0.8, 0.0, 0.0), (0.5, 0.3, 0.0), (0.0, -0.9, 0.05))
+LAUNCH_SOLVES = 200
+
+
+def run_launch():
+    """[(w, current, {method: solves}, failures, worst solve [s])] of the vehicle leaving the cage at the top."""
+    rows = []
+    for w in LAUNCH_TETHERS:
+        for current in LAUNCH_CURRENTS:
+            solver = CableSolver(cable.CableParams(wet_weight=w, relative_drag=0))
+            methods, failures, worst = {}, 0, 0.0
+            for k in range(LAUNCH_SOLVES):
+                t = time.perf_counter()
+                try:
+                    method = solver.solve(TOP, (0.0, 0.0, 0.02 * k), current).method
+                    methods[method] = methods.get(method, 0) + 1
+                except CableError:
+                    failures += 1
+                worst = max(worst, time.perf_counter() - t)
+            rows.append((w, current, methods, failures, worst))
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-regime", type=int, default=200)
@@ -169,6 +195,10 @@ def main(argv=None):
             print(f"the limit of a vanishing span against {len(ratios)} accurate solutions at span/L 1e-3 - 3e-2: "
                   f"error / (span/L) {min(ratios):.2f} - {max(ratios):.2f} (median {statistics.median(ratios):.2f}; "
                   f"the error estimate's factor ENDS_TOGETHER_ERROR_FACTOR = {cable.ENDS_TOGETHER_ERROR_FACTOR:g})")
+        print(f"launch from the cage at the top, {LAUNCH_SOLVES} solves of 2 cm down:")
+        for w, current, methods, failures, worst in run_launch():
+            print(f"  w {w:g} N/m, current {list(current)}: " + ", ".join(f"{m} {k}" for m, k in sorted(methods.items()))
+                  + f"; {failures} failed; worst solve {1e3 * worst:.0f} ms")
 
 
 if __name__ == "__main__":
