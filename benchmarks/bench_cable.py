@@ -8,7 +8,8 @@ solve after a 1 cm move of the vehicle end (with and without reading the stiffne
 ratios against the targets of issue 2 (both <= 1.0x MoorPy's no-current time). Then the Newton
 iterations of the warm solves (the applied final correction included) and the shooting
 integrations per warm solve (the prediction's own integration included), counted in a separate,
-untimed pass.
+untimed pass; and the fastest of 1,500 tangent integrations in the kernel (3 and 6 seeds, uniform and
+graded water velocity: bench_cable.tangent_times).
 
 Our solves converge to the round-off floor (SolverSettings.force_tolerance 1e-12 and the last
 correction applied), so the same inputs give the same forces whatever the warm-start history;
@@ -143,6 +144,27 @@ def measure(core, params):
     return {"closed": t_closed, "cold": t_cold, "warm": t_warm, "warm_k": t_warm_k}, (it_warm, it_warm_k)
 
 
+def tangent_times(core, repeats=1500):
+    """[(water velocity, seeds, steps, us)]: one tangent integration (the forward sensitivities behind the
+    stiffness, the damping and multiple shooting's Jacobians) of the default cable from (20, 0, 30) m in 0.3 m/s,
+    with a uniform water velocity and with a graded one (relative drag, the vehicle end moving), 3 seeds (the
+    stiffness alone) and 6 (stiffness and damping); the fastest of ``repeats`` calls (timeit's rule)."""
+    rows = []
+    for label, G in (("uniform", (0.0, 0.0, 0.0)), ("graded", (0.001, 0.0, -0.0005))):
+        prob = core._Problem(core.CableParams(), core.SolverSettings(), (20.0, 0.0, 30.0), 60.0, (0.3, 0.0, 0.0), G)
+        for n in (3, 6):
+            seeds = [tuple(1.0 if j == i else 0.0 for j in range(9)) for i in range(n)]
+            best = min(_timed(lambda: core._tangent(prob, 2.0, 0.0, 1.5, seeds)) for _ in range(repeats))
+            rows.append((label, n, core._tangent(prob, 2.0, 0.0, 1.5, seeds)[3], 1e6 * best))
+    return rows
+
+
+def _timed(fn):
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
 def main():
     python_core = load_core(kernel=False)
     kernel_core = load_core(kernel=True)
@@ -182,6 +204,9 @@ def main():
     if len(paths) == 2:
         speedup = times["pure Python"]["warm"] / times["C kernel"]["warm"]
         print(f"  kernel speed-up of the warm solve: {speedup:.1f}x")
+        print("  one tangent integration, C kernel (fastest of 1500): " + "; ".join(
+            f"{label} water velocity, {n} seeds, {steps} steps: {us:.1f} us" for label, n, steps, us in
+            tangent_times(kernel_core)))
 
 
 if __name__ == "__main__":

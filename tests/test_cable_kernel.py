@@ -183,10 +183,11 @@ gradient = st.one_of(st.just((0.0, 0.0, 0.0)), st.tuples(*[st.floats(-0.02, 0.02
        speed=st.one_of(st.floats(0.0, 1.5), st.just(0.0)), azimuth=st.floats(0.0, 2.0 * math.pi),
        elevation=st.floats(-math.pi / 2, math.pi / 2), G=gradient, length=st.floats(0.5, 200.0),
        T0=st.tuples(tension, tension, tension), max_steps=st.sampled_from([2000, 40, 3]),
-       seeds=st.lists(st.tuples(*[seed_entry] * 9), min_size=1, max_size=7))
+       seeds=st.lists(st.tuples(*[seed_entry] * 9), min_size=1, max_size=11))
 def test_tangent_kernel_equals_python_bitwise(fast, EA, wet_weight, speed, azimuth, elevation, G, length, T0,
                                               max_steps, seeds):
-    """Values and derivatives, uniform and graded water velocity, 1-7 seeds (one or two kernel passes)."""
+    """Values and derivatives, uniform and graded water velocity, 1-11 seeds (one or two kernel passes, of 4 or 8
+    lanes)."""
     params = fast.CableParams(length=length, wet_weight=wet_weight, EA=EA)
     prob = fast._Problem(params, fast.SolverSettings(max_steps=max_steps), (1.0, 2.0, 3.0), length,
                          _current(speed, azimuth, elevation), G)

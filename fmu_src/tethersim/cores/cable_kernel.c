@@ -21,9 +21,10 @@
  * Built by tethersim/fmus/kernelbuild.py (build_fmu.py / `tethersim build`) into
  * fmu_src/tethersim/cores/tethersim_cable_kernel.so and into the UmbilicalCable FMU's resources/.
  */
+#ifndef TANGENT_PASS   /* the kernel; the #else branch at the end is its tangent section */
 #include <math.h>
 
-#define KERNEL_ABI 7
+#define KERNEL_ABI 8
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -313,12 +314,241 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
  * A dual number carries a value, computed exactly as tethersim_cable_integrate computes it, and nt
  * tangents, each by the chain rule in the order cable.py writes it (cable.py's _d* helpers; the comment
  * above _dual says why branches go by the value and where a square root's tangent is 0). */
-#define TANGENTS_MAX 4
+#define TANGENTS_MAX 8
+
+/* The tangent section is written once, at the end of this file (after #else), and compiled twice: this file
+ * includes itself with TANGENT_PASS = 4 and = 8 lanes. GCC lowers a vector operation of 8 lanes to twice the
+ * packed instructions of one of 4, so a pass costs about its lanes, plus the value part once: 6 seeds (the
+ * stiffness and damping with relative drag) take one pass of 8 instead of two of 4, and up to 4 seeds (the
+ * stiffness alone, multiple shooting's sweeps) keep a pass of 4. Both give the same bits per seed: each lane's
+ * arithmetic is its own, and the value part is the same operations. */
+#define TANGENT_PASS 4
+#include "cable_kernel.c"
+#undef TANGENT_PASS
+#define TANGENT_PASS 8
+#include "cable_kernel.c"
+#undef TANGENT_PASS
+
+/* tethersim_cable_integrate with forward sensitivities (cable.py _tangent_python). seeds: nt <= TANGENTS_MAX
+ * directions of 9 doubles (dT(0) x y z, dV x y z, dG x y z). out: T(L) x y z, r(L) x y z, then the 6 x nt
+ * derivatives (row by row: the row of T(L) x, ..., r(L) z, each nt doubles), then the s reached. Returns
+ * the steps, -1 like tethersim_cable_integrate, or -2 for nt outside 1 ... TANGENTS_MAX. */
+__attribute__((visibility("default"))) long long tethersim_cable_tangent(
+    const double *prob, long long max_steps, double T0x, double T0y, double T0z, long long n_tangents,
+    const double *seeds, double *out)
+{
+    if (n_tangents < 1 || n_tangents > TANGENTS_MAX)
+        return -2;
+    if (n_tangents <= 4)
+        return tangent_pass_4(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
+    return tangent_pass_8(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The Broyden iterations of a shooting solve (cable.py CableSolver._newton while it has an inverse
+ * Jacobian, with _evaluate, _line_search with full = False, _broyden and _final_correction), operation for
+ * operation, so that a warm solve makes one call instead of a Python loop around each integration. It
+ * stops where the Python loop would take a fresh finite-difference Jacobian (that path, and its 3x3
+ * inversion by numpy, stays in Python) and hands its state back. */
+enum {
+    NEWTON_CONVERGED = 0,   /* state holds the result (T0, TL, R, Jinv, iterations) */
+    NEWTON_FRESH = 1,       /* a fresh Jacobian is needed: state holds T0, TL, R, |R| and the next iteration */
+    NEWTON_APPROACH = 2,    /* the miss is above position_tolerance after approach_iterations (T0, |R|) */
+    NEWTON_MAX_ITERATIONS = 3, /* max_iterations without convergence (T0, |R|) */
+    NEWTON_BUDGET = 4,      /* the integration budget is used up */
+    NEWTON_STEP_LIMIT = 5   /* an integration exceeded max_steps (its T0 and the s reached) */
+};
+
+/* the state array: T0 (0-2), TL (3-5), R (6-8), |R| (9), Jinv by rows (10-18), iteration (19), s (20) */
+enum { S_T0 = 0, S_TL = 3, S_R = 6, S_RNORM = 9, S_JINV = 10, S_IT = 19, S_S = 20, S_COUNT = 21 };
+/* the settings array: position_tolerance, force_tolerance, L, ROUNDOFF_MISS_FRACTION, LINE_SEARCH_ARMIJO,
+ * BROYDEN_MIN_REDUCTION (cable.py passes its own values) */
+enum { C_PTOL, C_FTOL, C_L, C_ROUNDOFF, C_ARMIJO, C_BROYDEN_MIN, C_COUNT };
+
+static double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static double norm3(const double *a)
+{
+    return sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+}
+
+/* _evaluate: T(L) and the miss r(L) - D from T(0); counts against the budget first. Returns 0, NEWTON_BUDGET or
+ * NEWTON_STEP_LIMIT (then *s is the s reached). */
+static int evaluate(const double *prob, long long max_steps, const double *D, const double *T0, long long *budget,
+                    int budgeted, double *TL, double *R, double *s)
+{
+    if (budgeted) {
+        *budget -= 1;
+        if (*budget < 0)
+            return NEWTON_BUDGET;
+    }
+    double out[7];
+    if (tethersim_cable_integrate(prob, max_steps, T0[0], T0[1], T0[2], out, 0) < 0) {
+        *s = out[6];
+        return NEWTON_STEP_LIMIT;
+    }
+    for (int i = 0; i < 3; i++) {
+        TL[i] = out[i];
+        R[i] = out[3 + i] - D[i];
+    }
+    return 0;
+}
+
+/* _broyden: the updated inverse in J (returns 1), or 0 (J unchanged) when the update is not finite */
+static int broyden(double *J, const double *dx, const double *dR)
+{
+    double u[3], row[3], w[3], updated[9];
+    for (int i = 0; i < 3; i++)
+        u[i] = dot3(J + 3 * i, dR);
+    double denom = dot3(dx, u);
+    if (denom == 0.0 || !isfinite(denom))
+        return 0;
+    for (int j = 0; j < 3; j++)   /* _vecmat: ((dx0 J0) + dx1 J1) + dx2 J2 */
+        row[j] = (dx[0] * J[j] + dx[1] * J[3 + j]) + dx[2] * J[6 + j];
+    for (int i = 0; i < 3; i++)
+        w[i] = dx[i] - u[i];
+    double total = 0.0;
+    for (int i = 0; i < 3; i++) {
+        double k = w[i] / denom;
+        for (int j = 0; j < 3; j++)
+            updated[3 * i + j] = J[3 * i + j] + k * row[j];
+        total += (updated[3 * i] + updated[3 * i + 1]) + updated[3 * i + 2];   /* _all_finite */
+    }
+    if (!isfinite(total))
+        return 0;
+    for (int k = 0; k < 9; k++)
+        J[k] = updated[k];
+    return 1;
+}
+
+__attribute__((visibility("default"))) long long tethersim_cable_broyden(
+    const double *prob, long long max_steps, const double *D, const double *settings, long long max_iterations,
+    long long approach_iterations, long long *budget, long long budgeted, double *state)
+{
+    double *T0 = state + S_T0, *TL = state + S_TL, *R = state + S_R, *J = state + S_JINV;
+    const double ptol = settings[C_PTOL], ftol = settings[C_FTOL], L = settings[C_L];
+    int status = evaluate(prob, max_steps, D, T0, budget, (int)budgeted, TL, R, state + S_S);
+    if (status)
+        return status;
+    double rnorm = norm3(R);
+    state[S_RNORM] = rnorm;
+    for (long long it = 1; it <= max_iterations; it++) {
+        state[S_IT] = (double)it;
+        if (approach_iterations >= 0 && it > approach_iterations && rnorm > ptol)
+            return NEWTON_APPROACH;
+        double step[3];
+        for (int i = 0; i < 3; i++)
+            step[i] = -1.0 * dot3(J + 3 * i, R);   /* _scale(-1.0, _matvec(Jinv, R)) */
+        double step_norm = norm3(step);
+        if (rnorm <= ptol) {
+            double floor = settings[C_ROUNDOFF] * L * sqrt((dot3(J, J) + dot3(J + 3, J + 3)) + dot3(J + 6, J + 6));
+            if (step_norm <= ftol * norm3(T0) + floor) {   /* _final_correction */
+                if (step_norm > floor) {
+                    double T0c[3], TLc[3], Rc[3];
+                    for (int i = 0; i < 3; i++)
+                        T0c[i] = T0[i] + step[i];
+                    status = evaluate(prob, max_steps, D, T0c, budget, (int)budgeted, TLc, Rc, state + S_S);
+                    if (status) {
+                        for (int i = 0; i < 3; i++)
+                            T0[i] = T0c[i];
+                        return status;
+                    }
+                    if (norm3(Rc) <= rnorm) {
+                        for (int i = 0; i < 3; i++) {
+                            T0[i] = T0c[i];
+                            TL[i] = TLc[i];
+                            R[i] = Rc[i];
+                        }
+                        state[S_RNORM] = norm3(Rc);
+                        return NEWTON_CONVERGED;
+                    }
+                }
+                state[S_IT] = (double)(it - 1);
+                return NEWTON_CONVERGED;
+            }
+        }
+        /* _line_search with a Broyden inverse (full = False): two tries */
+        double alpha = 1.0, T0n[3], TLn[3], Rn[3], rn = 0.0;
+        int found = 0;
+        for (int k = 0; k < 2; k++) {
+            for (int i = 0; i < 3; i++)
+                T0n[i] = T0[i] + alpha * step[i];
+            status = evaluate(prob, max_steps, D, T0n, budget, (int)budgeted, TLn, Rn, state + S_S);
+            if (status) {
+                for (int i = 0; i < 3; i++)
+                    T0[i] = T0n[i];
+                return status;
+            }
+            rn = norm3(Rn);
+            if (rn <= (1.0 - settings[C_ARMIJO] * alpha) * rnorm || rn == 0.0) {
+                found = 1;
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if (!found) {   /* no decrease: a fresh Jacobian at the next iteration, the state unchanged */
+            state[S_IT] = (double)(it + 1);
+            return NEWTON_FRESH;
+        }
+        double dx[3], dR[3];
+        for (int i = 0; i < 3; i++) {
+            dx[i] = alpha * step[i];
+            dR[i] = Rn[i] - R[i];
+        }
+        int kept = broyden(J, dx, dR) && !(rn > settings[C_BROYDEN_MIN] * rnorm);
+        for (int i = 0; i < 3; i++) {
+            T0[i] = T0n[i];
+            TL[i] = TLn[i];
+            R[i] = Rn[i];
+        }
+        rnorm = rn;
+        state[S_RNORM] = rnorm;
+        if (!kept) {   /* the update was not finite, or progress was slow: a fresh Jacobian next */
+            state[S_IT] = (double)(it + 1);
+            return NEWTON_FRESH;
+        }
+    }
+    state[S_IT] = (double)(max_iterations + 1);
+    return NEWTON_MAX_ITERATIONS;
+}
+
+#else   /* TANGENT_PASS: the tangent section */
+
+/* ---------------------------------------------------------------------------------------------
+ * The tangent section (see "Forward sensitivities" above), once per TANGENT_PASS lanes: every name it
+ * defines gets the suffix _<lanes> through these macros, so the two passes are two sets of functions. */
+#define TANGENT_PASTE(name, lanes) name##_##lanes
+#define TANGENT_NAME(name, lanes) TANGENT_PASTE(name, lanes)
+#define Tangents TANGENT_NAME(Tangents, TANGENT_PASS)
+#define Dual TANGENT_NAME(Dual, TANGENT_PASS)
+#define splat TANGENT_NAME(splat, TANGENT_PASS)
+#define dconst TANGENT_NAME(dconst, TANGENT_PASS)
+#define dadd TANGENT_NAME(dadd, TANGENT_PASS)
+#define dsub TANGENT_NAME(dsub, TANGENT_PASS)
+#define dmul TANGENT_NAME(dmul, TANGENT_PASS)
+#define dscale TANGENT_NAME(dscale, TANGENT_PASS)
+#define dshift TANGENT_NAME(dshift, TANGENT_PASS)
+#define drsub TANGENT_NAME(drsub, TANGENT_PASS)
+#define ddivc TANGENT_NAME(ddivc, TANGENT_PASS)
+#define ddiv TANGENT_NAME(ddiv, TANGENT_PASS)
+#define dinverse TANGENT_NAME(dinverse, TANGENT_PASS)
+#define dsqrt TANGENT_NAME(dsqrt, TANGENT_PASS)
+#define dlog1p TANGENT_NAME(dlog1p, TANGENT_PASS)
+#define dasinh TANGENT_NAME(dasinh, TANGENT_PASS)
+#define dabs TANGENT_NAME(dabs, TANGENT_PASS)
+#define ddot TANGENT_NAME(ddot, TANGENT_PASS)
+#define dload TANGENT_NAME(dload, TANGENT_PASS)
+#define dconstant_load_position TANGENT_NAME(dconstant_load_position, TANGENT_PASS)
+#define dvelocity TANGENT_NAME(dvelocity, TANGENT_PASS)
+#define tangent_pass TANGENT_NAME(tangent_pass, TANGENT_PASS)
 
 /* the tangents as one GCC/Clang vector: each element's arithmetic is the IEEE operation on that element
  * (no contraction under -ffp-contract=off), so the bits are those of an element-by-element loop; the
  * vector only lets the compiler use packed instructions */
-#define TANGENT_LANES TANGENTS_MAX
+#define TANGENT_LANES TANGENT_PASS
 typedef double Tangents __attribute__((vector_size(TANGENT_LANES * sizeof(double))));
 typedef struct {
     double v;
@@ -529,16 +759,10 @@ static inline __attribute__((always_inline)) void dvelocity(const Dual *V0, cons
     }
 }
 
-/* tethersim_cable_integrate with forward sensitivities (cable.py _tangent_python). seeds: nt <= TANGENTS_MAX
- * directions of 9 doubles (dT(0) x y z, dV x y z, dG x y z). out: T(L) x y z, r(L) x y z, then the 6 x nt
- * derivatives (row by row: the row of T(L) x, ..., r(L) z, each nt doubles), then the s reached. Returns
- * the steps, -1 like tethersim_cable_integrate, or -2 for nt outside 1 ... TANGENTS_MAX. */
-__attribute__((visibility("default"))) long long tethersim_cable_tangent(
-    const double *prob, long long max_steps, double T0x, double T0y, double T0z, long long n_tangents,
-    const double *seeds, double *out)
+/* tethersim_cable_tangent's pass of TANGENT_LANES lanes, for 1 <= n_tangents <= TANGENT_LANES */
+static long long tangent_pass(const double *prob, long long max_steps, double T0x, double T0y, double T0z,
+                              long long n_tangents, const double *seeds, double *out)
 {
-    if (n_tangents < 1 || n_tangents > TANGENTS_MAX)
-        return -2;
     const int nt = (int)n_tangents;
     const double L = prob[P_L], w = prob[P_W], cn = prob[P_CN], ct = prob[P_CT], iEA = prob[P_IEA];
     const double T0[3] = {T0x, T0y, T0z};
@@ -662,173 +886,29 @@ __attribute__((visibility("default"))) long long tethersim_cable_tangent(
     return steps;
 }
 
-/* ---------------------------------------------------------------------------------------------
- * The Broyden iterations of a shooting solve (cable.py CableSolver._newton while it has an inverse
- * Jacobian, with _evaluate, _line_search with full = False, _broyden and _final_correction), operation for
- * operation, so that a warm solve makes one call instead of a Python loop around each integration. It
- * stops where the Python loop would take a fresh finite-difference Jacobian (that path, and its 3x3
- * inversion by numpy, stays in Python) and hands its state back. */
-enum {
-    NEWTON_CONVERGED = 0,   /* state holds the result (T0, TL, R, Jinv, iterations) */
-    NEWTON_FRESH = 1,       /* a fresh Jacobian is needed: state holds T0, TL, R, |R| and the next iteration */
-    NEWTON_APPROACH = 2,    /* the miss is above position_tolerance after approach_iterations (T0, |R|) */
-    NEWTON_MAX_ITERATIONS = 3, /* max_iterations without convergence (T0, |R|) */
-    NEWTON_BUDGET = 4,      /* the integration budget is used up */
-    NEWTON_STEP_LIMIT = 5   /* an integration exceeded max_steps (its T0 and the s reached) */
-};
-
-/* the state array: T0 (0-2), TL (3-5), R (6-8), |R| (9), Jinv by rows (10-18), iteration (19), s (20) */
-enum { S_T0 = 0, S_TL = 3, S_R = 6, S_RNORM = 9, S_JINV = 10, S_IT = 19, S_S = 20, S_COUNT = 21 };
-/* the settings array: position_tolerance, force_tolerance, L, ROUNDOFF_MISS_FRACTION, LINE_SEARCH_ARMIJO,
- * BROYDEN_MIN_REDUCTION (cable.py passes its own values) */
-enum { C_PTOL, C_FTOL, C_L, C_ROUNDOFF, C_ARMIJO, C_BROYDEN_MIN, C_COUNT };
-
-static double dot3(const double *a, const double *b)
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static double norm3(const double *a)
-{
-    return sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-}
-
-/* _evaluate: T(L) and the miss r(L) - D from T(0); counts against the budget first. Returns 0, NEWTON_BUDGET or
- * NEWTON_STEP_LIMIT (then *s is the s reached). */
-static int evaluate(const double *prob, long long max_steps, const double *D, const double *T0, long long *budget,
-                    int budgeted, double *TL, double *R, double *s)
-{
-    if (budgeted) {
-        *budget -= 1;
-        if (*budget < 0)
-            return NEWTON_BUDGET;
-    }
-    double out[7];
-    if (tethersim_cable_integrate(prob, max_steps, T0[0], T0[1], T0[2], out, 0) < 0) {
-        *s = out[6];
-        return NEWTON_STEP_LIMIT;
-    }
-    for (int i = 0; i < 3; i++) {
-        TL[i] = out[i];
-        R[i] = out[3 + i] - D[i];
-    }
-    return 0;
-}
-
-/* _broyden: the updated inverse in J (returns 1), or 0 (J unchanged) when the update is not finite */
-static int broyden(double *J, const double *dx, const double *dR)
-{
-    double u[3], row[3], w[3], updated[9];
-    for (int i = 0; i < 3; i++)
-        u[i] = dot3(J + 3 * i, dR);
-    double denom = dot3(dx, u);
-    if (denom == 0.0 || !isfinite(denom))
-        return 0;
-    for (int j = 0; j < 3; j++)   /* _vecmat: ((dx0 J0) + dx1 J1) + dx2 J2 */
-        row[j] = (dx[0] * J[j] + dx[1] * J[3 + j]) + dx[2] * J[6 + j];
-    for (int i = 0; i < 3; i++)
-        w[i] = dx[i] - u[i];
-    double total = 0.0;
-    for (int i = 0; i < 3; i++) {
-        double k = w[i] / denom;
-        for (int j = 0; j < 3; j++)
-            updated[3 * i + j] = J[3 * i + j] + k * row[j];
-        total += (updated[3 * i] + updated[3 * i + 1]) + updated[3 * i + 2];   /* _all_finite */
-    }
-    if (!isfinite(total))
-        return 0;
-    for (int k = 0; k < 9; k++)
-        J[k] = updated[k];
-    return 1;
-}
-
-__attribute__((visibility("default"))) long long tethersim_cable_broyden(
-    const double *prob, long long max_steps, const double *D, const double *settings, long long max_iterations,
-    long long approach_iterations, long long *budget, long long budgeted, double *state)
-{
-    double *T0 = state + S_T0, *TL = state + S_TL, *R = state + S_R, *J = state + S_JINV;
-    const double ptol = settings[C_PTOL], ftol = settings[C_FTOL], L = settings[C_L];
-    int status = evaluate(prob, max_steps, D, T0, budget, (int)budgeted, TL, R, state + S_S);
-    if (status)
-        return status;
-    double rnorm = norm3(R);
-    state[S_RNORM] = rnorm;
-    for (long long it = 1; it <= max_iterations; it++) {
-        state[S_IT] = (double)it;
-        if (approach_iterations >= 0 && it > approach_iterations && rnorm > ptol)
-            return NEWTON_APPROACH;
-        double step[3];
-        for (int i = 0; i < 3; i++)
-            step[i] = -1.0 * dot3(J + 3 * i, R);   /* _scale(-1.0, _matvec(Jinv, R)) */
-        double step_norm = norm3(step);
-        if (rnorm <= ptol) {
-            double floor = settings[C_ROUNDOFF] * L * sqrt((dot3(J, J) + dot3(J + 3, J + 3)) + dot3(J + 6, J + 6));
-            if (step_norm <= ftol * norm3(T0) + floor) {   /* _final_correction */
-                if (step_norm > floor) {
-                    double T0c[3], TLc[3], Rc[3];
-                    for (int i = 0; i < 3; i++)
-                        T0c[i] = T0[i] + step[i];
-                    status = evaluate(prob, max_steps, D, T0c, budget, (int)budgeted, TLc, Rc, state + S_S);
-                    if (status) {
-                        for (int i = 0; i < 3; i++)
-                            T0[i] = T0c[i];
-                        return status;
-                    }
-                    if (norm3(Rc) <= rnorm) {
-                        for (int i = 0; i < 3; i++) {
-                            T0[i] = T0c[i];
-                            TL[i] = TLc[i];
-                            R[i] = Rc[i];
-                        }
-                        state[S_RNORM] = norm3(Rc);
-                        return NEWTON_CONVERGED;
-                    }
-                }
-                state[S_IT] = (double)(it - 1);
-                return NEWTON_CONVERGED;
-            }
-        }
-        /* _line_search with a Broyden inverse (full = False): two tries */
-        double alpha = 1.0, T0n[3], TLn[3], Rn[3], rn = 0.0;
-        int found = 0;
-        for (int k = 0; k < 2; k++) {
-            for (int i = 0; i < 3; i++)
-                T0n[i] = T0[i] + alpha * step[i];
-            status = evaluate(prob, max_steps, D, T0n, budget, (int)budgeted, TLn, Rn, state + S_S);
-            if (status) {
-                for (int i = 0; i < 3; i++)
-                    T0[i] = T0n[i];
-                return status;
-            }
-            rn = norm3(Rn);
-            if (rn <= (1.0 - settings[C_ARMIJO] * alpha) * rnorm || rn == 0.0) {
-                found = 1;
-                break;
-            }
-            alpha *= 0.5;
-        }
-        if (!found) {   /* no decrease: a fresh Jacobian at the next iteration, the state unchanged */
-            state[S_IT] = (double)(it + 1);
-            return NEWTON_FRESH;
-        }
-        double dx[3], dR[3];
-        for (int i = 0; i < 3; i++) {
-            dx[i] = alpha * step[i];
-            dR[i] = Rn[i] - R[i];
-        }
-        int kept = broyden(J, dx, dR) && !(rn > settings[C_BROYDEN_MIN] * rnorm);
-        for (int i = 0; i < 3; i++) {
-            T0[i] = T0n[i];
-            TL[i] = TLn[i];
-            R[i] = Rn[i];
-        }
-        rnorm = rn;
-        state[S_RNORM] = rnorm;
-        if (!kept) {   /* the update was not finite, or progress was slow: a fresh Jacobian next */
-            state[S_IT] = (double)(it + 1);
-            return NEWTON_FRESH;
-        }
-    }
-    state[S_IT] = (double)(max_iterations + 1);
-    return NEWTON_MAX_ITERATIONS;
-}
+#undef Tangents
+#undef Dual
+#undef splat
+#undef dconst
+#undef dadd
+#undef dsub
+#undef dmul
+#undef dscale
+#undef dshift
+#undef drsub
+#undef ddivc
+#undef ddiv
+#undef dinverse
+#undef dsqrt
+#undef dlog1p
+#undef dasinh
+#undef dabs
+#undef ddot
+#undef dload
+#undef dconstant_load_position
+#undef dvelocity
+#undef tangent_pass
+#undef TANGENT_LANES
+#undef TANGENT_NAME
+#undef TANGENT_PASTE
+#endif
