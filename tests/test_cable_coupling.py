@@ -248,7 +248,7 @@ def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian():
 def test_reading_the_damping_lets_the_next_warm_solve_predict_a_change_of_the_end_velocity(end0, current):
     # With relative drag the end force depends on the end velocity (the damping, 14 N s/m here), so an
     # accelerating vehicle changes the solve at every step even where it hardly moves. Once the damping has
-    # been read, the warm start predicts T(0) from dT(0)/dv too; measured: 197 instead of 259 and 236 instead
+    # been read, the warm start predicts T(0) from dT(0)/dv too; measured: 195 instead of 259 and 236 instead
     # of 292 iterations over 39 steps of 0.05 s at 0.1 m/s^2, the answers the same to round-off (4e-15, 1.3e-13).
     # The other solver reads the damping as well, but its warm start is stripped of that derivative.
     params = cable.CableParams(relative_drag=1)

@@ -500,8 +500,8 @@ class _Problem:
     Not changed once built: :meth:`replaced` makes a variant (the kernel's packed copy of the
     constants is built once per problem)."""
 
-    __slots__ = ("D", "L", "Ls", "V", "G", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change", "max_steps",
-                 "_packed")
+    __slots__ = ("D", "L", "Ls", "V", "G", "top_water", "w", "cn", "ct", "iEA", "h_max", "turn", "load_change",
+                 "max_steps", "_packed")
 
     def replaced(self, **changes):
         """A copy with the given fields (D, L, V, G, h_max, Ls, ...) changed. A new L is also the new
@@ -531,6 +531,9 @@ class _Problem:
         self.L = self.Ls = length
         self.V = current
         self.G = gradient
+        #: (V, G) as built, seen from the top: kept by replaced() unless given (so _oriented's reversed problem
+        #: still has the top's exact values, which the warm start compares; see _warm_guess)
+        self.top_water = (current, gradient)
         self.w = float(params.wet_weight)
         self.cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
         self.ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
@@ -1713,20 +1716,13 @@ class CableSolver:
         dT0_dv = warm.get("dT0_dv")
         if dT0_dv is not None and prob.L == warm["key"][0]:
             # the derivative in the end velocity is known (the damping was read): a change of the end velocity
-            # alone, at the same current and top velocity (the same V at the top, see _top_water_velocity), is
-            # predicted too; any other change of the water velocity is left to the iteration
-            V, G = self._top_water_velocity(prob, warm["flip"])
-            if V == warm["V"] and G != warm["G"]:
-                T0 = _add(T0, _matvec(dT0_dv, _scale(-prob.L, _sub(G, warm["G"]))))
+            # alone, at the same current and top velocity (the same water velocity V at the top; its gradient
+            # G = -(v_end - v_top) / L), is predicted too; any other change of the water velocity is left to the
+            # iteration
+            (V, G), (V_last, G_last) = prob.top_water, warm["top_water"]
+            if V == V_last and G != G_last:
+                T0 = _add(T0, _matvec(dT0_dv, _scale(-prob.L, _sub(G, G_last))))
         return T0, warm["Jinv"]
-
-    @staticmethod
-    def _top_water_velocity(prob, flip):
-        """(V, G) of the problem before _oriented: the water velocity relative to the cable at the top and its
-        gradient along s from the top, -(v_end - v_top) / L."""
-        if not flip:
-            return prob.V, prob.G
-        return _add_scaled(prob.V, prob.L, prob.G), _scale(-1.0, prob.G)
 
     def _solve_shooting(self, prob, top_v, end_v, reproducer):
         """Shooting in the better-conditioned orientation.
@@ -2740,9 +2736,8 @@ class CableSolver:
             return RICHARDSON_FOURTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
         # all immutable (tuples): the warm start is stored without copies
-        V, G = self._top_water_velocity(prob, flip)
         self._warm = cache["warm"] = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL,
-                                      "Jinv": Jinv, "V": V, "G": G}
+                                      "Jinv": Jinv, "top_water": prob.top_water}
         if cold:
             predict_velocity(self._warm)
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
