@@ -112,17 +112,12 @@ def run_together(n, seed):
         except CableError:
             wider_failures += 1
             continue
+        # the limit itself, also beyond ENDS_TOGETHER_FRACTION, where the solver's fallback would not use it
         prob = cable._Problem(params, solver.settings, end, float(params.length), current)
-        limit = CableSolver(params)._ends_together(prob, TOP) if np.linalg.norm(end) <= \
-            cable.ENDS_TOGETHER_FRACTION * params.length else None
-        if limit is None:   # beyond the fraction the fallback does not apply; the limit itself is the same
-            hanging = CableSolver._free_hanging(prob)
-            t, lam = hanging
-            top = end_force = 0.5 * lam * params.length * t
-        else:
-            top, end_force = limit.top_force, limit.end_force
+        limit = solver._folded_limit(prob, TOP, CableSolver._free_hanging(prob))
         scale = max(sol.top_tension, sol.end_tension, abs(params.wet_weight) * params.length)
-        difference = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - end_force))
+        difference = max(np.linalg.norm(sol.top_force - limit.top_force),
+                         np.linalg.norm(sol.end_force - limit.end_force))
         if sol.error_estimate < 0.05 * difference:
             ratios.append(difference / scale / (np.linalg.norm(end) / params.length))
     return methods, failures, times, ratios, wider_failures

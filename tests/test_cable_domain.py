@@ -250,7 +250,8 @@ def test_warm_solves_follow_a_dive_from_the_folded_start():
 
 def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_searching_again(monkeypatch):
     """A docked vehicle moves a little with the ship: the solve after the limit gives the limit again, without the
-    multiple-shooting attempts that failed (a second each), and once the ends are apart solving resumes cold."""
+    multiple-shooting attempts that failed (a second each), and in the same current without scanning for the
+    free-hanging direction again (10 ms); once the ends are apart solving resumes cold."""
     length, w, EA, end, current = ENDS_TOGETHER[2]
     solver = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0))
     assert solver.solve(TOP, end, current).method == "ends together"
@@ -266,6 +267,12 @@ def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_sea
     assert again.method == "ends together" and not searched
     fresh = CableSolver(solver.params).solve(TOP, np.multiply(end, 3.0), (current[0], current[1] * 1.01, current[2]))
     np.testing.assert_array_equal(again.top_force, fresh.top_force)   # the same answer as a cold solve's
+    scans = []
+    monkeypatch.setattr(CableSolver, "_free_hanging", staticmethod(lambda prob: scans.append(1)))
+    same_current = solver.solve(TOP, np.multiply(end, 2.0), (current[0], current[1] * 1.01, current[2]))
+    assert same_current.method == "ends together" and not scans and not searched   # the direction kept, no scan
+    np.testing.assert_array_equal(same_current.top_force, fresh.top_force)
+    monkeypatch.undo()
     apart = solver.solve(TOP, (5.0, 0.0, 20.0), current)
     assert apart.method in ("shooting", "multiple shooting")
 

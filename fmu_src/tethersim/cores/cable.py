@@ -1362,7 +1362,8 @@ class CableSolution:
         # start (3 floats) [m]: where the integration began (the top, or the vehicle end if
         # flipped); T0, TL (3 floats each): tension at the start and at the far end of the
         # integration; nodes: the step nodes (s, T, r) of that integration, or a function
-        # computing them; profile_fn (s -> (r - start, T) as (n, 3) arrays), where given, replaces their integration.
+        # computing them (None with a profile_fn); profile_fn (s -> (r - start, T) as (n, 3) arrays), where given,
+        # replaces their integration.
         # Attributes are set through object.__setattr__: __setattr__ refuses them.
         init = object.__setattr__
         if flipped:   # integrated from the vehicle end: T_phys(s) = -T(L - s)
@@ -1846,23 +1847,31 @@ class CableSolver:
 
     def _ends_together(self, prob, top_v):
         """The solution for ends within ENDS_TOGETHER_FRACTION L of each other in a uniform water velocity, where
-        multiple shooting failed: the limit of a vanishing span, or None where it does not apply.
-
-        With the ends together the cable hangs folded in half: both legs straight along the free-hanging direction
-        t (_free_hanging: the load is along the leg, f(t) = lam t, so T(s) = T(0) - lam t s is the exact solution of
-        dT/ds = -f through the tip at s = L/2, where the tension passes through 0 and the tangent reverses), with
-        T(0) = lam L/2 t: both ends are pulled towards the tip by lam L/2. Its forces do not depend on the span, so
-        its stiffness is 0 (and its damping, with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR
-        span/L of the force scale. The next solve gives the limit again while it applies (_solve_shooting), else
-        starts cold. method: "ends together"."""
-        span = _norm(prob.D)
-        if span > ENDS_TOGETHER_FRACTION * prob.L or any(prob.G):
+        multiple shooting failed: the limit of a vanishing span (_folded_limit), or None where it does not apply.
+        The next solve gives the limit again while it applies (_solve_shooting), else starts cold; the warm state
+        keeps the free-hanging direction, found again only when the water velocity changes (its scan costs about
+        10 ms, a docked vehicle would pay it every step)."""
+        if _norm(prob.D) > ENDS_TOGETHER_FRACTION * prob.L or any(prob.G):
             return None
-        hanging = self._free_hanging(prob)
+        last = self._warm.get("together") if self._warm is not None else None
+        hanging = last[1] if last is not None and last[0] == prob.V else self._free_hanging(prob)
         if hanging is None:
             return None
+        self._warm = {"together": (prob.V, hanging)}
+        return self._folded_limit(prob, top_v, hanging)
+
+    def _folded_limit(self, prob, top_v, hanging):
+        """The limit of a vanishing span for the water velocity of ``prob`` (uniform) and its free-hanging direction
+        ``hanging`` = (t, lam) (_free_hanging), as a solution from ``top_v``; method "ends together".
+
+        With the ends together the cable hangs folded in half: both legs straight along t (the load is along the
+        leg, f(t) = lam t, so T(s) = T(0) - lam t s is the exact solution of dT/ds = -f through the tip at s = L/2,
+        where the tension passes through 0 and the tangent reverses), with T(0) = lam L/2 t: both ends are pulled
+        towards the tip by lam L/2. Its forces do not depend on the span, so its stiffness is 0 (and its damping,
+        with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR span/L of the force scale; its
+        shape is analytic (no integration nodes)."""
         t, lam = hanging
-        L, iEA = prob.L, prob.iEA
+        L, iEA, span = prob.L, prob.iEA, _norm(prob.D)
         T0 = tuple((0.5 * lam * L * t).tolist())
         TL = tuple((-0.5 * lam * L * t).tolist())
         total_drag = tuple((lam * L * t - np.array([0.0, 0.0, prob.w * L])).tolist())
@@ -1877,9 +1886,7 @@ class CableSolver:
             back = b + iEA * lam * 0.5 * b * b
             return np.outer(out - back, t), np.array(T0) - np.outer(s, lam * t)
 
-        nodes = np.array([(0.0, *T0, 0.0, 0.0, 0.0), (L, *TL, 0.0, 0.0, 0.0)])
-        self._warm = {"together": True}   # the next solve gives the limit again while it applies, else starts cold
-        return CableSolution(top_v, T0, TL, total_drag, span, 0, "ends together", prob, nodes, lambda: np.zeros((3, 3)),
+        return CableSolution(top_v, T0, TL, total_drag, span, 0, "ends together", prob, None, lambda: np.zeros((3, 3)),
                              damping_fn=(lambda: np.zeros((3, 3))) if self.params.relative_drag else None,
                              error_fn=lambda: ENDS_TOGETHER_ERROR_FACTOR * span / L * scale, profile_fn=profile)
 
