@@ -22,6 +22,11 @@ failures; and N more at span/L 1e-3 - 3e-2, where the solver converges accuratel
 its solutions (where their own error estimate is below 5 % of the difference), as a multiple of span/L: what
 ENDS_TOGETHER_ERROR_FACTOR (8) must bound; and a launch from the cage (the vehicle end leaving the top, 2 cm
 down per solve, on both tethers in three strong currents): the solves by method, failures and the worst.
+With relative drag (the default cable) and the vehicle end moving, the water velocity varies along the cable: N
+configurations at span/L 1e-4 - 3e-2 with the end at 1e-3 - 0.1 m/s (solved, by method, failures); N at span/L
+1e-3 - 3e-2 with the end at 3e-4 - 5e-2 m/s, for the limit's error beyond 8 span/L per unit of the velocity's spread
+|G| L / |V(L/2)| (what ENDS_TOGETHER_GRADIENT_ERROR_FACTOR, 2, must bound); and the vehicle docked at its cage, 200
+solves with its velocity a random walk of 2 mm/s per solve.
 
 The default test run asserts on a sample of the same regimes (tests/test_cable_domain.py).
 """
@@ -29,6 +34,7 @@ The default test run asserts on a sample of the same regimes (tests/test_cable_d
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -123,6 +129,82 @@ def run_together(n, seed):
     return methods, failures, times, ratios, wider_failures
 
 
+def moving(rng, index, low, high, speeds):
+    """A short-span configuration (span/L log-uniform in [low, high]) with relative drag and the vehicle end moving
+    in a random direction at a speed log-uniform in ``speeds`` [m/s]: (params, end, current, end velocity)."""
+    params, end, current = shrunk(rng, index, low, high)
+    direction = rng.normal(size=3)
+    velocity = direction / np.linalg.norm(direction) * 10.0 ** rng.uniform(*np.log10(speeds))
+    return dataclasses.replace(params, relative_drag=1), end, current, tuple(velocity.tolist())
+
+
+def run_together_moving(n, seed):
+    """The ends together with relative drag while the vehicle end moves (a vehicle jittering in its cage): N solves at
+    span/L 1e-4 - 3e-2, the end at 1e-3 - 0.1 m/s ({method: solves}, failures, times); and N at span/L 1e-3 - 3e-2,
+    the end at 3e-4 - 5e-2 m/s, where the solver converges accurately: the limit (in the water velocity at mid-length)
+    against those solutions, what 8 span/L leaves of its error per unit of the velocity's spread |G| L / |V(L/2)|."""
+    rng = np.random.default_rng([len(REGIMES) + 1, seed])
+    methods, failures, times = {}, [], []
+    for index in range(n):
+        params, end, current, velocity = moving(rng, index, 1.0e-4, 3.0e-2, (1.0e-3, 0.1))
+        t = time.perf_counter()
+        try:
+            sol = CableSolver(params).solve(TOP, end, current, end_velocity=velocity)
+            methods[sol.method] = methods.get(sol.method, 0) + 1
+        except CableError as exc:
+            failures.append((end, current, velocity, str(exc)[:70]))
+        times.append(time.perf_counter() - t)
+    coefficients, wider_failures = [], 0
+    for index in range(n):
+        params, end, current, velocity = moving(rng, n + index, 1.0e-3, 3.0e-2, (3.0e-4, 5.0e-2))
+        solver = CableSolver(params)
+        try:
+            sol = solver.solve(TOP, end, current, end_velocity=velocity)
+        except CableError:
+            wider_failures += 1
+            continue
+        L = float(params.length)
+        tip = tuple((np.asarray(current) - 0.5 * np.asarray(velocity)).tolist())   # V(L/2) = current - v_end / 2
+        prob = cable._Problem(params, solver.settings, end, L, tip)
+        limit = solver._folded_limit(prob, TOP, CableSolver._free_hanging(prob))
+        scale = max(sol.top_tension, sol.end_tension, abs(params.wet_weight) * L)
+        difference = max(np.linalg.norm(sol.top_force - limit.top_force),
+                         np.linalg.norm(sol.end_force - limit.end_force))
+        if sol.error_estimate < 0.05 * difference:
+            spread = float(np.linalg.norm(velocity) / np.linalg.norm(tip))
+            coefficients.append((difference / scale - cable.ENDS_TOGETHER_ERROR_FACTOR * np.linalg.norm(end) / L)
+                                / spread)
+    return methods, failures, times, coefficients, wider_failures
+
+
+#: The vehicle docked at its cage (--together), with relative drag: DOCKED_SOLVES solves at 1-5 cm from the top, the
+#: end's velocity a random walk of DOCKED_JITTER [m/s] per solve (clipped to 1 cm/s), on both tethers and the currents.
+DOCKED_SOLVES = 200
+DOCKED_JITTER = 2.0e-3
+
+
+def run_docked(seed):
+    """[(w, current, {method: solves}, failures, mean and worst solve [s])] of the vehicle jittering in its cage."""
+    rng = np.random.default_rng([len(REGIMES) + 2, seed])
+    rows = []
+    for w in LAUNCH_TETHERS:
+        for current in LAUNCH_CURRENTS:
+            solver = CableSolver(cable.CableParams(wet_weight=w))
+            methods, failures, times, velocity = {}, 0, [], np.zeros(3)
+            for _ in range(DOCKED_SOLVES):
+                velocity = np.clip(velocity + rng.normal(scale=DOCKED_JITTER, size=3), -0.01, 0.01)
+                end = (0.0, 0.0, 0.03) + velocity   # 2-4 cm below the top, moving with its velocity
+                t = time.perf_counter()
+                try:
+                    method = solver.solve(TOP, tuple(end.tolist()), current, end_velocity=tuple(velocity.tolist())).method
+                    methods[method] = methods.get(method, 0) + 1
+                except CableError:
+                    failures += 1
+                times.append(time.perf_counter() - t)
+            rows.append((w, current, methods, failures, statistics.mean(times), max(times)))
+    return rows
+
+
 #: The launch from the cage (--together): tether wet weights [N/m] x currents [m/s]; 200 solves, 2 cm down each.
 LAUNCH_TETHERS = (-0.034, 0.1)
 LAUNCH_CURRENTS = ((0.8, 0.0, 0.0), (0.5, 0.3, 0.0), (0.0, -0.9, 0.05))
@@ -190,6 +272,24 @@ def main(argv=None):
             print(f"the limit of a vanishing span against {len(ratios)} accurate solutions at span/L 1e-3 - 3e-2: "
                   f"error / (span/L) {min(ratios):.2f} - {max(ratios):.2f} (median {statistics.median(ratios):.2f}; "
                   f"the error estimate's factor ENDS_TOGETHER_ERROR_FACTOR = {cable.ENDS_TOGETHER_ERROR_FACTOR:g})")
+        methods, failures, times, coefficients, wider_failures = run_together_moving(args.together, args.seed)
+        print(f"ends together with relative drag, the vehicle end moving at 1e-3 - 0.1 m/s, span/L 1e-4 - 3e-2: "
+              f"{sum(methods.values())}/{args.together} solved (" + ", ".join(f"{m}: {k}" for m, k in sorted(methods.items()))
+              + f"); median / worst {1e3 * statistics.median(times):.1f} / {1e3 * max(times):.0f} ms")
+        for end, current, velocity, text in failures:
+            print(f"  failed end {np.round(end, 6).tolist()} current {np.round(current, 3).tolist()} end velocity "
+                  f"{np.round(velocity, 4).tolist()}: {text}")
+        print(f"span/L 1e-3 - 3e-2, moving at 3e-4 - 5e-2 m/s: {args.together - wider_failures}/{args.together} solved")
+        if coefficients:
+            print(f"the limit in the water velocity at mid-length against {len(coefficients)} accurate solutions: "
+                  f"(error - {cable.ENDS_TOGETHER_ERROR_FACTOR:g} span/L) / (|G| L / |V(L/2)|) at most "
+                  f"{max(coefficients):.2f} (ENDS_TOGETHER_GRADIENT_ERROR_FACTOR = "
+                  f"{cable.ENDS_TOGETHER_GRADIENT_ERROR_FACTOR:g})")
+        print(f"docked at the cage with relative drag, {DOCKED_SOLVES} solves, the end jittering by "
+              f"{DOCKED_JITTER:g} m/s per solve:")
+        for w, current, methods, failures, mean, worst in run_docked(args.seed):
+            print(f"  w {w:g} N/m, current {list(current)}: " + ", ".join(f"{m} {k}" for m, k in sorted(methods.items()))
+                  + f"; {failures} failed; mean / worst solve {1e3 * mean:.1f} / {1e3 * worst:.0f} ms")
         print(f"launch from the cage at the top, {LAUNCH_SOLVES} solves of 2 cm down:")
         for w, current, methods, failures, worst in run_launch():
             print(f"  w {w:g} N/m, current {list(current)}: " + ", ".join(f"{m} {k}" for m, k in sorted(methods.items()))

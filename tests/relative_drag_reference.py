@@ -248,11 +248,12 @@ def catenary_profile(params, top, end, s, length=None):
 
 def collocation_solution(params, top, end, current=(0.0, 0.0, 0.0), top_velocity=(0.0, 0.0, 0.0),
                          end_velocity=(0.0, 0.0, 0.0), length=None, tol=COLLOCATION_GUESS_TOL,
-                         max_nodes=COLLOCATION_MAX_NODES):
+                         max_nodes=COLLOCATION_MAX_NODES, start=None):
     """The boundary value problem (r(0) = 0, r(L) = end - top) solved globally by scipy's
     ``solve_bvp`` (4th-order Lobatto IIIA collocation, Newton on all nodes, mesh refined until
     the relative residual is below ``tol``) from the closed-form catenary on COLLOCATION_NODES
-    nodes. No shooting, so none of its instability: it converges from the catenary on all the
+    nodes, or from ``start`` = (s, y): a profile on the mesh s with the states y (6 x len(s): T, r).
+    No shooting, so none of its instability: it converges from the catenary on all the
     test cases, to about 1e-8 of the shooting root at tol 1e-6. Returns solve_bvp's result
     (``.status`` 0 on success, ``.sol(s)`` the states)."""
     from scipy.integrate import solve_bvp
@@ -277,9 +278,11 @@ def collocation_solution(params, top, end, current=(0.0, 0.0, 0.0), top_velocity
     def bc(ya, yb):
         return np.concatenate([ya[3:], yb[3:] - D])
 
-    s = np.linspace(0.0, L, COLLOCATION_NODES)
+    if start is None:
+        s = np.linspace(0.0, L, COLLOCATION_NODES)
+        start = (s, catenary_profile(params, top, end, s, L))
     with np.errstate(all="ignore"):
-        return solve_bvp(rhs, bc, s, catenary_profile(params, top, end, s, L), tol=tol, max_nodes=max_nodes)
+        return solve_bvp(rhs, bc, *start, tol=tol, max_nodes=max_nodes)
 
 
 # --------------------------------------------------------------------------------------------

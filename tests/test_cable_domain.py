@@ -286,3 +286,148 @@ def test_a_launch_from_the_cage_in_a_strong_current_runs_through(w, current):
     methods = [solver.solve(TOP, (0.0, 0.0, 0.02 * k), current).method for k in range(20)]
     assert methods[:7] == ["ends together"] * 7
     assert set(methods[7:]) <= {"multiple shooting", "shooting"}
+
+
+#: The vehicle end jittering by millimetres per second at 2 - 4 cm from the top, relative drag (the default cable):
+#: multiple shooting fails (5 of 100 such configurations at 1e-3 - 6e-3 m/s failed before the limit took the water
+#: velocity at mid-length), and the limit is within its error estimate of solve_bvp's collocation of the same
+#: equations (tests/relative_drag_reference.py, started from the limit's own shape): (end, current, end velocity,
+#: what the collocation found: top force, end force [N]).
+MOVING_TOGETHER = [
+    ((0.0, 0.0, 0.04), (0.8, 0.0, 0.0), (0.0, 0.0, 0.003),
+     (3.57526437, 0.0, -0.383317922), (3.57626189, 0.0, -0.394773796)),
+    ((0.0, 0.0, 0.02), (0.8, 0.0, 0.0), (0.0, 0.0, 0.003),
+     (3.58163474, 0.0, -0.38400282), (3.58201785, 0.0, -0.39540745)),
+]
+
+
+def _collocated(params, end, current, end_velocity, sol):
+    """solve_bvp's solution of the same boundary value problem from ``sol``'s shape: (top force, end force) [N]."""
+    from relative_drag_reference import collocation_solution
+    s = np.linspace(0.0, params.length, 4000)
+    shape, tension = sol.profile(len(s))
+    bvp = collocation_solution(params, TOP, end, current, (0.0, 0.0, 0.0), end_velocity,
+                               start=(s, np.vstack([tension.T, shape.T])), max_nodes=400_000)
+    assert bvp.status == 0, bvp.message
+    return bvp.y[:3, 0], -bvp.y[:3, -1]
+
+
+@pytest.mark.parametrize("end, current, end_velocity, top_force, end_force", MOVING_TOGETHER)
+def test_ends_together_with_relative_drag_while_the_end_moves_give_the_limit_in_the_water_velocity_at_mid_length(
+        end, current, end_velocity, top_force, end_force):
+    """With relative drag the water velocity varies along the cable, V(s) = current - (s/L) v_end; the limit is taken
+    in V(L/2), checked by its definition with the tests' own load function, and its error estimate grows by twice
+    the spread |v_end| / |V(L/2)|. Against the collocation: 6.6e-3 and 1.1e-2 N off, estimates 4.6e-2 and 3.7e-2 N
+    (the collocation was computed once, from the limit's shape; the values are pinned here)."""
+    from cable_reference import _load
+    params = CableParams()
+    assert params.relative_drag == 1
+    sol = CableSolver(params).solve(TOP, end, current, end_velocity=end_velocity)
+    assert sol.method == "ends together"
+    tip = np.subtract(current, 0.5 * np.asarray(end_velocity))
+    cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
+    ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
+    t = sol.top_force / np.linalg.norm(sol.top_force)
+    f = _load(t, tip, params.wet_weight, cn, ct)
+    lam = float(f @ t)
+    assert lam > 0.0 and np.linalg.norm(f - lam * t) <= 1e-12 * np.linalg.norm(f)
+    assert np.linalg.norm(sol.top_force) == pytest.approx(0.5 * lam * params.length, rel=1e-12)
+    scale = max(sol.top_tension, abs(params.wet_weight) * params.length)
+    spread = np.linalg.norm(end_velocity) / np.linalg.norm(tip)
+    assert sol.error_estimate == pytest.approx(
+        (8.0 * np.linalg.norm(end) / params.length + 2.0 * spread) * scale, rel=1e-12)
+    error = max(np.linalg.norm(sol.top_force - top_force), np.linalg.norm(sol.end_force - end_force))
+    assert error <= sol.error_estimate, (error, sol.error_estimate)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("end, current, end_velocity, top_force, end_force", MOVING_TOGETHER)
+def test_the_pinned_collocations_of_the_moving_ends_are_what_solve_bvp_finds(
+        end, current, end_velocity, top_force, end_force):
+    """The pinned references above, computed again (solve_bvp from the limit's shape; a few seconds each)."""
+    params = CableParams()
+    sol = CableSolver(params).solve(TOP, end, current, end_velocity=end_velocity)
+    top, far = _collocated(params, end, current, end_velocity, sol)
+    np.testing.assert_allclose(top, top_force, atol=1e-8)
+    np.testing.assert_allclose(far, end_force, atol=1e-8)
+
+
+def test_the_default_tether_docked_at_the_top_gives_the_limit_within_its_estimate_of_the_collocation():
+    """The vehicle docked at the cage: its tether point 0.2 m aft of and 5 cm above its origin, at the top (3.4e-3 L
+    from it) in 0.5 m/s along the tether point's line, where multiple shooting fails (as in 0.2 and 0.3 m/s): the
+    limit, within its estimate of solve_bvp's collocation (1.6e-2 N off, estimate 5.6e-2 N)."""
+    params = CableParams()
+    end, current = (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.method == "ends together"
+    top, far = _collocated(params, end, current, (0.0, 0.0, 0.0), sol)
+    error = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - far))
+    assert error <= sol.error_estimate, (error, sol.error_estimate)
+    assert error >= sol.error_estimate / 20.0
+
+
+def test_after_a_failed_search_the_limit_holds_while_the_span_stays_within_half_again_of_it(monkeypatch):
+    """Found where the search failed at 0.206 m (3.4e-3 L, beyond ENDS_TOGETHER_HOLD_FRACTION's 2e-3 L), the limit
+    is given again without searching up to 1.5 times that span; beyond it the search resumes."""
+    solver = CableSolver(CableParams())
+    assert solver.solve(TOP, (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)).method == "ends together"
+    searched = []
+    original = solver._multiple_shooting
+
+    def counted(*args, **kwargs):
+        searched.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(solver, "_multiple_shooting", counted)
+    held = solver.solve(TOP, (-0.25, 0.0, -0.1), (0.5, 0.0, 0.0))       # 0.27 m
+    assert held.method == "ends together" and not searched
+    solver.solve(TOP, (-0.30, 0.0, -0.1), (0.5, 0.0, 0.0))              # 0.316 m > 1.5 x 0.206 m
+    assert searched
+
+
+def test_the_free_hanging_direction_followed_from_the_last_is_the_one_the_scan_finds(monkeypatch):
+    """A docked vehicle's velocity changes every step, and with relative drag so does the water velocity at the tip:
+    the direction is then found next to the last one (a few dozen load evaluations instead of the scan's 720 and its
+    bisections), and it is the scan's. Given a direction far from any root (the opposite one, whose lam < 0) the
+    scan is made."""
+    from tethersim.cores import cable as core
+    settings = SolverSettings()
+    calls = []
+    original = core._Problem.load
+
+    def counted(self, t, s=0.0):
+        calls.append(1)
+        return original(self, t, s)
+
+    monkeypatch.setattr(core._Problem, "load", counted)
+    last = None
+    for k in range(6):
+        velocity = (0.8 + 0.002 * k, -0.001 * k, 0.003 * (k % 2))
+        prob = core._Problem(CableParams(), settings, (0.0, 0.0, 0.02), 60.0, velocity)
+        calls.clear()
+        scanned = CableSolver._free_hanging(prob)
+        scan_calls = len(calls)
+        if last is not None:
+            calls.clear()
+            followed = CableSolver._free_hanging(prob, near=last)
+            assert len(calls) < scan_calls / 5
+            np.testing.assert_allclose(followed[0], scanned[0], rtol=0, atol=1e-15)
+            assert followed[1] == pytest.approx(scanned[1], rel=1e-14)
+            opposite = CableSolver._free_hanging(prob, near=-scanned[0])
+            np.testing.assert_allclose(opposite[0], scanned[0], rtol=0, atol=1e-15)
+        last = scanned[0]
+
+
+@pytest.mark.parametrize("w, current", [(-0.034, (0.8, 0.0, 0.0)), (0.1, (0.5, 0.3, 0.0))])
+def test_a_vehicle_jittering_in_its_cage_with_relative_drag_is_solved_every_time(w, current):
+    """The end 2-4 cm from the top, its velocity a random walk of 2 mm/s per solve (clipped to 1 cm/s), 40 solves
+    with the default relative drag: none fails (before the limit took the water velocity at mid-length, 32 of 1,200
+    such solves failed; benchmarks/bench_cable_domain.py --together prints the 1,200)."""
+    rng = np.random.default_rng(5)
+    solver = CableSolver(CableParams(wet_weight=w))
+    velocity = np.zeros(3)
+    for _ in range(40):
+        velocity = np.clip(velocity + rng.normal(scale=2.0e-3, size=3), -0.01, 0.01)
+        sol = solver.solve(TOP, tuple((np.array([0.0, 0.0, 0.03]) + velocity).tolist()), current,
+                           end_velocity=tuple(velocity.tolist()))
+        assert np.all(np.isfinite(sol.end_force)) and math.isfinite(sol.error_estimate)

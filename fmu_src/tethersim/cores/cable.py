@@ -115,15 +115,18 @@ the steps, one Newton step from the solution; computed when read): on the refere
 matches the true error within a few per cent (tests/test_cable_domain.py).
 
 Ends together: where multiple shooting fails with the ends within ENDS_TOGETHER_FRACTION (2e-3) L of each
-other in a uniform water velocity (a vehicle docked at its cage or TMS in a current: 5 of the 3,000
-short-span configurations of seeds 0-4, 600 each; 87 of 400 with span/L 1e-5 - 2e-3), the solution is the
-limit of a vanishing span: the cable folded in half, both legs straight at the free-hanging angle
+other (a vehicle docked at its cage or TMS in a current: 5 of the 3,000 short-span configurations of seeds
+0-4, 600 each; 87 of 400 with span/L 1e-5 - 2e-3), the solution is the limit of a vanishing span: the cable
+folded in half, both legs straight at the free-hanging angle of the water velocity at mid-length
 (CableSolver._ends_together, method "ends together"), with an error estimate of 8 span/L of the force
-(measured: 0.23 - 5.8 span/L against accurate solutions at span/L 1e-3 - 3e-2).
+(measured: 0.23 - 5.8 span/L against accurate solutions at span/L 1e-3 - 3e-2). With relative drag and the
+ends moving relative to each other (the vehicle jittering in its cage: 5 of 100 configurations failed at
+1e-3 - 6e-3 m/s) the water velocity varies along the cable; the limit applies where it varies by at most
+ENDS_TOGETHER_GRADIENT_FRACTION (2 %) of itself, its estimate grown by twice that fraction.
 
 Known gaps (README; benchmarks/bench_cable_domain.py --together 400 --seed 2): ends further apart than that
 can still end in ``CableConvergenceError`` (3 of 400 at span/L 1e-3 - 3e-2 in 0.6-1 m/s), and so can ends
-together with relative drag while they move apart. Hairpins whose tip tension falls to 1e-3 - 0.1 N
+together with relative drag while they move apart faster. Hairpins whose tip tension falls to 1e-3 - 0.1 N
 converge, but no independent check resolves their tip: the equilibrium of the shape closes only to 1e-3 -
 6e-2 there, and their error estimates reach 2e-2 of the force below 1e-3 L.
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
@@ -259,19 +262,41 @@ MULTIPLE_SHOOTING_WIDENING = 0.05
 #: returned.
 MULTIPLE_SHOOTING_WIDENINGS = ("across", "across and down", "along")
 #: Ends together (a vehicle docked at its cage or TMS in a current): where multiple shooting fails with the ends
-#: within this fraction of L of each other and a uniform water velocity, the solution is the limit of a vanishing
-#: span (CableSolver._ends_together): the cable folded in half, both legs straight at the free-hanging angle. Its
+#: within this fraction of L of each other, the solution is the limit of a vanishing span
+#: (CableSolver._ends_together): the cable folded in half, both legs straight at the free-hanging angle. Its
 #: hairpin tip, of the span's size, carries a tension that falls with the span (1e-4 N for 0.3 mm), which neither
 #: this solver nor the independent references resolve below about 1e-3 L (solve_bvp exceeds 787,321 mesh nodes).
-ENDS_TOGETHER_FRACTION = 2.0e-3
+#: 1e-2 L: the default tether's point 0.2 m from the vehicle's origin, docked at the top, is 3.4e-3 L from it, where
+#: multiple shooting fails in 0.2 - 0.5 m/s (the limit's error there, 8 span/L at most, is below its 8e-2 at 1e-2 L).
+ENDS_TOGETHER_FRACTION = 1.0e-2
+#: ... and the next solves give the limit again without searching (each failed search costs about a second, which a
+#: docked vehicle would pay every step, its force jumping between two answers) while the ends stay within this
+#: fraction of L, or within ENDS_TOGETHER_HOLD_GROWTH times the span at which the search failed; beyond, the search
+#: resumes (cold) and the limit is its fallback again.
+ENDS_TOGETHER_HOLD_FRACTION = 2.0e-3
+ENDS_TOGETHER_HOLD_GROWTH = 1.5
 #: ... its error estimate: this factor times span / L times the force scale max(|T(0)|, |w| L). Against the solver's
 #: converged solutions at span/L 1e-3 - 3e-2 (249 configurations of the short-span regime whose own error estimate is
 #: below 5 % of the difference) the limit is off by 0.23 - 5.8 times span / L (benchmarks/bench_cable_domain.py
 #: --together 400 --seed 2).
 ENDS_TOGETHER_ERROR_FACTOR = 8.0
+#: ... with relative drag the water velocity differs along the cable, V(s) = V + s G, by |G| L between the ends (the
+#: difference of the ends' velocities). The limit then takes the water velocity at mid-length, the tip's, where that
+#: difference is at most this fraction of it (a vehicle docked at its cage, moving with the cage or jittering by
+#: millimetres per second, in a current of decimetres per second: 1e-3 - 1e-2); beyond it the fallback does not apply.
+ENDS_TOGETHER_GRADIENT_FRACTION = 0.05
+#: ... and its error estimate gains this factor times that fraction |G| L / |V(L/2)| times the force scale. Against the
+#: solver's converged solutions at span/L 1e-3 - 3e-2 with the ends' velocities differing by 3e-4 - 5e-2 m/s (the
+#: configurations whose own error estimate is below 5 % of the difference; benchmarks/bench_cable_domain.py
+#: --together) the limit is off by at most 8 span/L + 0.79 |G| L / |V(L/2)|.
+ENDS_TOGETHER_GRADIENT_ERROR_FACTOR = 2.0
 #: ... the free-hanging angle is found by a scan of this many angles in the plane of the current and the vertical,
-#: then bisection of each sign change of the load's normal part.
+#: then bisection of each sign change of the load's normal part; while the ends stay together and the water velocity
+#: changes, from the last angle: bisection of a sign change within FREE_HANGING_TRACK [rad] of it (the bracket
+#: doubled up to FREE_HANGING_TRACK_DOUBLINGS times), the scan only where none is found.
 FREE_HANGING_SCAN = 720
+FREE_HANGING_TRACK = 1.0e-3
+FREE_HANGING_TRACK_DOUBLINGS = 10
 #: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
 #: 16/15 of its difference from the solution at h/2.
 RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
@@ -1744,8 +1769,8 @@ class CableSolver:
         if warm is not None and "together" in warm:
             # the last solve was the limit of ends together: while the ends stay together, so is this one (multiple
             # shooting found no hairpin there, each failed attempt costs about a second, and a docked vehicle would
-            # pay it every step, its force jumping between the two answers)
-            together = self._ends_together(prob, top_v)
+            # pay it every step, its force jumping between the two answers; see ENDS_TOGETHER_HOLD_FRACTION)
+            together = self._ends_together(prob, top_v, None)
             if together is not None:
                 return together
             warm = None
@@ -1788,7 +1813,7 @@ class CableSolver:
         try:
             return self._multiple_shooting(prob, top_v, end_v, reproducer)
         except CableConvergenceError as exc:
-            together = self._ends_together(prob, top_v)
+            together = self._ends_together(prob, top_v, _norm(prob.D))
             if together is not None:
                 return together
             if failure is None:
@@ -1796,11 +1821,13 @@ class CableSolver:
             raise CableConvergenceError(f"{exc} (after the warm start failed: {failure})") from None
 
     @staticmethod
-    def _free_hanging(prob):
+    def _free_hanging(prob, near=None):
         """(t, lam): the unit tangent t along which the load lies, f(t) = lam t with lam > 0 [N/m] (the direction of
         a leg hanging free in the uniform water velocity prob.V, its tension falling to 0 at its tip; the towing
         cable's critical angle), or None. f(-t) = f(t), so the roots of the load's normal part come in pairs t, -t
-        of which one has lam > 0; they lie in the plane of V and the vertical."""
+        of which one has lam > 0; they lie in the plane of V and the vertical. Of them the one with the largest lam,
+        found by a scan of FREE_HANGING_SCAN angles; or, given ``near`` (the last direction, for a water velocity
+        changed a little), the root next to it (see FREE_HANGING_TRACK), the scan only where that finds none."""
         V = np.array(prob.V, dtype=float)
         speed = float(np.linalg.norm(V))
         z = np.array([0.0, 0.0, 1.0])
@@ -1817,24 +1844,40 @@ class CableSolver:
                 t = math.cos(theta) * u1 + math.sin(theta) * u2
                 return float(np.array(prob.load(tuple(t))) @ (-math.sin(theta) * u1 + math.cos(theta) * u2))
 
+            def bisect(a, b, ga):
+                for _ in range(60):   # bisection to the last bits of the angle
+                    m = 0.5 * (a + b)
+                    gm = normal(m)
+                    if gm == 0.0:
+                        return m
+                    if (gm < 0.0) == (ga < 0.0):
+                        a, ga = m, gm
+                    else:
+                        b = m
+                return 0.5 * (a + b)
+
+            candidates = []
+            if near is not None:
+                t_near = np.asarray(near, dtype=float)
+                theta0, width = math.atan2(float(t_near @ u2), float(t_near @ u1)), FREE_HANGING_TRACK
+                for _ in range(FREE_HANGING_TRACK_DOUBLINGS + 1):
+                    a, b = theta0 - width, theta0 + width
+                    ga, gb = normal(a), normal(b)
+                    if ga * gb <= 0.0:
+                        theta = a if ga == 0.0 else bisect(a, b, ga)
+                        t = math.cos(theta) * u1 + math.sin(theta) * u2
+                        lam = float(np.array(prob.load(tuple(t))) @ t)
+                        if lam > 0.0:
+                            return t, lam
+                        break
+                    width *= 2.0
             thetas = np.linspace(0.0, 2.0 * math.pi, FREE_HANGING_SCAN + 1)
             values = [normal(theta) for theta in thetas]
-            candidates = []
             for a, b, ga, gb in zip(thetas[:-1], thetas[1:], values[:-1], values[1:]):
                 if ga == 0.0:
                     theta = a
                 elif ga * gb < 0.0:
-                    for _ in range(60):   # bisection to the last bits of the angle
-                        m = 0.5 * (a + b)
-                        gm = normal(m)
-                        if gm == 0.0:
-                            a = b = m
-                            break
-                        if (gm < 0.0) == (ga < 0.0):
-                            a, ga = m, gm
-                        else:
-                            b = m
-                    theta = 0.5 * (a + b)
+                    theta = bisect(a, b, ga)
                 else:
                     continue
                 candidates.append(math.cos(theta) * u1 + math.sin(theta) * u2)
@@ -1845,37 +1888,60 @@ class CableSolver:
                 best = (t, lam)
         return best
 
-    def _ends_together(self, prob, top_v):
-        """The solution for ends within ENDS_TOGETHER_FRACTION L of each other in a uniform water velocity, where
-        multiple shooting failed: the limit of a vanishing span (_folded_limit), or None where it does not apply.
-        The next solve gives the limit again while it applies (_solve_shooting), else starts cold; the warm state
-        keeps the free-hanging direction, found again only when the water velocity changes (its scan costs about
-        10 ms, a docked vehicle would pay it every step)."""
-        if _norm(prob.D) > ENDS_TOGETHER_FRACTION * prob.L or any(prob.G):
-            return None
+    def _ends_together(self, prob, top_v, failed_span):
+        """The limit of a vanishing span (_folded_limit) in the water velocity at mid-length, where it varies along the
+        cable by at most ENDS_TOGETHER_GRADIENT_FRACTION of itself; None where it does not apply. ``failed_span``: the
+        span [m] at which multiple shooting failed (the fallback: the ends within ENDS_TOGETHER_FRACTION L), or None
+        for the solve after the limit (_solve_shooting: the ends within ENDS_TOGETHER_HOLD_FRACTION L, or within
+        ENDS_TOGETHER_HOLD_GROWTH times the span at which the search failed). The warm state keeps that span and the
+        free-hanging direction, found again only when the water velocity changes, then from the last one (its scan
+        costs about 8 ms, a docked vehicle would pay it every step)."""
         last = self._warm.get("together") if self._warm is not None else None
-        hanging = last[1] if last is not None and last[0] == prob.V else self._free_hanging(prob)
+        span = _norm(prob.D)
+        if failed_span is None:
+            held = last[2]
+            if span > max(ENDS_TOGETHER_HOLD_FRACTION * prob.L, ENDS_TOGETHER_HOLD_GROWTH * held):
+                return None
+        else:
+            held = failed_span
+            if span > ENDS_TOGETHER_FRACTION * prob.L:
+                return None
+        V = _add_scaled(prob.V, 0.5 * prob.L, prob.G)   # at the tip
+        speed = _norm(V)
+        if not speed > 0.0:
+            return None
+        spread = _norm(prob.G) * prob.L / speed
+        if spread > ENDS_TOGETHER_GRADIENT_FRACTION:
+            return None
+        if last is not None and last[0] == V:
+            hanging = last[1]
+        else:
+            hanging = self._free_hanging(prob.replaced(V=V, G=(0.0, 0.0, 0.0)),
+                                         near=last[1][0] if last is not None else None)
         if hanging is None:
             return None
-        self._warm = {"together": (prob.V, hanging)}
-        return self._folded_limit(prob, top_v, hanging)
+        self._warm = {"together": (V, hanging, held)}
+        return self._folded_limit(prob, top_v, hanging, spread)
 
-    def _folded_limit(self, prob, top_v, hanging):
-        """The limit of a vanishing span for the water velocity of ``prob`` (uniform) and its free-hanging direction
-        ``hanging`` = (t, lam) (_free_hanging), as a solution from ``top_v``; method "ends together".
+    def _folded_limit(self, prob, top_v, hanging, spread=0.0):
+        """The limit of a vanishing span for the free-hanging direction ``hanging`` = (t, lam) (_free_hanging) of
+        the water velocity at the tip, as a solution of ``prob`` from ``top_v``; method "ends together". ``spread``:
+        how much the water velocity varies along the cable, |G| L / |V(L/2)|.
 
-        With the ends together the cable hangs folded in half: both legs straight along t (the load is along the
-        leg, f(t) = lam t, so T(s) = T(0) - lam t s is the exact solution of dT/ds = -f through the tip at s = L/2,
-        where the tension passes through 0 and the tangent reverses), with T(0) = lam L/2 t: both ends are pulled
-        towards the tip by lam L/2. Its forces do not depend on the span, so its stiffness is 0 (and its damping,
-        with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR span/L of the force scale; its
-        shape is analytic (no integration nodes)."""
+        With the ends together in a uniform water velocity the cable hangs folded in half: both legs straight along
+        t (the load is along the leg, f(t) = lam t, so T(s) = T(0) - lam t s is the exact solution of dT/ds = -f
+        through the tip at s = L/2, where the tension passes through 0 and the tangent reverses), with
+        T(0) = lam L/2 t: both ends are pulled towards the tip by lam L/2. Its forces do not depend on the span, so
+        its stiffness is 0 (and its damping, with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR
+        span/L + ENDS_TOGETHER_GRADIENT_ERROR_FACTOR spread of the force scale; its shape is analytic (no
+        integration nodes)."""
         t, lam = hanging
         L, iEA, span = prob.L, prob.iEA, _norm(prob.D)
         T0 = tuple((0.5 * lam * L * t).tolist())
         TL = tuple((-0.5 * lam * L * t).tolist())
         total_drag = tuple((lam * L * t - np.array([0.0, 0.0, prob.w * L])).tolist())
         scale = max(_norm(T0), abs(prob.w) * L)
+        error = (ENDS_TOGETHER_ERROR_FACTOR * span / L + ENDS_TOGETHER_GRADIENT_ERROR_FACTOR * spread) * scale
 
         def profile(s):
             # T(s) = T(0) - lam t s; position along t: the leg out (stretched by 1 + |T|/EA) and back
@@ -1888,7 +1954,7 @@ class CableSolver:
 
         return CableSolution(top_v, T0, TL, total_drag, span, 0, "ends together", prob, None, lambda: np.zeros((3, 3)),
                              damping_fn=(lambda: np.zeros((3, 3))) if self.params.relative_drag else None,
-                             error_fn=lambda: ENDS_TOGETHER_ERROR_FACTOR * span / L * scale, profile_fn=profile)
+                             error_fn=lambda: error, profile_fn=profile)
 
     def _warm_profile(self, warm):
         """M -> the start tensions of M segments along the last solution (from the top), for multiple shooting."""
