@@ -264,7 +264,8 @@ class UmbilicalCable(support.TethersimSlave):
     def _check_ends_together(self, sol, top, end):
         """One Warning per instance when a solve returned the limit of a vanishing span (the ends within
         ENDS_TOGETHER_FRACTION L of each other, where multiple shooting found no solution): its forces are those
-        of the cable folded in half, about 8 span/L of the force off (solver_error_estimate says how much)."""
+        of the cable folded in half, about 8 span/L of the force off, more while relative drag sees the ends move
+        (solver_error_estimate says how much)."""
         if self._ends_together_warned or sol.method != "ends together":
             return
         self._ends_together_warned = True

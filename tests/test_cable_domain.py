@@ -172,8 +172,9 @@ def test_ends_together_where_multiple_shooting_fails_give_the_cable_folded_at_th
     assert np.linalg.norm(f - lam * t) <= 1e-12 * np.linalg.norm(f)          # the load lies along the legs
     assert np.linalg.norm(sol.top_force) == pytest.approx(0.5 * lam * length, rel=1e-12)
     shape = sol.shape(5)
-    np.testing.assert_allclose(shape[[0, 4]], 0.0, atol=1e-12)              # out to the tip and back
-    tip = shape[2]
+    np.testing.assert_allclose(shape[0], 0.0, atol=1e-12)                  # out to the tip and back to the end
+    np.testing.assert_allclose(shape[4], end, atol=1e-12)
+    tip = shape[2] - 0.5 * np.asarray(end)                                 # the share of the span removed
     stretch = 0.0 if EA == 0.0 else lam * length ** 2 / (8.0 * EA)     # the leg's tension falls linearly to 0
     assert np.linalg.norm(np.cross(tip, t)) <= 1e-12 * length
     assert tip @ t == pytest.approx(0.5 * length + stretch, rel=1e-12)

@@ -64,3 +64,29 @@ def test_started_exactly_into_a_strong_current_the_open_loop_vehicle_pitches_up_
     assert np.all(data[:, col["cable.end_force_y"]] == 0.0) and np.all(data[:, col["vehicle.psi"]] == 0.0)
     assert np.all(np.isfinite(data[:, col["cable.end_force_x"]]))
     assert np.degrees(abs(data[-1, col["vehicle.theta"]])) > 80.0
+
+
+def test_a_vehicle_docked_at_the_top_holds_station_in_the_default_hover_system(models, tmp_path, capsys, caplog):
+    """The main job's system (the autopilot, the cable with relative drag) with the vehicle docked at the cable's top
+    in 0.3 m/s: its tether point is 0.2 m aft of and 5 cm above its origin, 3.4e-3 L from the top, where multiple
+    shooting finds no hairpin (before: the run stopped at t = 0 with the cable's outputs NaN). The first solve is the
+    limit of ends together (its force along the current, downstream, and its error estimate 8 span/L of the force
+    scale); the run
+    goes through, the vehicle held within 1 m of its setpoint."""
+    out = tmp_path / "docked.csv"
+    code = cli.main(["run", str(models / "Hovering.ssd"), "--set", "vehicle.z0=0.05", "--set", "controller.z_ref=0.05",
+                     "--set", "current_x=0.3", "--stop-time", "10", "-o", str(out), "--progress", "off"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert caplog.text.count("the limit of ends together") == 1      # the FMU's one warning
+    header, data = read_csv(out)
+    col = {name: i for i, name in enumerate(header)}
+    assert len(data) == 101 and np.all(np.isfinite(data))
+    force = data[0, [col["cable.end_force_x"], col["cable.end_force_y"], col["cable.end_force_z"]]]
+    assert force[0] > 0.0 and abs(force[1]) < 1e-12
+    span = np.linalg.norm(data[0, [col[f"cable.shape_{a}_20"] for a in "xyz"]])
+    assert span == pytest.approx(np.hypot(0.2, 0.05), rel=1e-6)
+    scale = max(np.linalg.norm(force), 0.034 * 60.0)      # the force scale max(|T|, |w| L)
+    assert data[0, col["cable.solver_error_estimate"]] == pytest.approx(8.0 * span / 60.0 * scale, rel=1e-9)
+    offset = np.hypot(data[:, col["vehicle.x"]], data[:, col["vehicle.z"]] - 0.05)
+    assert offset.max() < 1.0

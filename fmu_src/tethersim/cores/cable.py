@@ -1934,7 +1934,7 @@ class CableSolver:
         T(0) = lam L/2 t: both ends are pulled towards the tip by lam L/2. Its forces do not depend on the span, so
         its stiffness is 0 (and its damping, with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR
         span/L + ENDS_TOGETHER_GRADIENT_ERROR_FACTOR spread of the force scale; its shape is analytic (no
-        integration nodes)."""
+        integration nodes; the legs' shape plus the share s/L of the span, so that it ends at the vehicle end)."""
         t, lam = hanging
         L, iEA, span = prob.L, prob.iEA, _norm(prob.D)
         T0 = tuple((0.5 * lam * L * t).tolist())
@@ -1944,13 +1944,14 @@ class CableSolver:
         error = (ENDS_TOGETHER_ERROR_FACTOR * span / L + ENDS_TOGETHER_GRADIENT_ERROR_FACTOR * spread) * scale
 
         def profile(s):
-            # T(s) = T(0) - lam t s; position along t: the leg out (stretched by 1 + |T|/EA) and back
+            # T(s) = T(0) - lam t s; position along t: the leg out (stretched by 1 + |T|/EA) and back, and the share
+            # s/L of the span (so that the shape ends at the vehicle end)
             s = np.asarray(s, dtype=float)
             a = np.minimum(s, 0.5 * L)
             b = np.maximum(s - 0.5 * L, 0.0)
             out = a + iEA * lam * (0.5 * L * a - 0.5 * a * a)
             back = b + iEA * lam * 0.5 * b * b
-            return np.outer(out - back, t), np.array(T0) - np.outer(s, lam * t)
+            return np.outer(out - back, t) + np.outer(s / L, prob.D), np.array(T0) - np.outer(s, lam * t)
 
         return CableSolution(top_v, T0, TL, total_drag, span, 0, "ends together", prob, None, lambda: np.zeros((3, 3)),
                              damping_fn=(lambda: np.zeros((3, 3))) if self.params.relative_drag else None,
