@@ -437,6 +437,21 @@ def test_no_convergence_raises_with_reproducer():
         solver.solve(TOP, (40.0, 30.0, 10.0), (1.0, 0.5, 0.2))
 
 
+def test_a_failure_that_quotes_several_attempts_names_its_reproducer_once():
+    """The vehicle 1.06 m from the top in 0.5 m/s with relative drag (where a docked hover's hairpin branch ends):
+    multiple shooting fails on every start and widening; the message quotes each attempt and then the reproducer,
+    once (it quoted it four times, 2,500 characters), and that reproducer is the call that failed."""
+    solver = CableSolver()
+    args = dict(top=(0.0, 0.0, 0.0), end=(1.056177831775062, 0.0, -0.06262917884669736), current=(0.5, 0.0, 0.0),
+                end_velocity=(0.0195739337090551, 0.0, 0.001517138593977581))
+    with pytest.raises(CableConvergenceError) as info:
+        solver.solve(**args)
+    message = str(info.value)
+    assert message.count("reproduce with") == 1 and "then continuation from a span widened along" in message
+    reproducer = message.split("reproduce with: ", 1)[1]
+    assert reproducer.startswith("CableSolver(CableParams(") and "end_velocity=[0.0195739337090551" in reproducer
+
+
 def test_integration_budget_bounds_a_hopeless_solve():
     # Slack hairpin in a strong current (a known non-convergent case, see cable.py "Known gap"):
     # the budget turns it into CableConvergenceError after max_integrations integrations.

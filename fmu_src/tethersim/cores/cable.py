@@ -1514,6 +1514,12 @@ class CableSolution:
 # ---------------------------------------------------------------------------------------------
 # Solver
 # ---------------------------------------------------------------------------------------------
+def _reason(exc, reproducer):
+    """An inner failure's message without its "; reproduce with: ..." (a message that quotes several failures names
+    the reproducer once, at its end)."""
+    return str(exc).replace(f"; reproduce with: {reproducer}", "")
+
+
 def _vec3(name, value):
     """The input ``value`` as 3 finite floats, else CableParameterError naming ``name``.
     A flat tuple, list or (3,) array takes the short path; anything else numpy's conversion."""
@@ -1818,7 +1824,8 @@ class CableSolver:
                 return together
             if failure is None:
                 raise
-            raise CableConvergenceError(f"{exc} (after the warm start failed: {failure})") from None
+            raise CableConvergenceError(f"{_reason(exc, reproducer)} (after the warm start failed: "
+                                        f"{_reason(failure, reproducer)}); reproduce with: {reproducer}") from None
 
     @staticmethod
     def _free_hanging(prob, near=None):
@@ -2228,7 +2235,7 @@ class CableSolver:
                 except CableConvergenceError as exc:
                     if self._budget is not None and self._budget < 0:
                         raise
-                    failure = str(exc)
+                    failure = _reason(exc, reproducer)
                     continue
                 if found is None:
                     failure = f"the hybrid method did not converge on {M} segments"
@@ -2239,7 +2246,7 @@ class CableSolver:
                 except CableConvergenceError as exc:
                     if self._budget is not None and self._budget < 0:
                         raise
-                    failure = str(exc)
+                    failure = _reason(exc, reproducer)
                     continue
                 return self._finish_ms(prob, segments, X, out, hybrid_iterations + it, top_v, end_v, reproducer)
         for widening in MULTIPLE_SHOOTING_WIDENINGS:   # each with its own budget
@@ -2248,7 +2255,7 @@ class CableSolver:
                 X, out, it = self._ms_span_continuation(prob, loads[0], reproducer, widening)
                 break
             except CableConvergenceError as exc:
-                failure = f"{failure}; then continuation from a span widened {widening}: {exc}"
+                failure = f"{failure}; then continuation from a span widened {widening}: {_reason(exc, reproducer)}"
         else:
             raise CableConvergenceError(f"multiple shooting failed ({failure}); reproduce with: {reproducer}")
         M = MULTIPLE_SHOOTING_SEGMENTS[1]
