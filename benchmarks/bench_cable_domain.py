@@ -22,6 +22,9 @@ failures; and N more at span/L 1e-3 - 3e-2, where the solver converges accuratel
 its solutions (where their own error estimate is below 5 % of the difference), as a multiple of span/L: what
 ENDS_TOGETHER_ERROR_FACTOR (8) must bound; and a launch from the cage (the vehicle end leaving the top, 2 cm
 down per solve, on both tethers in three strong currents): the solves by method, failures and the worst.
+``--estimate N``: per regime, N warm single-shooting solves (the stiffness read first, as a host does), their error
+estimate against the Richardson estimate of the converged refined solution (16/15 |F_fine - F|, from a fresh solve at
+halved steps) and the refined integrations each estimate took.
 With relative drag (the default cable) and the vehicle end moving, the water velocity varies along the cable: N
 configurations at span/L 1e-4 - 3e-2 with the end at 1e-3 - 0.1 m/s (solved, by method, failures); N at span/L
 1e-3 - 3e-2 with the end at 3e-4 - 5e-2 m/s, for the limit's error beyond 8 span/L per unit of the velocity's spread
@@ -177,6 +180,54 @@ def run_together_moving(n, seed):
     return methods, failures, times, coefficients, wider_failures
 
 
+def run_estimate(n, seed):
+    """The error estimate of warm single-shooting solves (after a 1 cm move, the stiffness read first, as a host
+    does) against the Richardson estimate of the converged refined solution: 16/15 |F_fine - F|, F_fine from a fresh
+    solve at the refined settings (every step halved; where it also is single shooting). Per regime: the ratios and
+    the refined integrations per estimate."""
+    rows = []
+    for index_regime, regime in enumerate(REGIMES):
+        rng = np.random.default_rng([len(REGIMES) + 3, index_regime, seed])
+        ratios, integrations = [], []
+        for index in range(n):
+            params, end, current = sample(regime, rng, index)
+            solver = CableSolver(params)
+            moved = tuple(np.add(end, MOVE).tolist())
+            try:
+                solver.solve(TOP, end, current)
+                sol = solver.solve(TOP, moved, current)
+            except CableError:
+                continue
+            if sol.method != "shooting":
+                continue
+            sol.stiffness
+            evaluations = [0]
+            evaluate = solver._evaluate
+
+            def counted(*args, **kwargs):
+                evaluations[0] += 1
+                return evaluate(*args, **kwargs)
+
+            solver._evaluate = counted
+            estimate = sol.error_estimate
+            solver._evaluate = evaluate
+            st = solver.settings
+            fine = CableSolver(params, cable.SolverSettings(
+                max_step_length=st.max_step_length / 2, turn_per_step=st.turn_per_step / 2,
+                load_change_per_step=st.load_change_per_step / 4, max_steps=2 * st.max_steps, force_tolerance=1e-14))
+            try:
+                refined = fine.solve(TOP, moved, current)
+            except CableError:
+                continue
+            richardson = cable.RICHARDSON_FOURTH_ORDER * max(np.linalg.norm(refined.top_force - sol.top_force),
+                                                              np.linalg.norm(refined.end_force - sol.end_force))
+            if refined.method == "shooting" and richardson > 0.0:
+                ratios.append(estimate / richardson)
+                integrations.append(evaluations[0])
+        rows.append((regime, ratios, integrations))
+    return rows
+
+
 #: The vehicle docked at its cage (--together), with relative drag: DOCKED_SOLVES solves at 1-5 cm from the top, the
 #: end's velocity a random walk of DOCKED_JITTER [m/s] per solve (clipped to 1 cm/s), on both tethers and the currents.
 DOCKED_SOLVES = 200
@@ -236,6 +287,8 @@ def main(argv=None):
     parser.add_argument("--reference", type=int, default=8, help="configurations per regime checked against the reference")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--together", type=int, default=200, help="configurations with the ends together (0: none)")
+    parser.add_argument("--estimate", type=int, default=0,
+                        help="configurations per regime for the error estimate against the refined solution (0: none)")
     args = parser.parse_args(argv)
     print(f"cable kernel: {KERNEL_STATUS}")
     print(f"{args.per_regime} configurations per regime, seed {args.seed}; times in ms")
@@ -259,6 +312,14 @@ def main(argv=None):
     print(f"all: {converged}/{total} converged ({100.0 * converged / total:.1f} %)")
     for regime, end, current, text in all_failures:
         print(f"  failed [{regime}] end {np.round(end, 4).tolist()} current {np.round(current, 3).tolist()}: {text}")
+    if args.estimate:
+        print(f"error estimate of warm single-shooting solves / the converged refined solution's Richardson estimate "
+              f"({args.estimate} configurations per regime):")
+        for regime, ratios, integrations in run_estimate(args.estimate, args.seed):
+            if ratios:
+                print(f"  {regime:10s} {len(ratios):4d}: {min(ratios):.3f} - {max(ratios):.3f} (median "
+                      f"{statistics.median(ratios):.3f}); refined integrations per estimate "
+                      f"{statistics.mean(integrations):.2f}")
     if args.together:
         methods, failures, times, ratios, wider_failures = run_together(args.together, args.seed)
         solved = sum(methods.values())

@@ -77,6 +77,38 @@ def test_error_estimate_tracks_the_error_against_an_independent_reference(end, c
     assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (sol.method, sol.error_estimate, error)
 
 
+@pytest.mark.parametrize("regime", ["short", "along"])
+def test_a_warm_solves_error_estimate_is_the_converged_refined_solutions(regime):
+    """A host reads the stiffness, then the error estimate, of every warm solve. The estimate is Richardson's
+    16/15 |F(h/2) - F(h)|: here F(h/2) from a fresh solve at the refined settings, converged to 1e-14 of the force,
+    against the estimate's chord steps from the solution. On folded and slack cables (these two regimes) the old
+    stopping test, the miss down 100-fold, left 0.83 - 1.44 times that on these samples (0.6 - 3.9 on others); the
+    step test gives 0.96 - 1.02 (benchmarks/bench_cable_domain.py --estimate: 0.994 - 1.019 over 300)."""
+    rng = np.random.default_rng([11, REGIMES.index(regime)])
+    checked = 0
+    for index in range(30):
+        params, end, current = sample(regime, rng, index)
+        solver = CableSolver(params)
+        moved = tuple(np.add(end, (0.01, 0.0, 0.0)).tolist())
+        solver.solve(TOP, end, current)
+        sol = solver.solve(TOP, moved, current)
+        if sol.method != "shooting":
+            continue
+        sol.stiffness
+        st = SolverSettings()
+        refined = CableSolver(params, SolverSettings(
+            max_step_length=st.max_step_length / 2, turn_per_step=st.turn_per_step / 2,
+            load_change_per_step=st.load_change_per_step / 4, max_steps=2 * st.max_steps,
+            force_tolerance=1e-14)).solve(TOP, moved, current)
+        if refined.method != "shooting":
+            continue
+        richardson = 16.0 / 15.0 * max(np.linalg.norm(refined.top_force - sol.top_force),
+                                       np.linalg.norm(refined.end_force - sol.end_force))
+        assert sol.error_estimate == pytest.approx(richardson, rel=0.08), (index, end, current)
+        checked += 1
+    assert checked >= 12
+
+
 def _folded_differences(solve, x):
     """Central differences (1e-4) of the end force of cold solves of a folded cable in the 3-vector x."""
     D = np.empty((3, 3))

@@ -300,8 +300,8 @@ FREE_HANGING_TRACK_DOUBLINGS = 10
 #: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
 #: 16/15 of its difference from the solution at h/2.
 RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
-#: The single-shooting estimate's chord-Newton steps on the refined map: at most this many, stopping once a
-#: step has reduced the miss by ESTIMATE_CONTRACTION (the estimate needs two digits, not the round-off floor;
+#: The single-shooting estimate's chord-Newton steps on the refined map: at most this many, stopping once the
+#: next step is below ESTIMATE_CONTRACTION of the first (the estimate needs two digits, not the round-off floor;
 #: where the map is nearly linear that is the first step: two refined integrations in all).
 ESTIMATE_ITERATIONS = 4
 ESTIMATE_CONTRACTION = 1.0e-2
@@ -2802,18 +2802,28 @@ class CableSolver:
                 updated = self._broyden(Jinv, _sub(T0, previous["T0"]), _sub(prob.D, previous["D"]))
                 Jinv = Jinv if updated is None else updated
         def error_estimate():
-            # chord-Newton steps of the refined map from this solution, with this solve's Jacobian (one is
-            # enough where the map is nearly linear; up to ESTIMATE_ITERATIONS until the step is small)
+            # chord-Newton steps of the refined map from this solution until the next step is below
+            # ESTIMATE_CONTRACTION of the first (that step is not taken: it is within the estimate's two digits),
+            # at most ESTIMATE_ITERATIONS; with the exact inverse Jacobian at this solution where the stiffness or
+            # damping was read, else this solve's (a warm solve's Broyden estimate). Where the map is nearly linear
+            # that is two refined integrations. Until 2026-12-24 the test was the miss falling 100-fold, which on
+            # folded and slack cables stopped early: 0.6 - 3.9 times the converged refined solution's Richardson
+            # estimate, where this is within 0.94 - 1.04; in a hover run half the estimates took a third
+            # integration, now none (benchmarks/bench_cable_domain.py --estimate)
             fine = _refined(prob)
             T0f = T0
             TLf, Rf = self._evaluate(fine, T0f, reproducer)
+            chord = cache["J"][1] if "J" in cache else Jinv
+            first = None
             for _ in range(ESTIMATE_ITERATIONS):
-                step = _scale(-1.0, _matvec(Jinv, Rf))
-                T0f = _add(T0f, step)
-                miss = _norm(Rf)
-                TLf, Rf = self._evaluate(fine, T0f, reproducer)
-                if _norm(Rf) <= ESTIMATE_CONTRACTION * miss:   # the step took the miss down 100-fold: done
+                step = _scale(-1.0, _matvec(chord, Rf))
+                size = _norm(step)
+                if first is None:
+                    first = size
+                elif size <= ESTIMATE_CONTRACTION * first:   # what is left is below 1 % of the first step: done
                     break
+                T0f = _add(T0f, step)
+                TLf, Rf = self._evaluate(fine, T0f, reproducer)
             return RICHARDSON_FOURTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
         # all immutable (tuples): the warm start is stored without copies
