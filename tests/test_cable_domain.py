@@ -281,13 +281,8 @@ def test_warm_solves_follow_a_dive_from_the_folded_start():
     assert methods.count("multiple shooting") < 190
 
 
-def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_searching_again(monkeypatch):
-    """A docked vehicle moves a little with the ship: the solve after the limit gives the limit again, without the
-    multiple-shooting attempts that failed (a second each), and in the same current without scanning for the
-    free-hanging direction again (10 ms); once the ends are apart solving resumes cold."""
-    length, w, EA, end, current = ENDS_TOGETHER[2]
-    solver = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0))
-    assert solver.solve(TOP, end, current).method == "ends together"
+def _count_searches(solver, monkeypatch):
+    """A list that grows by one at each multiple-shooting search of ``solver`` (its _multiple_shooting wrapped)."""
     searched = []
     original = solver._multiple_shooting
 
@@ -296,6 +291,17 @@ def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_sea
         return original(*args, **kwargs)
 
     monkeypatch.setattr(solver, "_multiple_shooting", counted)
+    return searched
+
+
+def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_searching_again(monkeypatch):
+    """A docked vehicle moves a little with the ship: the solve after the limit gives the limit again, without the
+    multiple-shooting attempts that failed (a second each), and in the same current without scanning for the
+    free-hanging direction again (10 ms); once the ends are apart solving resumes cold."""
+    length, w, EA, end, current = ENDS_TOGETHER[2]
+    solver = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0))
+    assert solver.solve(TOP, end, current).method == "ends together"
+    searched = _count_searches(solver, monkeypatch)
     again = solver.solve(TOP, np.multiply(end, 3.0), (current[0], current[1] * 1.01, current[2]))
     assert again.method == "ends together" and not searched
     fresh = CableSolver(solver.params).solve(TOP, np.multiply(end, 3.0), (current[0], current[1] * 1.01, current[2]))
@@ -404,14 +410,7 @@ def test_after_a_failed_search_the_limit_holds_while_the_span_stays_within_half_
     is given again without searching up to 1.5 times that span; beyond it the search resumes."""
     solver = CableSolver(CableParams())
     assert solver.solve(TOP, (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)).method == "ends together"
-    searched = []
-    original = solver._multiple_shooting
-
-    def counted(*args, **kwargs):
-        searched.append(1)
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(solver, "_multiple_shooting", counted)
+    searched = _count_searches(solver, monkeypatch)
     held = solver.solve(TOP, (-0.25, 0.0, -0.1), (0.5, 0.0, 0.0))       # 0.27 m
     assert held.method == "ends together" and not searched
     solver.solve(TOP, (-0.30, 0.0, -0.1), (0.5, 0.0, 0.0))              # 0.316 m > 1.5 x 0.206 m
