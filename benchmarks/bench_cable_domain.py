@@ -27,7 +27,7 @@ estimate against the Richardson estimate of the converged refined solution (16/1
 halved steps) and the refined integrations each estimate took.
 With relative drag (the default cable) and the vehicle end moving, the water velocity varies along the cable: N
 configurations at span/L 1e-4 - 3e-2 with the end at 1e-3 - 0.1 m/s (solved, by method, failures); N at span/L
-1e-3 - 3e-2 with the end at 3e-4 - 5e-2 m/s, for the limit's error beyond 8 span/L per unit of the velocity's spread
+1e-3 - 3e-2 with the end at 3e-4 - 0.1 m/s, for the limit's error beyond 8 span/L per unit of the velocity's spread
 |G| L / |V(L/2)| (what ENDS_TOGETHER_GRADIENT_ERROR_FACTOR, 2, must bound); and the vehicle docked at its cage, 200
 solves with its velocity a random walk of 2 mm/s per solve.
 
@@ -144,7 +144,7 @@ def moving(rng, index, low, high, speeds):
 def run_together_moving(n, seed):
     """The ends together with relative drag while the vehicle end moves (a vehicle jittering in its cage): N solves at
     span/L 1e-4 - 3e-2, the end at 1e-3 - 0.1 m/s ({method: solves}, failures, times); and N at span/L 1e-3 - 3e-2,
-    the end at 3e-4 - 5e-2 m/s, where the solver converges accurately: the limit (in the water velocity at mid-length)
+    the end at 3e-4 - 0.1 m/s, where the solver converges accurately: the limit (in the water velocity at mid-length)
     against those solutions, what 8 span/L leaves of its error per unit of the velocity's spread |G| L / |V(L/2)|."""
     rng = np.random.default_rng([len(REGIMES) + 1, seed])
     methods, failures, times = {}, [], []
@@ -159,7 +159,7 @@ def run_together_moving(n, seed):
         times.append(time.perf_counter() - t)
     coefficients, wider_failures = [], 0
     for index in range(n):
-        params, end, current, velocity = moving(rng, n + index, 1.0e-3, 3.0e-2, (3.0e-4, 5.0e-2))
+        params, end, current, velocity = moving(rng, n + index, 1.0e-3, 3.0e-2, (3.0e-4, 0.1))
         solver = CableSolver(params)
         try:
             sol = solver.solve(TOP, end, current, end_velocity=velocity)
@@ -340,7 +340,7 @@ def main(argv=None):
         for end, current, velocity, text in failures:
             print(f"  failed end {np.round(end, 6).tolist()} current {np.round(current, 3).tolist()} end velocity "
                   f"{np.round(velocity, 4).tolist()}: {text}")
-        print(f"span/L 1e-3 - 3e-2, moving at 3e-4 - 5e-2 m/s: {args.together - wider_failures}/{args.together} solved")
+        print(f"span/L 1e-3 - 3e-2, moving at 3e-4 - 0.1 m/s: {args.together - wider_failures}/{args.together} solved")
         if coefficients:
             print(f"the limit in the water velocity at mid-length against {len(coefficients)} accurate solutions: "
                   f"(error - {cable.ENDS_TOGETHER_ERROR_FACTOR:g} span/L) / (|G| L / |V(L/2)|) at most "

@@ -122,7 +122,7 @@ folded in half, both legs straight at the free-hanging angle of the water veloci
 (measured: 0.23 - 5.8 span/L against accurate solutions at span/L 1e-3 - 3e-2). With relative drag and the
 ends moving relative to each other (the vehicle jittering in its cage: 5 of 100 configurations failed at
 1e-3 - 6e-3 m/s) the water velocity varies along the cable; the limit applies where it varies by at most
-ENDS_TOGETHER_GRADIENT_FRACTION (2 %) of itself, its estimate grown by twice that fraction.
+ENDS_TOGETHER_GRADIENT_FRACTION (10 %) of itself, its estimate grown by twice that fraction.
 
 Known gaps (README; benchmarks/bench_cable_domain.py --together 400 --seed 2): ends further apart than that
 can still end in ``CableConvergenceError`` (3 of 400 at span/L 1e-3 - 3e-2 in 0.6-1 m/s), and so can ends
@@ -283,12 +283,13 @@ ENDS_TOGETHER_ERROR_FACTOR = 8.0
 #: ... with relative drag the water velocity differs along the cable, V(s) = V + s G, by |G| L between the ends (the
 #: difference of the ends' velocities). The limit then takes the water velocity at mid-length, the tip's, where that
 #: difference is at most this fraction of it (a vehicle docked at its cage, moving with the cage or jittering by
-#: millimetres per second, in a current of decimetres per second: 1e-3 - 1e-2); beyond it the fallback does not apply.
-ENDS_TOGETHER_GRADIENT_FRACTION = 0.05
+#: millimetres per second: in 0.1 m/s the docked hover's autopilot moves it by up to 6 mm/s); beyond it the fallback
+#: does not apply.
+ENDS_TOGETHER_GRADIENT_FRACTION = 0.1
 #: ... and its error estimate gains this factor times that fraction |G| L / |V(L/2)| times the force scale. Against the
-#: solver's converged solutions at span/L 1e-3 - 3e-2 with the ends' velocities differing by 3e-4 - 5e-2 m/s (the
+#: solver's converged solutions at span/L 1e-3 - 3e-2 with the ends' velocities differing by 3e-4 - 0.1 m/s (the
 #: configurations whose own error estimate is below 5 % of the difference; benchmarks/bench_cable_domain.py
-#: --together) the limit is off by at most 8 span/L + 0.79 |G| L / |V(L/2)|.
+#: --together) the limit is off by at most 8 span/L + 0.88 |G| L / |V(L/2)|.
 ENDS_TOGETHER_GRADIENT_ERROR_FACTOR = 2.0
 #: ... the free-hanging angle is found by a scan of this many angles in the plane of the current and the vertical,
 #: then bisection of each sign change of the load's normal part; while the ends stay together and the water velocity
