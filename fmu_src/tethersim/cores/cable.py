@@ -289,7 +289,7 @@ ENDS_TOGETHER_GRADIENT_FRACTION = 0.1
 #: ... and its error estimate gains this factor times that fraction |G| L / |V(L/2)| times the force scale. Against the
 #: solver's converged solutions at span/L 1e-3 - 3e-2 with the ends' velocities differing by 3e-4 - 0.1 m/s (the
 #: configurations whose own error estimate is below 5 % of the difference; benchmarks/bench_cable_domain.py
-#: --together) the limit is off by at most 8 span/L + 0.88 |G| L / |V(L/2)|.
+#: --together 400 --seed 2: 355 solutions) the limit is off by at most 8 span/L + 1.02 |G| L / |V(L/2)|.
 ENDS_TOGETHER_GRADIENT_ERROR_FACTOR = 2.0
 #: ... the free-hanging angle is found by a scan of this many angles in the plane of the current and the vertical,
 #: then bisection of each sign change of the load's normal part; while the ends stay together and the water velocity
