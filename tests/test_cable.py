@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, Phase, assume, given, settings as hsettings,
 
 from cable_equilibrium import equilibrium_residuals
 from cable_reference import moorpy_forces, reference_shooting
+from tethersim.cores import cable
 from tethersim.cores.cable import (INEXTENSIBLE_TAUT_MARGIN, CableConvergenceError, CableParameterError,
     CableParams, CableSolver, InfeasibleCableError, SolverSettings)
 
@@ -437,19 +438,30 @@ def test_no_convergence_raises_with_reproducer():
         solver.solve(TOP, (40.0, 30.0, 10.0), (1.0, 0.5, 0.2))
 
 
-def test_a_failure_that_quotes_several_attempts_names_its_reproducer_once():
-    """The vehicle 1.06 m from the top in 0.5 m/s with relative drag (where a docked hover's hairpin branch ends):
-    multiple shooting fails on every start and widening; the message quotes each attempt and then the reproducer,
-    once (it quoted it four times, 2,500 characters), and that reproducer is the call that failed."""
+def test_a_failure_that_quotes_several_attempts_names_its_reproducer_once(monkeypatch):
+    """Every stage of a warm solve made to fail (Newton, the hybrid method's starts, each widening of the span): the
+    message quotes each attempt and then the reproducer, once (it quoted it at every attempt: four times, 2,500
+    characters, where a docked hover's hairpin branch ended), and that reproducer is the call that failed."""
     solver = CableSolver()
-    args = dict(top=(0.0, 0.0, 0.0), end=(1.056177831775062, 0.0, -0.06262917884669736), current=(0.5, 0.0, 0.0),
-                end_velocity=(0.0195739337090551, 0.0, 0.001517138593977581))
+    args = dict(top=(0.0, 0.0, 0.0), end=(20.0, 0.0, 40.0), current=(0.5, 0.0, 0.0), end_velocity=(0.02, 0.0, 0.0))
+    solver.solve(**args)                                   # a warm start, so that its failure is quoted too
+
+    def fails(self, *a, **k):
+        reproducer = next(x for x in a if isinstance(x, cable._Reproducer))
+        raise CableConvergenceError(f"stage failed; reproduce with: {reproducer}")
+
+    monkeypatch.setattr(CableSolver, "_newton", fails)
+    monkeypatch.setattr(CableSolver, "_warm_continuation", fails)
+    monkeypatch.setattr(CableSolver, "_ms_global", lambda self, *a, **k: None)
+    monkeypatch.setattr(CableSolver, "_ms_span_continuation", fails)
     with pytest.raises(CableConvergenceError) as info:
-        solver.solve(**args)
+        solver.solve(**dict(args, end=(20.5, 0.0, 40.0)))
     message = str(info.value)
-    assert message.count("reproduce with") == 1 and "then continuation from a span widened along" in message
+    assert message.count("reproduce with") == 1
+    assert "then continuation from a span widened along: stage failed" in message
+    assert "after the warm start failed" in message
     reproducer = message.split("reproduce with: ", 1)[1]
-    assert reproducer.startswith("CableSolver(CableParams(") and "end_velocity=[0.0195739337090551" in reproducer
+    assert reproducer.startswith("CableSolver(CableParams(") and "end=[20.5, 0.0, 40.0]" in reproducer
 
 
 def test_integration_budget_bounds_a_hopeless_solve():

@@ -417,6 +417,28 @@ def test_after_a_failed_search_the_limit_holds_while_the_span_stays_within_half_
     assert searched
 
 
+def test_a_docked_vehicle_drifting_off_with_relative_drag_gets_the_limit_and_never_beyond_its_reach(monkeypatch):
+    """Docked in 0.5 m/s with relative drag the autopilot lets the vehicle drift 1.06 m (1.8e-2 L) downstream, where the
+    hairpin's quasi-static branch ends and multiple shooting finds none: the limit (its estimate 8 span/L + twice the
+    spread of the water velocity, of the force scale). Held after a search failed further out, the limit is still
+    not given beyond ENDS_TOGETHER_FRACTION L (1.8 m) without searching."""
+    from tethersim.cores import cable as core
+    solver = CableSolver()
+    end, current, velocity = (1.056177831775062, 0.0, -0.06262917884669736), (0.5, 0.0, 0.0), (0.0195739, 0.0, 0.0015171)
+    sol = solver.solve(TOP, end, current, end_velocity=velocity)
+    assert sol.method == "ends together"
+    tip = np.subtract(current, 0.5 * np.asarray(velocity))
+    scale = max(sol.top_tension, 0.034 * 60.0)
+    assert sol.error_estimate == pytest.approx(
+        (8.0 * np.linalg.norm(end) / 60.0 + 2.0 * np.linalg.norm(velocity) / np.linalg.norm(tip)) * scale, rel=1e-12)
+    V, hanging, _ = solver._warm["together"]
+    solver._warm = {"together": (V, hanging, 1.3)}    # as if the search had failed at 1.3 m: held up to 1.95 m ...
+    searched = _count_searches(solver, monkeypatch)
+    beyond = 1.01 * core.ENDS_TOGETHER_FRACTION * 60.0   # ... but not beyond the reach
+    solver.solve(TOP, (beyond, 0.0, 0.0), current, end_velocity=velocity)
+    assert searched
+
+
 def test_the_free_hanging_direction_followed_from_the_last_is_the_one_the_scan_finds(monkeypatch):
     """A docked vehicle's velocity changes every step, and with relative drag so does the water velocity at the tip:
     the direction is then found next to the last one (a few dozen load evaluations instead of the scan's 720 and its

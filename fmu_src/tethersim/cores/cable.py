@@ -114,7 +114,7 @@ Every solution carries an ``error_estimate`` [N] (Richardson: the same equations
 the steps, one Newton step from the solution; computed when read): on the reference cases it
 matches the true error within a few per cent (tests/test_cable_domain.py).
 
-Ends together: where multiple shooting fails with the ends within ENDS_TOGETHER_FRACTION (2e-3) L of each
+Ends together: where multiple shooting fails with the ends within ENDS_TOGETHER_FRACTION (3e-2) L of each
 other (a vehicle docked at its cage or TMS in a current: 5 of the 3,000 short-span configurations of seeds
 0-4, 600 each; 87 of 400 with span/L 1e-5 - 2e-3), the solution is the limit of a vanishing span: the cable
 folded in half, both legs straight at the free-hanging angle of the water velocity at mid-length
@@ -266,9 +266,11 @@ MULTIPLE_SHOOTING_WIDENINGS = ("across", "across and down", "along")
 #: (CableSolver._ends_together): the cable folded in half, both legs straight at the free-hanging angle. Its
 #: hairpin tip, of the span's size, carries a tension that falls with the span (1e-4 N for 0.3 mm), which neither
 #: this solver nor the independent references resolve below about 1e-3 L (solve_bvp exceeds 787,321 mesh nodes).
-#: 1e-2 L: the default tether's point 0.2 m from the vehicle's origin, docked at the top, is 3.4e-3 L from it, where
-#: multiple shooting fails in 0.2 - 0.5 m/s (the limit's error there, 8 span/L at most, is below its 8e-2 at 1e-2 L).
-ENDS_TOGETHER_FRACTION = 1.0e-2
+#: 3e-2 L: the default tether's point 0.2 m from the vehicle's origin, docked at the top, is 3.4e-3 L from it, where
+#: multiple shooting fails in 0.2 - 0.5 m/s; and the autopilot, taking up the tether's pull, lets the docked vehicle
+#: drift up to 1.7 m (2.8e-2 L) in 0.4 - 0.6 m/s, where with relative drag the hairpin's quasi-static branch ends. The
+#: limit's error, at most 5.8 span/L on 1e-3 - 3e-2 L, is within its estimate of 8 span/L (24 % at 3e-2 L).
+ENDS_TOGETHER_FRACTION = 3.0e-2
 #: ... and the next solves give the limit again without searching (each failed search costs about a second, which a
 #: docked vehicle would pay every step, its force jumping between two answers) while the ends stay within this
 #: fraction of L, or within ENDS_TOGETHER_HOLD_GROWTH times the span at which the search failed; beyond, the search
@@ -1901,14 +1903,15 @@ class CableSolver:
         cable by at most ENDS_TOGETHER_GRADIENT_FRACTION of itself; None where it does not apply. ``failed_span``: the
         span [m] at which multiple shooting failed (the fallback: the ends within ENDS_TOGETHER_FRACTION L), or None
         for the solve after the limit (_solve_shooting: the ends within ENDS_TOGETHER_HOLD_FRACTION L, or within
-        ENDS_TOGETHER_HOLD_GROWTH times the span at which the search failed). The warm state keeps that span and the
-        free-hanging direction, found again only when the water velocity changes, then from the last one (its scan
-        costs about 8 ms, a docked vehicle would pay it every step)."""
+        ENDS_TOGETHER_HOLD_GROWTH times the span at which the search failed, and within the fallback's reach). The warm
+        state keeps that span and the free-hanging direction, found again only when the water velocity changes, then
+        from the last one (its scan costs about 8 ms, a docked vehicle would pay it every step)."""
         last = self._warm.get("together") if self._warm is not None else None
         span = _norm(prob.D)
         if failed_span is None:
             held = last[2]
-            if span > max(ENDS_TOGETHER_HOLD_FRACTION * prob.L, ENDS_TOGETHER_HOLD_GROWTH * held):
+            if span > min(ENDS_TOGETHER_FRACTION * prob.L,
+                          max(ENDS_TOGETHER_HOLD_FRACTION * prob.L, ENDS_TOGETHER_HOLD_GROWTH * held)):
                 return None
         else:
             held = failed_span
