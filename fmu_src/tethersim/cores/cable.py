@@ -124,9 +124,10 @@ ends moving relative to each other (the vehicle jittering in its cage: 5 of 100 
 1e-3 - 6e-3 m/s) the water velocity varies along the cable; the limit applies where it varies by at most
 ENDS_TOGETHER_GRADIENT_FRACTION (10 %) of itself, its estimate grown by twice that fraction.
 
-Known gaps (README; benchmarks/bench_cable_domain.py --together 400 --seed 2): ends further apart than that
-can still end in ``CableConvergenceError`` (3 of 400 at span/L 1e-3 - 3e-2 in 0.6-1 m/s), and so can ends
-together with relative drag while they move apart faster. Hairpins whose tip tension falls to 1e-3 - 0.1 N
+Known gaps (README; benchmarks/bench_cable_domain.py --together 400 --seed 2, where none fails now): ends
+further apart than that can still end in ``CableConvergenceError`` (before the reach of 3e-2 L: 3 of 400 at
+span/L 1e-3 - 3e-2 in 0.6-1 m/s; with relative drag a docked vehicle drifting beyond it, where the quasi-static
+hairpin's branch ends), and so can ends together with relative drag while they move apart faster. Hairpins whose tip tension falls to 1e-3 - 0.1 N
 converge, but no independent check resolves their tip: the equilibrium of the shape closes only to 1e-3 -
 6e-2 there, and their error estimates reach 2e-2 of the force below 1e-3 L.
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
