@@ -22,6 +22,8 @@ failures; and N more at span/L 1e-3 - 3e-2, where the solver converges accuratel
 its solutions (where their own error estimate is below 5 % of the difference), as a multiple of span/L: what
 ENDS_TOGETHER_ERROR_FACTOR (8) must bound; and a launch from the cage (the vehicle end leaving the top, 2 cm
 down per solve, on both tethers in three strong currents): the solves by method, failures and the worst.
+``--near N``: N configurations of the property test's distribution (tests/test_cable.py) with span/L below 0.02 in a
+current, the part it excluded until the limit of ends together reached 3e-2 L: solved, by method, failures.
 ``--estimate N``: per regime, N warm single-shooting solves (the stiffness read first, as a host does), their error
 estimate against the Richardson estimate of the converged refined solution (16/15 |F_fine - F|, from a fresh solve at
 halved steps) and the refined integrations each estimate took.
@@ -180,6 +182,31 @@ def run_together_moving(n, seed):
     return methods, failures, times, coefficients, wider_failures
 
 
+def run_near(n, seed):
+    """The property test's distribution (tests/test_cable.py: length 5-200 m, w 0.01-5 N/m, half inextensible, any
+    direction of the span, currents to 2 m/s within 29 degrees of the horizontal) in the part it excluded until
+    2026-12-24: span/L below 0.02 in a current. Cold solves: ({method: solves}, failures, worst time [s])."""
+    import math
+    rng = np.random.default_rng([len(REGIMES) + 4, seed])
+    methods, failures, worst = {}, [], 0.0
+    for _ in range(n):
+        length, frac = rng.uniform(5.0, 200.0), rng.uniform(0.0, 0.02)
+        az, el = rng.uniform(0.0, 2.0 * math.pi), rng.uniform(-math.pi / 2, math.pi / 2)
+        w, inextensible, EA = rng.uniform(0.01, 5.0), rng.random() < 0.5, 10.0 ** rng.uniform(3.0, 8.0)
+        speed, caz, cel = rng.uniform(0.0, 2.0), rng.uniform(0.0, 2.0 * math.pi), rng.uniform(-0.5, 0.5)
+        params = cable.CableParams(length=length, wet_weight=w, EA=0.0 if inextensible else EA)
+        end = frac * length * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+        current = speed * np.array([math.cos(cel) * math.cos(caz), math.cos(cel) * math.sin(caz), math.sin(cel)])
+        t = time.perf_counter()
+        try:
+            sol = CableSolver(params).solve(TOP, end, current)
+            methods[sol.method] = methods.get(sol.method, 0) + 1
+        except CableError as exc:
+            failures.append((frac, speed, w, str(exc)[:70]))
+        worst = max(worst, time.perf_counter() - t)
+    return methods, failures, worst
+
+
 def run_estimate(n, seed):
     """The error estimate of warm single-shooting solves (after a 1 cm move, the stiffness read first, as a host
     does) against the Richardson estimate of the converged refined solution: 16/15 |F_fine - F|, F_fine from a fresh
@@ -287,6 +314,8 @@ def main(argv=None):
     parser.add_argument("--reference", type=int, default=8, help="configurations per regime checked against the reference")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--together", type=int, default=200, help="configurations with the ends together (0: none)")
+    parser.add_argument("--near", type=int, default=0,
+                        help="configurations of the property test's distribution with span/L < 0.02 (0: none)")
     parser.add_argument("--estimate", type=int, default=0,
                         help="configurations per regime for the error estimate against the refined solution (0: none)")
     args = parser.parse_args(argv)
@@ -312,6 +341,12 @@ def main(argv=None):
     print(f"all: {converged}/{total} converged ({100.0 * converged / total:.1f} %)")
     for regime, end, current, text in all_failures:
         print(f"  failed [{regime}] end {np.round(end, 4).tolist()} current {np.round(current, 3).tolist()}: {text}")
+    if args.near:
+        methods, failures, worst = run_near(args.near, args.seed)
+        print(f"the property test's distribution at span/L < 0.02 in a current: {sum(methods.values())}/{args.near} "
+              f"solved (" + ", ".join(f"{m}: {k}" for m, k in sorted(methods.items())) + f"); worst {worst:.2f} s")
+        for frac, speed, w, text in failures:
+            print(f"  failed span/L {frac:.2e}, current {speed:.2f} m/s, w {w:.3g} N/m: {text}")
     if args.estimate:
         print(f"error estimate of warm single-shooting solves / the converged refined solution's Richardson estimate "
               f"({args.estimate} configurations per regime):")

@@ -10,7 +10,7 @@ import pickle
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, assume, given, settings as hsettings, strategies as st
+from hypothesis import HealthCheck, Phase, example, given, settings as hsettings, strategies as st
 
 from cable_equilibrium import equilibrium_residuals
 from cable_reference import moorpy_forces, reference_shooting
@@ -546,14 +546,12 @@ def test_fine_steps_resolve_a_sharp_bottom(end, current, length, w, EA):
 
 
 # --- property test over the admissible domain ------------------------------------------------
-#: The part of the domain excluded from the property test (the known gap, cable.py "Known gaps"): in a
-#: current, ends (nearly) together, span/L below TOGETHER_SPAN_FRACTION (a hairpin whose plane only the tiny
-#: span and the weight fix). There a solve can still end in CableConvergenceError. Measured without any
-#: exclusion (this test's distribution, speeds to 2 m/s, /tmp scans of 600 + 1500 cases, cable.py with
-#: multiple shooting): 4 failures in 2100, all with span/L < 0.0067; the old exclusion (slack spans and spans
-#: along the current with drag >= 0.3 w, 788 of the 2100) is solved everywhere else. Before multiple
-#: shooting the same distribution failed in 134 of 2643 uniform cases (all span/L < 0.41).
-TOGETHER_SPAN_FRACTION = 0.02
+#: The part of the domain the property test excluded until 2026-12-24: in a current, span/L below 0.02 (a hairpin
+#: whose plane only the tiny span and the weight fix), where a solve could end in CableConvergenceError: measured then
+#: (this test's distribution, speeds to 2 m/s, scans of 600 + 1500 cases): 4 failures in 2100, all with span/L <
+#: 0.0067. Since the limit of ends together reaches 3e-2 L, it answers there (benchmarks/bench_cable_domain.py --near:
+#: the distribution restricted to span/L < 0.02, 1,000 configurations, none failing), and the test covers the
+#: whole domain; where the limit answers it checks what the limit is (its accuracy is tested in test_cable_domain.py).
 #: The fastest current of the domain [m/s] (the strongest of CURRENT_CASES).
 MAX_CURRENT_SPEED = 2.0
 #: The independent equilibrium (cable_equilibrium) is asserted to PROPERTY_EQUILIBRIUM_TOLERANCE where
@@ -571,13 +569,11 @@ PROPERTY_EQUILIBRIUM_TOLERANCE = 1e-4
 finite = dict(allow_nan=False, allow_infinity=False)
 
 
-def ends_together_in_a_current(frac, current):
-    """The property test's exclusion (TOGETHER_SPAN_FRACTION); frac = span/L, current [m/s]."""
-    return bool(np.any(current)) and frac < TOGETHER_SPAN_FRACTION   # as the solver decides: 1e-300 m/s is a current
-
-
 @hsettings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
            phases=(Phase.explicit, Phase.reuse, Phase.generate))  # no shrinking: each example is a full solve
+# ends 0.3 mm apart in 0.64 m/s (tests/test_cable_domain.py's ENDS_TOGETHER[2]): multiple shooting fails, the limit answers
+@example(length=85.70906601595486, frac=3.76709643140627e-06, az=6.175153059726506, el=-0.24474389301737767, w=0.1,
+         inextensible=True, EA=1.0e5, speed=0.6447767229477493, caz=4.596017409730299, cel=-0.08420279450076179)
 @given(
     length=st.floats(5.0, 200.0, **finite),
     frac=st.floats(0.0, 1.3, **finite),           # span / length
@@ -595,13 +591,12 @@ def test_property_converges_or_infeasible_exactly_when_no_solution(length, frac,
                                                                     EA, speed, caz, cel):
     """Converges (small residual, finite forces, the equilibrium of cable_equilibrium) or raises
     InfeasibleCableError exactly when EA = 0 and L <= span (1 + INEXTENSIBLE_TAUT_MARGIN), the
-    documented no-solution set, everywhere but ends_together_in_a_current (folded and slack cables
-    included: multiple shooting)."""
+    documented no-solution set, everywhere (folded and slack cables included: multiple shooting), or, with the
+    ends within ENDS_TOGETHER_FRACTION L in a current, gives the limit of ends together."""
     params = CableParams(length=length, wet_weight=w, EA=0.0 if inextensible else EA)
     span = frac * length
     end = span * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     current = speed * np.array([math.cos(cel) * math.cos(caz), math.cos(cel) * math.sin(caz), math.sin(cel)])
-    assume(not ends_together_in_a_current(frac, current))
     infeasible = inextensible and length <= float(np.linalg.norm(end)) * (1 + INEXTENSIBLE_TAUT_MARGIN)
     solver = CableSolver(params)
     if infeasible:
@@ -609,8 +604,14 @@ def test_property_converges_or_infeasible_exactly_when_no_solution(length, frac,
             solver.solve(TOP, end, current)
         return
     sol = solver.solve(TOP, end, current)
-    assert sol.residual <= SolverSettings().position_tolerance
     assert np.all(np.isfinite(sol.end_force)) and np.all(np.isfinite(sol.top_force))
+    if sol.method == "ends together":
+        # the cable folded in half (test_cable_domain.py checks the limit against its definition and references)
+        assert bool(np.any(current)) and span <= cable.ENDS_TOGETHER_FRACTION * length
+        np.testing.assert_array_equal(sol.top_force, sol.end_force)
+        assert sol.error_estimate == pytest.approx(8.0 * frac * max(sol.top_tension, w * length), rel=1e-12)
+        return
+    assert sol.residual <= SolverSettings().position_tolerance
     residuals, quadrature, profile = equilibrium_residuals(sol, params, current)
     cn = 0.5 * params.rho_water * params.diameter * params.cd_normal
     ct = 0.5 * params.rho_water * math.pi * params.diameter * params.cd_tangential
