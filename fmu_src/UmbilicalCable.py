@@ -273,7 +273,7 @@ class UmbilicalCable(support.TethersimSlave):
             f"the cable's ends are {sol.residual:.3g} m apart (top = {list(top)}, end = {list(end)}): no solution was "
             f"found for the hairpin between them, so the forces are those of the cable folded in half at its "
             f"free-hanging angle (the limit of ends together), within about {sol.error_estimate:.2g} N; the "
-            f"stiffness and damping outputs are 0 (warned once per run)")
+            f"stiffness outputs are 0 (warned once per run)")
 
     def _check_validity(self, velocities):
         """One Warning per instance when the cable's own motion (end relative to top) is faster than the

@@ -379,6 +379,29 @@ def test_ends_together_with_relative_drag_while_the_end_moves_give_the_limit_in_
     assert error <= sol.error_estimate, (error, sol.error_estimate)
 
 
+def test_with_relative_drag_the_limits_damping_is_the_derivative_of_its_end_force_in_the_end_velocity():
+    """The limit's force depends on the end velocity through the tip's water velocity V(L/2) = current - v_end / 2: its
+    damping against central differences (1e-4 m/s) of whole solves that give the limit (held after the first):
+    1e-9 of it (measured 9e-10). Resisting, like multiple shooting's nearby: diagonal -4.3, -2.2, -2.3 N s/m against
+    -6.0, -3.9, -4.9 at 2 cm/s."""
+    end, current, velocity = MOVING_TOGETHER[0][:3]
+    solver = CableSolver()
+    sol = solver.solve(TOP, end, current, end_velocity=velocity)
+    assert sol.method == "ends together"
+    C = sol.damping
+    differences = np.empty((3, 3))
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = 1e-4
+        plus, minus = (solver.solve(TOP, end, current, end_velocity=tuple(np.add(velocity, sign * e).tolist()))
+                       for sign in (1.0, -1.0))
+        assert plus.method == minus.method == "ends together"
+        differences[:, j] = (plus.end_force - minus.end_force) / 2e-4
+    np.testing.assert_allclose(C, differences, rtol=0, atol=1e-7 * np.abs(C).max())
+    assert np.all(np.diag(C) < 0.0)
+    assert not CableSolver(CableParams(relative_drag=0)).solve(TOP, end, current).damping.any()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("end, current, end_velocity, top_force, end_force", MOVING_TOGETHER)
 def test_the_pinned_collocations_of_the_moving_ends_are_what_solve_bvp_finds(

@@ -294,6 +294,9 @@ ENDS_TOGETHER_GRADIENT_FRACTION = 0.1
 #: configurations whose own error estimate is below 5 % of the difference; benchmarks/bench_cable_domain.py
 #: --together 400 --seed 2: 355 solutions) the limit is off by at most 8 span/L + 1.02 |G| L / |V(L/2)|.
 ENDS_TOGETHER_GRADIENT_ERROR_FACTOR = 2.0
+#: ... its damping (with relative drag) by central differences of the free-hanging direction in the tip's water
+#: velocity, at this fraction of it.
+ENDS_TOGETHER_VELOCITY_STEP = 1.0e-5
 #: ... the free-hanging angle is found by a scan of this many angles in the plane of the current and the vertical,
 #: then bisection of each sign change of the load's normal part; while the ends stay together and the water velocity
 #: changes, from the last angle: bisection of a sign change within FREE_HANGING_TRACK [rad] of it (the bracket
@@ -1944,7 +1947,8 @@ class CableSolver:
         t (the load is along the leg, f(t) = lam t, so T(s) = T(0) - lam t s is the exact solution of dT/ds = -f
         through the tip at s = L/2, where the tension passes through 0 and the tangent reverses), with
         T(0) = lam L/2 t: both ends are pulled towards the tip by lam L/2. Its forces do not depend on the span, so
-        its stiffness is 0 (and its damping, with relative drag); its error estimate is ENDS_TOGETHER_ERROR_FACTOR
+        its stiffness is 0; with relative drag they depend on the ends' velocities through V(L/2), its damping; its
+        error estimate is ENDS_TOGETHER_ERROR_FACTOR
         span/L + ENDS_TOGETHER_GRADIENT_ERROR_FACTOR spread of the force scale; its shape is analytic (no
         integration nodes; the legs' shape plus the share s/L of the span, so that it ends at the vehicle end)."""
         t, lam = hanging
@@ -1965,8 +1969,27 @@ class CableSolver:
             back = b + iEA * lam * 0.5 * b * b
             return np.outer(out - back, t) + np.outer(s / L, prob.D), np.array(T0) - np.outer(s, lam * t)
 
+        def damping():
+            # with relative drag the end force (L/2) h(V(L/2)), h = lam t, depends on the end velocity through the tip's
+            # water velocity V(L/2) = current - (v_top + v_end)/2: d(end force)/d(v_end) = -(L/4) dh/dV, dh/dV by
+            # central differences of the free-hanging direction, followed from t (ENDS_TOGETHER_VELOCITY_STEP)
+            tip = np.array(_add_scaled(prob.V, 0.5 * L, prob.G))
+            delta = ENDS_TOGETHER_VELOCITY_STEP * float(np.linalg.norm(tip))
+            dh = np.empty((3, 3))
+            for j in range(3):
+                sides = []
+                for sign in (1.0, -1.0):
+                    moved = tip.copy()
+                    moved[j] += sign * delta
+                    found = self._free_hanging(prob.replaced(V=tuple(moved.tolist()), G=(0.0, 0.0, 0.0)), near=t)
+                    if found is None:
+                        return np.zeros((3, 3))
+                    sides.append(found[1] * found[0])
+                dh[:, j] = (sides[0] - sides[1]) / (2.0 * delta)
+            return -0.25 * L * dh
+
         return CableSolution(top_v, T0, TL, total_drag, span, 0, "ends together", prob, None, lambda: np.zeros((3, 3)),
-                             damping_fn=(lambda: np.zeros((3, 3))) if self.params.relative_drag else None,
+                             damping_fn=damping if self.params.relative_drag else None,
                              error_fn=lambda: error, profile_fn=profile)
 
     def _warm_profile(self, warm):
