@@ -50,7 +50,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the regimes and the reference live with the tests
 
-from cable_domain import REGIMES, sample  # noqa: E402
+from cable_domain import REGIMES, refined_richardson, sample  # noqa: E402
 from relative_drag_reference import reference_relative  # noqa: E402
 from tethersim.cores import cable  # noqa: E402
 from tethersim.cores.cable import KERNEL_STATUS, CableError, CableSolver  # noqa: E402
@@ -238,17 +238,11 @@ def run_estimate(n, seed):
             solver._evaluate = counted
             estimate = sol.error_estimate
             solver._evaluate = evaluate
-            st = solver.settings
-            fine = CableSolver(params, cable.SolverSettings(
-                max_step_length=st.max_step_length / 2, turn_per_step=st.turn_per_step / 2,
-                load_change_per_step=st.load_change_per_step / 4, max_steps=2 * st.max_steps, force_tolerance=1e-14))
             try:
-                refined = fine.solve(TOP, moved, current)
+                richardson = refined_richardson(params, moved, current, sol)
             except CableError:
                 continue
-            richardson = cable.RICHARDSON_FOURTH_ORDER * max(np.linalg.norm(refined.top_force - sol.top_force),
-                                                              np.linalg.norm(refined.end_force - sol.end_force))
-            if refined.method == "shooting" and richardson > 0.0:
+            if richardson is not None and richardson > 0.0:
                 ratios.append(estimate / richardson)
                 integrations.append(evaluations[0])
         rows.append((regime, ratios, integrations))

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from tethersim.cores.cable import CableParams, CableSolver
+from tethersim.cores.cable import CableParams, CableSolver, SolverSettings
 
 REGIMES = ("ordinary", "short", "along", "vertical", "taut")
 #: Largest elevation of the current above or below the horizontal [rad] (5 degrees).
@@ -94,3 +94,20 @@ def solved_force_derivatives(params, at, current, end_velocity, start=None, step
         K[:, j] = (solved(np.add(at, d), end_velocity) - solved(np.subtract(at, d), end_velocity)) / (2.0 * step)
         C[:, j] = (solved(at, np.add(end_velocity, d)) - solved(at, np.subtract(end_velocity, d))) / (2.0 * step)
     return K, C
+
+
+def refined_richardson(params, end, current, sol):
+    """What a solution's error estimate stands for: Richardson's 16/15 |F(h/2) - F(h)|, F(h/2) from a fresh solve of
+    the same ends (top at the origin, at rest) at the refined settings (every step of the default SolverSettings,
+    sol's, halved; the force converged to 1e-14), F(h) = ``sol``'s forces. None where that solve is not single
+    shooting (another discrete map than a single-shooting ``sol``'s)."""
+    st = SolverSettings()
+    refined = CableSolver(params, SolverSettings(
+        max_step_length=st.max_step_length / 2, turn_per_step=st.turn_per_step / 2,
+        load_change_per_step=st.load_change_per_step / 4, max_steps=2 * st.max_steps,
+        force_tolerance=1e-14)).solve((0.0, 0.0, 0.0), tuple(end), tuple(current))
+    if refined.method != "shooting":
+        return None
+    # 16/15: the solver integrates at fourth order (the factor written here, not read from the code under test)
+    return 16.0 / 15.0 * max(np.linalg.norm(refined.top_force - sol.top_force),
+                             np.linalg.norm(refined.end_force - sol.end_force))

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from cable_domain import REGIMES, sample
+from cable_domain import REGIMES, refined_richardson, sample
 from cable_equilibrium import equilibrium_residuals
 from relative_drag_reference import reference_relative
 from tethersim.cores.cable import CableParams, CableSolver, SolverSettings
@@ -95,15 +95,9 @@ def test_a_warm_solves_error_estimate_is_the_converged_refined_solutions(regime)
         if sol.method != "shooting":
             continue
         sol.stiffness
-        st = SolverSettings()
-        refined = CableSolver(params, SolverSettings(
-            max_step_length=st.max_step_length / 2, turn_per_step=st.turn_per_step / 2,
-            load_change_per_step=st.load_change_per_step / 4, max_steps=2 * st.max_steps,
-            force_tolerance=1e-14)).solve(TOP, moved, current)
-        if refined.method != "shooting":
+        richardson = refined_richardson(params, moved, current, sol)
+        if richardson is None:
             continue
-        richardson = 16.0 / 15.0 * max(np.linalg.norm(refined.top_force - sol.top_force),
-                                       np.linalg.norm(refined.end_force - sol.end_force))
         assert sol.error_estimate == pytest.approx(richardson, rel=0.08), (index, end, current)
         checked += 1
     assert checked >= 12
