@@ -127,9 +127,10 @@ ENDS_TOGETHER_GRADIENT_FRACTION (10 %) of itself, its estimate grown by twice th
 Known gaps (README; benchmarks/bench_cable_domain.py --together 400 --seed 2, where none fails now): ends
 further apart than that can still end in ``CableConvergenceError`` (before the reach of 3e-2 L: 3 of 400 at
 span/L 1e-3 - 3e-2 in 0.6-1 m/s; with relative drag a docked vehicle drifting beyond it, where the quasi-static
-hairpin's branch ends), and so can ends together with relative drag while they move apart faster. Hairpins whose tip tension falls to 1e-3 - 0.1 N
-converge, but no independent check resolves their tip: the equilibrium of the shape closes only to 1e-3 -
-6e-2 there, and their error estimates reach 2e-2 of the force below 1e-3 L.
+hairpin's branch ends), and so can ends together with relative drag while they move apart faster. Hairpins
+whose tip tension falls to 1e-3 - 0.1 N converge, but no independent check resolves their tip: the
+equilibrium of the shape closes only to 1e-3 - 6e-2 there, and their error estimates reach 2e-2 of the force
+below 1e-3 L.
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
 branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Slack cables with a tension minimum narrower
 than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
@@ -1854,9 +1855,12 @@ class CableSolver:
         else:
             u2 = u2 / np.linalg.norm(u2)
 
+            def tangent(theta):
+                return math.cos(theta) * u1 + math.sin(theta) * u2
+
             def normal(theta):
-                t = math.cos(theta) * u1 + math.sin(theta) * u2
-                return float(np.array(prob.load(tuple(t))) @ (-math.sin(theta) * u1 + math.cos(theta) * u2))
+                n = -math.sin(theta) * u1 + math.cos(theta) * u2
+                return float(np.array(prob.load(tuple(tangent(theta)))) @ n)
 
             def bisect(a, b, ga):
                 for _ in range(60):   # bisection to the last bits of the angle
@@ -1878,8 +1882,7 @@ class CableSolver:
                     a, b = theta0 - width, theta0 + width
                     ga, gb = normal(a), normal(b)
                     if ga * gb <= 0.0:
-                        theta = a if ga == 0.0 else bisect(a, b, ga)
-                        t = math.cos(theta) * u1 + math.sin(theta) * u2
+                        t = tangent(a if ga == 0.0 else bisect(a, b, ga))
                         lam = float(np.array(prob.load(tuple(t))) @ t)
                         if lam > 0.0:
                             return t, lam
@@ -1894,7 +1897,7 @@ class CableSolver:
                     theta = bisect(a, b, ga)
                 else:
                     continue
-                candidates.append(math.cos(theta) * u1 + math.sin(theta) * u2)
+                candidates.append(tangent(theta))
         best = None
         for t in candidates:
             lam = float(np.array(prob.load(tuple(t))) @ t)
@@ -1936,23 +1939,25 @@ class CableSolver:
         if hanging is None:
             return None
         self._warm = {"together": (V, hanging, held)}
-        return self._folded_limit(prob, top_v, hanging, spread)
+        return self._folded_limit(prob, top_v, hanging)
 
-    def _folded_limit(self, prob, top_v, hanging, spread=0.0):
+    def _folded_limit(self, prob, top_v, hanging):
         """The limit of a vanishing span for the free-hanging direction ``hanging`` = (t, lam) (_free_hanging) of
-        the water velocity at the tip, as a solution of ``prob`` from ``top_v``; method "ends together". ``spread``:
-        how much the water velocity varies along the cable, |G| L / |V(L/2)|.
+        the water velocity at the tip, V(L/2), as a solution of ``prob`` from ``top_v``; method "ends together".
 
         With the ends together in a uniform water velocity the cable hangs folded in half: both legs straight along
         t (the load is along the leg, f(t) = lam t, so T(s) = T(0) - lam t s is the exact solution of dT/ds = -f
         through the tip at s = L/2, where the tension passes through 0 and the tangent reverses), with
         T(0) = lam L/2 t: both ends are pulled towards the tip by lam L/2. Its forces do not depend on the span, so
-        its stiffness is 0; with relative drag they depend on the ends' velocities through V(L/2), its damping; its
-        error estimate is ENDS_TOGETHER_ERROR_FACTOR
-        span/L + ENDS_TOGETHER_GRADIENT_ERROR_FACTOR spread of the force scale; its shape is analytic (no
-        integration nodes; the legs' shape plus the share s/L of the span, so that it ends at the vehicle end)."""
+        its stiffness is 0; with relative drag they depend on the ends' velocities through V(L/2), its damping. Its
+        error estimate is ENDS_TOGETHER_ERROR_FACTOR span/L + ENDS_TOGETHER_GRADIENT_ERROR_FACTOR spread of the force
+        scale, the spread |G| L / |V(L/2)| being how much the water velocity varies along the cable. Its shape is
+        analytic (no integration nodes; the legs' shape plus the share s/L of the span, so that it ends at the
+        vehicle end)."""
         t, lam = hanging
         L, iEA, span = prob.L, prob.iEA, _norm(prob.D)
+        V = _add_scaled(prob.V, 0.5 * L, prob.G)   # at the tip
+        spread = _norm(prob.G) * L / _norm(V)
         T0 = tuple((0.5 * lam * L * t).tolist())
         TL = tuple((-0.5 * lam * L * t).tolist())
         total_drag = tuple((lam * L * t - np.array([0.0, 0.0, prob.w * L])).tolist())
@@ -1973,7 +1978,7 @@ class CableSolver:
             # with relative drag the end force (L/2) h(V(L/2)), h = lam t, depends on the end velocity through the tip's
             # water velocity V(L/2) = current - (v_top + v_end)/2: d(end force)/d(v_end) = -(L/4) dh/dV, dh/dV by
             # central differences of the free-hanging direction, followed from t (ENDS_TOGETHER_VELOCITY_STEP)
-            tip = np.array(_add_scaled(prob.V, 0.5 * L, prob.G))
+            tip = np.array(V)
             delta = ENDS_TOGETHER_VELOCITY_STEP * float(np.linalg.norm(tip))
             dh = np.empty((3, 3))
             for j in range(3):
@@ -2835,9 +2840,10 @@ class CableSolver:
             # at most ESTIMATE_ITERATIONS; with the exact inverse Jacobian at this solution where the stiffness or
             # damping was read, else this solve's (a warm solve's Broyden estimate). Where the map is nearly linear
             # that is two refined integrations. Until 2026-12-24 the test was the miss falling 100-fold, which on
-            # folded and slack cables stopped early: 0.6 - 3.9 times the converged refined solution's Richardson
-            # estimate, where this is within 0.94 - 1.04; in a hover run half the estimates took a third
-            # integration, now none (benchmarks/bench_cable_domain.py --estimate)
+            # folded and slack cables stopped early: 0.91 - 2.86 times the converged refined solution's Richardson
+            # estimate on the along-current regime, where this is within 0.994 - 1.019 on every regime
+            # (benchmarks/bench_cable_domain.py --estimate 60 --seed 1); replaying the main job's hover, 2.21 refined
+            # integrations per estimate became 2.00
             fine = _refined(prob)
             T0f = T0
             TLf, Rf = self._evaluate(fine, T0f, reproducer)
