@@ -375,9 +375,9 @@ def test_ends_together_with_relative_drag_while_the_end_moves_give_the_limit_in_
 
 def test_with_relative_drag_the_limits_damping_is_the_derivative_of_its_end_force_in_the_end_velocity():
     """The limit's force depends on the end velocity through the tip's water velocity V(L/2) = current - v_end / 2: its
-    damping against central differences (1e-4 m/s) of whole solves that give the limit (held after the first):
-    1e-9 of it (measured 9e-10). Resisting, like multiple shooting's nearby: diagonal -4.3, -2.2, -2.3 N s/m against
-    -6.0, -3.9, -4.9 at 2 cm/s."""
+    damping against central differences (1e-4 m/s) of whole solves that give the limit (held after the first),
+    within 1e-7 of its largest entry (measured 9e-10). Resisting, like multiple shooting's nearby: diagonal -4.3,
+    -2.2, -2.3 N s/m against -6.0, -3.9, -4.9 at 2 cm/s."""
     end, current, velocity = MOVING_TOGETHER[0][:3]
     solver = CableSolver()
     sol = solver.solve(TOP, end, current, end_velocity=velocity)
