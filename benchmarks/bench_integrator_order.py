@@ -33,10 +33,15 @@ carries over to the kernel. Measured 2026-12-24 on the default tether (seven cas
 top): rk4 is 6.6e-7 - 3.5e-6 off; "b6 x2 +align +kink" 8.2e-9 - 1.6e-7 at 1.08x the evaluations (the
 worst on the slack cable with a sharp bottom, where the turning-rate rule would rather not be doubled);
 the comparison's floor is 4.3e-11. Without the alignment term the sixth-order scheme is *worse* than rk4
-on the case whose tangent passes within 0.4 degrees of the current (4.6e-6 against 3.5e-6). Not yet in
-the product: it needs the scheme in the four copies of the integrator (Python and C, plain and with
-forward sensitivities) under the bitwise contract, and the relative-drag rules (GRADED_STEP_FRACTION)
-measured again.
+on the case whose tangent passes within 0.4 degrees of the current (4.6e-6 against 3.5e-6).
+
+Since 2026-12-24 the product integrates with this scheme (cable.py B6_*, in the four copies of the
+integrator under the bitwise contract), its step rule the prototype's "+align +kink" with the water's
+gradient in the alignment term, at the new defaults turn_per_step 0.4, load_change_per_step 0.04 (the
+prototype's x2) but max_step_length 6 m (the prototype's x2 is 20 m: the solves the product makes from the
+vehicle end, the better-conditioned orientation on two of these cases, were 7.1e-7 and 5.8e-6 off at 20 m,
+2e-8 at 6 m). So the rk4 columns here are the product before that change, and the product's own forces are
+measured by benchmarks/bench_cable_domain.py and tests/test_cable.py (3.4e-8 worst on these cases).
 """
 from __future__ import annotations
 

@@ -108,6 +108,6 @@ def refined_richardson(params, end, current, sol):
         force_tolerance=1e-14)).solve((0.0, 0.0, 0.0), tuple(end), tuple(current))
     if refined.method != "shooting":
         return None
-    # 16/15: the solver integrates at fourth order (the factor written here, not read from the code under test)
-    return 16.0 / 15.0 * max(np.linalg.norm(refined.top_force - sol.top_force),
+    # 64/63: the solver integrates at sixth order (the factor written here, not read from the code under test)
+    return 64.0 / 63.0 * max(np.linalg.norm(refined.top_force - sol.top_force),
                              np.linalg.norm(refined.end_force - sol.end_force))

@@ -102,7 +102,11 @@ def test_coupling_error_alone_first_order_held_third_order_with_stiffness(models
     # 3.4e-4 m and Jacobi 4.1e-3, 2.1e-3, 1.0e-3 m for h = 0.2, 0.1, 0.05 s. With the cable's stiffness
     # and damping applied in every RK4 stage (the standard system) it was second order (Gauss-Seidel
     # 1.5e-5, 3.7e-6, 9.3e-7 m); with the stiffness's secant along the path it is third order:
-    # Gauss-Seidel 3.5e-7, 4.1e-8, 5.1e-9 m; Jacobi 3.6e-6, 4.2e-7, 5.2e-8 m.
+    # Gauss-Seidel 3.5e-7, 4.1e-8, 5.1e-9 m; Jacobi 3.6e-6, 4.2e-7, 5.2e-8 m. Since the cable integrates at sixth
+    # order (2026-12-24) the force's discretisation noise along the path (the step mesh moves with the ends) no
+    # longer adds to the finer steps' errors: Gauss-Seidel 6.2e-8, 5.3e-9, 5.2e-10 m (orders 3.55, 3.34, and 3.73
+    # from h = 0.4 s), the order falling towards 3 as h shrinks. So every pair is at least third order and the
+    # finest pair is third order.
     ssd = models / "TetheredVehicle.ssd"
     problem = mono.problem_from_system(ssd, Simulation(read_system(ssd)).tables[0].source,
                                        mono.OPEN_LOOP_OVERRIDES)
@@ -120,7 +124,8 @@ def test_coupling_error_alone_first_order_held_third_order_with_stiffness(models
     check_orders(held_errors)
     steps = (0.2, 0.1, 0.05)
     orders = mono.observed_orders(steps, [coupled_errors[h].max_error for h in steps])
-    assert all(THIRD_ORDER_RANGE[0] < q < THIRD_ORDER_RANGE[1] for q in orders), orders
+    assert all(THIRD_ORDER_RANGE[0] < q for q in orders), orders
+    assert orders[-1] < THIRD_ORDER_RANGE[1], orders
     for h in steps:   # and far smaller at every step
         assert coupled_errors[h].max_error < 0.05 * held_errors[h].max_error, (h, coupled_errors[h], held_errors[h])
 

@@ -520,10 +520,16 @@ def _sharp_bottom_error(end, current, length, w, EA, settings):
     return max(rel(sol.end_force, ref_end), rel(sol.top_force, ref_top))
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the default step rule does not resolve a tension minimum "
-                   "narrower than ~0.5 m (measured 6.0e-4, 2.1e-3, 1.2e-3 against the reference); remove this mark "
-                   "when it does")
-@pytest.mark.parametrize("end,current,length,w,EA", SHARP_BOTTOM_CASES)
+#: The known gap: the default step rule does not resolve a tension minimum narrower than ~0.5 m. With RK4 the three
+#: cases were 6.0e-4, 2.1e-3, 1.2e-3 off the reference; with the sixth-order scheme 1.3e-4, 1.9e-4 and 1.3e-6, so the
+#: third now passes.
+SHARP_BOTTOM_GAP = pytest.mark.xfail(strict=True, reason="known gap: the default step rule does not resolve a "
+                                     "tension minimum narrower than ~0.5 m (measured 1.3e-4, 1.9e-4 against the "
+                                     "reference); remove this mark when it does")
+
+
+@pytest.mark.parametrize("end,current,length,w,EA", [pytest.param(*case, marks=SHARP_BOTTOM_GAP)
+                                                     for case in SHARP_BOTTOM_CASES[:2]] + SHARP_BOTTOM_CASES[2:])
 def test_default_steps_resolve_a_sharp_bottom(end, current, length, w, EA):
     assert _sharp_bottom_error(end, current, length, w, EA, SolverSettings()) <= DISCRETISATION_TOLERANCE
 
@@ -531,7 +537,8 @@ def test_default_steps_resolve_a_sharp_bottom(end, current, length, w, EA):
 @pytest.mark.parametrize("end,current,length,w,EA", SHARP_BOTTOM_CASES)
 def test_error_estimate_shows_the_sharp_bottom_gap(end, current, length, w, EA):
     """Where the default steps do not resolve the bottom, the solution's error_estimate says so: it is the
-    same order as the true error against the reference (measured ratios 0.59, 1.04, 0.87)."""
+    same order as the true error against the reference (measured ratios 0.59, 1.04, 0.87 with RK4; 1.13, 1.02, 0.97
+    with the sixth-order scheme)."""
     params = CableParams(length=length, wet_weight=w, EA=EA)
     sol = CableSolver(params).solve(TOP, end, current)
     ref_end, ref_top = reference_shooting(params, TOP, end, current, sol.top_force)

@@ -15,7 +15,8 @@ import pytest
 
 from cable_domain import REGIMES, refined_richardson, sample
 from cable_equilibrium import equilibrium_residuals
-from relative_drag_reference import reference_relative
+from relative_drag_reference import ReferenceError as ReferenceFailed, reference_relative
+from tethersim.cores import cable
 from tethersim.cores.cable import CableParams, CableSolver, SolverSettings
 
 TOP = (0.0, 0.0, 0.0)
@@ -69,10 +70,19 @@ ESTIMATE_CASES = [
 def test_error_estimate_tracks_the_error_against_an_independent_reference(end, current, w):
     """error_estimate (Richardson from the solver's own equations at half the steps) against the true
     error, measured with tests/relative_drag_reference.py (DOP853 at rtol 1e-12 + root finding, own
-    accuracy about 1e-12 of the force). Measured ratios estimate/error: 0.94-1.00."""
+    accuracy about 1e-12 of the force). Measured ratios estimate/error: 0.94-1.00 (RK4), 1.000-1.016 (the sixth-order
+    scheme). The reference's DOP853 shooting converges on the hairpin 2 m below the top only from within about 1e-5 of
+    its root: it is started from the solver's force and, where that fails, from it 1e-6 larger or smaller (the start
+    only seeds its root finder; its answer is its own equations' to 1e-12)."""
     params = CableParams(wet_weight=w, relative_drag=0)
     sol = CableSolver(params).solve(TOP, end, current)
-    ref_end, ref_top = reference_relative(params, TOP, end, current, T0_guess=np.array(sol.top_force))
+    for start in (1.0, 1.0 + 1e-6, 1.0 - 1e-6):
+        try:
+            ref_end, ref_top = reference_relative(params, TOP, end, current, T0_guess=start * np.array(sol.top_force))
+            break
+        except ReferenceFailed:
+            if start == 1.0 - 1e-6:
+                raise
     error = max(np.linalg.norm(sol.end_force - ref_end), np.linalg.norm(sol.top_force - ref_top))
     assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (sol.method, sol.error_estimate, error)
 
@@ -140,7 +150,7 @@ def test_multiple_shooting_damping_matches_differences_of_whole_solves():
 #: the top in 0.69-0.95 m/s (tests/cable_domain.py, regime "short"), the tether streamed into a hairpin. With the
 #: multiple-shooting Jacobian from finite differences (condition up to 1e7 there, their error 1e-7 of an
 #: entry) and the span widened across the current only, all of these ended in CableConvergenceError.
-HAIRPINS = [
+_HAIRPIN_CASES = [
     (60.0, -0.034, 100000.0, (0.0013748006869380878, -0.004144168946784638, -0.003991305549514695),
      (0.7881253997654093, -0.21941209414324683, 0.0035797958589465994)),
     (36.19676253446904, 0.1, 100000.0, (-0.007923265695870985, -0.0011573271067160885, -0.0003716817100173968),
@@ -156,11 +166,10 @@ HAIRPINS = [
     (60.0, -0.034, 100000.0, (-0.0006227352340965778, 0.001096042931347075, 0.0006973114675829342),
      (-0.5296097882554992, 0.4412143788086882, 0.01897403386497263)),
 ]
-
-
 #: The configurations of the domain benchmark's short-span regime (seeds 0-4, 3,000 in all) that multiple shooting
-#: cannot solve: sinking tethers with the ends 0.3 mm to 8 cm apart in 0.6-0.9 m/s (length, w, EA, end, current).
-ENDS_TOGETHER = [
+#: could not solve with RK4: sinking tethers with the ends 0.3 mm to 8 cm apart in 0.6-0.9 m/s (length, w, EA, end,
+#: current).
+_RK4_ENDS_TOGETHER_CASES = [
     (36.42792101421203, 0.1, 0.0, (0.03162832235072233, 0.023519383086160126, -0.024667567259688123),
      (-0.44932564805491737, -0.6982692213671599, -0.06487032422074011)),
     (42.05466477680949, 0.1, 100000.0, (0.004891608937476886, 0.0039531690541809526, 0.0074397957175176),
@@ -172,10 +181,26 @@ ENDS_TOGETHER = [
     (47.2583638230913, 0.1, 100000.0, (-0.04120692847203185, -0.0015143737004122903, -0.06996230526824063),
      (0.9189402085606663, 0.11976747743744309, 0.0535999936139628)),
 ]
-#: tests/folded_reference.py on the first of them (span 1.3e-3 L): its collocation at tol 1e-10 (residual 1e-10; at
-#: tol 1e-8 the same to 1e-15), whose multiple-shooting polish does not converge there: (top force, end force) [N].
-ENDS_TOGETHER_REFERENCE = ((-1.310250303952858, -2.0361790241692996, 0.2383947858426711),
-                           (-1.313867316766532, -2.041800000066501, 0.23905288679661932))
+#: Which of them multiple shooting solves depends on the discrete map: with the sixth-order scheme (2026-12-24) it
+#: solves two of the five that failed with RK4 and fails on four of the seven hairpins it solved with RK4 (cold; all
+#: solve, the others by the limit of ends together). So the hairpins multiple shooting solves now ...
+HAIRPINS = [_HAIRPIN_CASES[i] for i in (0, 5, 6)] + [_RK4_ENDS_TOGETHER_CASES[i] for i in (0, 4)]
+#: ... and the configurations where it fails and the limit answers.
+ENDS_TOGETHER = [_RK4_ENDS_TOGETHER_CASES[i] for i in (1, 2, 3)] + [_HAIRPIN_CASES[i] for i in (1, 2, 3, 4)]
+#: A fold with an independent reference: the ends 1.3e-3 L apart in 0.83 m/s (the first RK4 ends-together case).
+FOLDED_REFERENCE_CASE = _RK4_ENDS_TOGETHER_CASES[0]
+#: tests/folded_reference.py on it: its collocation at tol 1e-10 (residual 1e-10; at tol 1e-8 the same to 1e-15),
+#: whose multiple-shooting polish does not converge there: (top force, end force) [N].
+FOLDED_REFERENCE = ((-1.310250303952858, -2.0361790241692996, 0.2383947858426711),
+                    (-1.313867316766532, -2.041800000066501, 0.23905288679661932))
+
+
+def _without_multiple_shooting(monkeypatch):
+    """Multiple shooting fails (cold and warm): the solver's last fallback, the limit of ends together, answers."""
+    def fails(self, *args, **kwargs):
+        raise cable.CableConvergenceError("multiple shooting disabled by the test")
+    monkeypatch.setattr(CableSolver, "_multiple_shooting", fails)
+    monkeypatch.setattr(CableSolver, "_warm_multiple_shooting", fails)
 
 
 @pytest.mark.parametrize("length, w, EA, end, current", ENDS_TOGETHER)
@@ -209,13 +234,33 @@ def test_ends_together_where_multiple_shooting_fails_give_the_cable_folded_at_th
     assert not sol.stiffness.any()
 
 
-def test_the_folded_limit_is_within_its_error_estimate_of_the_independent_reference():
-    length, w, EA, end, current = ENDS_TOGETHER[0]
+def _folded_reference_error(sol):
+    top, end_force = (np.array(v) for v in FOLDED_REFERENCE)
+    return max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - end_force))
+
+
+def test_the_folded_limit_is_within_its_error_estimate_of_the_independent_reference(monkeypatch):
+    """The limit on the fold with a reference (where multiple shooting now converges, so it is disabled here)."""
+    _without_multiple_shooting(monkeypatch)
+    length, w, EA, end, current = FOLDED_REFERENCE_CASE
     sol = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)).solve(TOP, end, current)
-    top, end_force = (np.array(v) for v in ENDS_TOGETHER_REFERENCE)
-    error = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - end_force))
-    assert error <= sol.error_estimate, (error, sol.error_estimate)   # measured 6.7e-3 N against 3.7e-2 N
+    assert sol.method == "ends together"
+    error = _folded_reference_error(sol)
+    assert error <= sol.error_estimate, (error, sol.error_estimate)   # measured 1.3e-2 N against 3.7e-2 N
     assert error >= sol.error_estimate / 20.0                           # and the estimate is not absurdly loose
+
+
+def test_multiple_shooting_on_a_fold_is_within_its_error_estimate_of_the_independent_reference():
+    """On the same fold multiple shooting converges (since the sixth-order scheme), to a discrete solution that
+    refinement removes only slowly: 5.6e-3 N off the reference, at half the steps 1.2e-5 N. The solution at half
+    the steps next to it is 9e-5 N away, so Richardson alone claimed 60 times too little; the estimate also measures
+    the distance to the solution at a quarter of the steps (7.6e-3 N)."""
+    length, w, EA, end, current = FOLDED_REFERENCE_CASE
+    sol = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)).solve(TOP, end, current)
+    assert sol.method == "multiple shooting"
+    error = _folded_reference_error(sol)
+    assert error <= sol.error_estimate, (error, sol.error_estimate)
+    assert error >= sol.error_estimate / 20.0
 
 
 @pytest.mark.parametrize("length, w, EA, end, current", HAIRPINS)
@@ -239,8 +284,11 @@ def test_a_warm_solve_follows_a_hairpin_that_a_cold_solve_cannot_find():
     continuation from the last solution (CableSolver._ms_follow) converges, and the force moves by 1.2e-4
     of itself. A cold solve of the moved point (6.6e-5 L apart) finds no hairpin (it did not before this change
     either) and returns the limit of a vanishing span: within its error estimate of the warm solution (measured
-    1.2e-4 N against 1.9e-3 N; the warm solution's own estimate is 8.5e-7 N)."""
-    length, w, EA, end, current = HAIRPINS[1]
+    1.2e-4 N against 1.9e-3 N; the warm solution's own estimate is 8.5e-7 N). Since the sixth-order scheme that
+    hairpin gets the limit cold; the same holds on the one 6 mm apart in 0.82 m/s: the force moves by 6.4e-5 of
+    itself, the limit is 1.2e-3 N from the warm solution within its estimate of 6.4e-3 N, and the warm solution's
+    own estimate (with the distance to the quarter steps' solution) is 4.0e-3 N."""
+    length, w, EA, end, current = HAIRPINS[0]
     params = CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)
     solver = CableSolver(params)
     first = solver.solve(TOP, end, current)
@@ -250,7 +298,7 @@ def test_a_warm_solve_follows_a_hairpin_that_a_cold_solve_cannot_find():
     assert np.linalg.norm(second.end_force - first.end_force) <= 1e-3 * np.linalg.norm(first.end_force)
     cold = CableSolver(params).solve(TOP, moved, current)
     assert cold.method == "ends together"
-    assert second.error_estimate <= 1e-2 * cold.error_estimate
+    assert second.error_estimate < cold.error_estimate
     assert max(np.linalg.norm(cold.end_force - second.end_force),
                np.linalg.norm(cold.top_force - second.top_force)) <= cold.error_estimate
 
@@ -347,12 +395,14 @@ def _collocated(params, end, current, end_velocity, sol):
 
 @pytest.mark.parametrize("end, current, end_velocity, top_force, end_force", MOVING_TOGETHER)
 def test_ends_together_with_relative_drag_while_the_end_moves_give_the_limit_in_the_water_velocity_at_mid_length(
-        end, current, end_velocity, top_force, end_force):
+        monkeypatch, end, current, end_velocity, top_force, end_force):
     """With relative drag the water velocity varies along the cable, V(s) = current - (s/L) v_end; the limit is taken
     in V(L/2), checked by its definition with the tests' own load function, and its error estimate grows by twice
     the spread |v_end| / |V(L/2)|. Against the collocation: 6.6e-3 and 1.1e-2 N off, estimates 4.6e-2 and 3.7e-2 N
-    (the collocation was computed once, from the limit's shape; the values are pinned here)."""
+    (the collocation was computed once, from the limit's shape; the values are pinned here). Multiple shooting is
+    disabled: since the sixth-order scheme it converges on the first (the next test)."""
     from cable_reference import _load
+    _without_multiple_shooting(monkeypatch)
     params = CableParams()
     assert params.relative_drag == 1
     sol = CableSolver(params).solve(TOP, end, current, end_velocity=end_velocity)
@@ -373,11 +423,23 @@ def test_ends_together_with_relative_drag_while_the_end_moves_give_the_limit_in_
     assert error <= sol.error_estimate, (error, sol.error_estimate)
 
 
-def test_with_relative_drag_the_limits_damping_is_the_derivative_of_its_end_force_in_the_end_velocity():
+def test_multiple_shooting_on_the_moving_hairpin_is_within_its_error_estimate_of_the_collocation():
+    """Where the sixth-order scheme's multiple shooting converges on the first moving pair (the RK4 one did not): 1.8e-3 N
+    off the pinned collocation, its estimate 3.6e-3 N."""
+    end, current, end_velocity, top_force, end_force = MOVING_TOGETHER[0]
+    sol = CableSolver(CableParams()).solve(TOP, end, current, end_velocity=end_velocity)
+    assert sol.method == "multiple shooting"
+    error = max(np.linalg.norm(sol.top_force - top_force), np.linalg.norm(sol.end_force - end_force))
+    assert error <= sol.error_estimate, (error, sol.error_estimate)
+    assert error >= sol.error_estimate / 20.0
+
+
+def test_with_relative_drag_the_limits_damping_is_the_derivative_of_its_end_force_in_the_end_velocity(monkeypatch):
     """The limit's force depends on the end velocity through the tip's water velocity V(L/2) = current - v_end / 2: its
     damping against central differences (1e-4 m/s) of whole solves that give the limit (held after the first),
     within 1e-7 of its largest entry (measured 9e-10). Resisting, like multiple shooting's nearby: diagonal -4.3,
-    -2.2, -2.3 N s/m against -6.0, -3.9, -4.9 at 2 cm/s."""
+    -2.2, -2.3 N s/m against -6.0, -3.9, -4.9 at 2 cm/s. (Multiple shooting disabled, as above.)"""
+    _without_multiple_shooting(monkeypatch)
     end, current, velocity = MOVING_TOGETHER[0][:3]
     solver = CableSolver()
     sol = solver.solve(TOP, end, current, end_velocity=velocity)
@@ -438,8 +500,10 @@ def test_a_docked_vehicle_drifting_off_with_relative_drag_gets_the_limit_and_nev
     """Docked in 0.5 m/s with relative drag the autopilot lets the vehicle drift 1.06 m (1.8e-2 L) downstream, where the
     hairpin's quasi-static branch ends and multiple shooting finds none: the limit (its estimate 8 span/L + twice the
     spread of the water velocity, of the force scale). Held after a search failed further out, the limit is still
-    not given beyond ENDS_TOGETHER_FRACTION L (1.8 m) without searching."""
+    not given beyond ENDS_TOGETHER_FRACTION L (1.8 m) without searching. (Since the sixth-order scheme multiple
+    shooting converges at that point, estimate 4.9e-3 N; it is disabled here.)"""
     from tethersim.cores import cable as core
+    _without_multiple_shooting(monkeypatch)
     solver = CableSolver()
     end, current, velocity = (1.056177831775062, 0.0, -0.06262917884669736), (0.5, 0.0, 0.0), (0.0195739, 0.0, 0.0015171)
     sol = solver.solve(TOP, end, current, end_velocity=velocity)
@@ -452,7 +516,8 @@ def test_a_docked_vehicle_drifting_off_with_relative_drag_gets_the_limit_and_nev
     solver._warm = {"together": (V, hanging, 1.3)}    # as if the search had failed at 1.3 m: held up to 1.95 m ...
     searched = _count_searches(solver, monkeypatch)
     beyond = 1.01 * core.ENDS_TOGETHER_FRACTION * 60.0   # ... but not beyond the reach
-    solver.solve(TOP, (beyond, 0.0, 0.0), current, end_velocity=velocity)
+    with pytest.raises(core.CableConvergenceError):       # (where the disabled multiple shooting is all there is)
+        solver.solve(TOP, (beyond, 0.0, 0.0), current, end_velocity=velocity)
     assert searched
 
 

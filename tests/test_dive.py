@@ -69,10 +69,10 @@ def test_started_exactly_into_a_strong_current_the_open_loop_vehicle_pitches_up_
 def test_a_vehicle_docked_at_the_top_holds_station_in_the_default_hover_system(models, tmp_path, capsys, caplog):
     """The main job's system (the autopilot, the cable with relative drag) with the vehicle docked at the cable's top
     in 0.3 m/s: its tether point is 0.2 m aft of and 5 cm above its origin, 3.4e-3 L from the top, where multiple
-    shooting finds no hairpin (before: the run stopped at t = 0 with the cable's outputs NaN). The first solve is the
-    limit of ends together (its force along the current, downstream, and its error estimate 8 span/L of the force
-    scale); the run
-    goes through, the vehicle held within 1 m of its setpoint."""
+    shooting found no hairpin with RK4 (before the limit: the run stopped at t = 0 with the cable's outputs NaN). Since
+    the sixth-order scheme multiple shooting converges there (its estimate 7e-3 N of a 0.75 N force), and the limit of
+    ends together takes over where it fails later (the FMU's one warning); the force is along the current,
+    downstream, the run goes through, the vehicle held within 1 m of its setpoint."""
     out = tmp_path / "docked.csv"
     code = cli.main(["run", str(models / "Hovering.ssd"), "--set", "vehicle.z0=0.05", "--set", "controller.z_ref=0.05",
                      "--set", "current_x=0.3", "--stop-time", "10", "-o", str(out), "--progress", "off"])
@@ -86,7 +86,6 @@ def test_a_vehicle_docked_at_the_top_holds_station_in_the_default_hover_system(m
     assert force[0] > 0.0 and abs(force[1]) < 1e-12
     span = np.linalg.norm(data[0, [col[f"cable.shape_{a}_20"] for a in "xyz"]])
     assert span == pytest.approx(np.hypot(0.2, 0.05), rel=1e-6)
-    scale = max(np.linalg.norm(force), 0.034 * 60.0)      # the force scale max(|T|, |w| L)
-    assert data[0, col["cable.solver_error_estimate"]] == pytest.approx(8.0 * span / 60.0 * scale, rel=1e-9)
+    assert data[0, col["cable.solver_error_estimate"]] < 0.05 * np.linalg.norm(force)
     offset = np.hypot(data[:, col["vehicle.x"]], data[:, col["vehicle.z"]] - 0.05)
     assert offset.max() < 1.0

@@ -37,16 +37,20 @@ With current the same problem is solved by shooting: unknown ``T(0)`` (3 compone
 to ``s = L``, Newton (finite-difference Jacobian, backtracking line search) on the miss of the
 vehicle end. The integrator is built to be exact without current at any step count:
 
-* ``T`` is advanced with classical RK4 on ``dT/ds = -f``; with a constant load every stage is
-  equal, so ``T`` is exact.
+* ``T`` is advanced on ``dT/ds = -f`` with Butcher's seven-stage explicit Runge-Kutta scheme of
+  order 6 (J. C. Butcher, J. Austral. Math. Soc. 4, 1964; the B6_* constants; classical RK4 until
+  2026-12-24); with a constant load every stage is equal, so ``T`` is exact.
 * the position increment over a step is the exact integral of ``dr/ds`` along the straight
-  tension path ``T_a - F (s - s_a)`` with the step's mean load ``F`` (closed form), plus a
-  Simpson-weighted correction ``sum b_i [g(Y_i) - g(T_lin(c_i h))]`` over the RK4 stages, which
-  vanishes identically for a constant load and restores fourth order with current.
+  tension path ``T_a - F (s - s_a)`` with the step's mean load ``F`` (closed form), plus the
+  scheme's quadrature of what its stages add, ``h sum b_i [g(Y_i) - g(T_a - c_i h F)]``, which
+  vanishes identically for a constant load and gives sixth order with current.
 * step lengths follow the tangent's turning rate ``kappa = |f_perp|/|T|`` and the sensitivity of
   the drag to the tangent direction (see :class:`SolverSettings`), capped at ``max_step_length``,
   so slack cables with a sharp bottom and cables nearly aligned with a strong current stay
-  accurate. The step rule depends only on the local state, so the result is a function of the
+  accurate; near the water velocity's direction, where the normal drag |V_n| V_n is not smooth,
+  V_n may change over a step by a fraction of itself only (ALIGNED_TURN_FACTOR), and a step that
+  carries V.t through zero (the kink of the tangential drag) is taken again to end there
+  (KINK_MIN_FRACTION). The step rule depends only on the local state, so the result is a function of the
   inputs alone (no dependence on the warm-start history beyond the Newton tolerance).
 
 Orientation: the problem is normalised once to "integrate from the start end to the far end";
@@ -111,8 +115,16 @@ forces then differ from single shooting's at the discretisation level (another d
 solution.method says which.
 
 Every solution carries an ``error_estimate`` [N] (Richardson: the same equations once more at half
-the steps, one Newton step from the solution; computed when read): on the reference cases it
-matches the true error within a few per cent (tests/test_cable_domain.py).
+the steps, chord-Newton from the solution; for multiple shooting also the distance to the solution at a
+quarter of the steps; computed when read): on the reference cases it matches the true error within a few
+per cent (tests/test_cable_domain.py).
+
+Which hairpins multiple shooting finds depends on the discrete map: with the sixth-order scheme it solved
+two of the five short-span configurations where it had failed with RK4 and failed on four of seven it had
+solved (all are answered, by the limit below). The converged ones are not always the accurate discrete
+solution: at 1.3e-3 L in 0.83 m/s it converges 5.6e-3 N off an independent collocation (at half the steps
+1.2e-5 N off), and its estimate says 7.6e-3 N, measured by the quarter steps (halving alone, 9e-5 N, did not
+show it).
 
 Ends together: where multiple shooting fails with the ends within ENDS_TOGETHER_FRACTION (3e-2) L of each
 other (a vehicle docked at its cage or TMS in a current: 5 of the 3,000 short-span configurations of seeds
@@ -305,9 +317,9 @@ ENDS_TOGETHER_VELOCITY_STEP = 1.0e-5
 FREE_HANGING_SCAN = 720
 FREE_HANGING_TRACK = 1.0e-3
 FREE_HANGING_TRACK_DOUBLINGS = 10
-#: Richardson's factor for an integrator of order 4: the error of the solution at step h is about
-#: 16/15 of its difference from the solution at h/2.
-RICHARDSON_FOURTH_ORDER = 16.0 / 15.0
+#: Richardson's factor for an integrator of order 6: the error of the solution at step h is about
+#: 64/63 of its difference from the solution at h/2.
+RICHARDSON_SIXTH_ORDER = 64.0 / 63.0
 #: The single-shooting estimate's chord-Newton steps on the refined map: at most this many, stopping once the
 #: next step is below ESTIMATE_CONTRACTION of the first (the estimate needs two digits, not the round-off floor;
 #: where the map is nearly linear that is the first step: two refined integrations in all).
@@ -344,20 +356,51 @@ VELOCITY_FD_STEP = 1.0e-6
 #: Step rule with a water velocity that varies along the cable (relative drag): over a step |V + s G| may
 #: change by this fraction of itself (h <= this |V| / |G|, but not below VELOCITY_STEP_FLOOR L), and a
 #: step ends where |V| is smallest. Where V passes through zero the drag |V_n| V_n has a kink in its
-#: second derivative that costs RK4 its order; measured against an independent DOP853 reference
-#: (tests/test_cable_relative_reference.py) the default settings gave 1.1e-4 without these rules.
-VELOCITY_CHANGE_PER_STEP = 0.05
+#: second derivative that costs the scheme its order; measured against an independent DOP853 reference
+#: (tests/test_cable_relative_reference.py) RK4's default settings gave 1.1e-4 without these rules. 0.05 for
+#: RK4; the sixth-order scheme is as accurate at 0.1 (2.30e-8 against 2.32e-8 worst on those cases).
+VELOCITY_CHANGE_PER_STEP = 0.1
 VELOCITY_STEP_FLOOR = 1.0e-3
-#: ... and no step is longer than this fraction of L (0.63 m for L = 60 m): steps of 4-7 m (which the
-#: turning rule allows on nearly straight parts) left errors of up to 1.5e-5 of the force against that
-#: reference, at most L/64 1.3e-6, at most L/96 4.9e-7 (benchmarks/bench_relative_drag.py).
-GRADED_STEP_FRACTION = 1.0 / 96.0
+#: ... and no step is longer than this fraction of L (1.25 m for L = 60 m). With RK4: steps of 4-7 m (which
+#: the turning rule allows on nearly straight parts) left errors of up to 1.5e-5 of the force against that
+#: reference, at most L/64 1.3e-6, at most L/96 4.9e-7 (benchmarks/bench_relative_drag.py). With the
+#: sixth-order scheme (and the gradient in the alignment rule): L/96 5.1e-9, L/48 2.3e-8, L/32 1.45e-7.
+GRADED_STEP_FRACTION = 1.0 / 48.0
+#: The integrator's scheme: J. C. Butcher's explicit seven-stage Runge-Kutta method of order 6 (J. Austral. Math.
+#: Soc. 4 (1964) 179-194; the tableau of Butcher, Numerical Methods for Ordinary Differential Equations, 2008,
+#: section 324): nodes c = (0, 1/3, 2/3, 1/3, 1/2, 1/2, 1), the stage coefficients A and the weights
+#: b = (11/120, 0, 27/40, 27/40, -4/15, -4/15, 11/120). In place of classical RK4 since 2026-12-24: at about the
+#: same load evaluations per integration it is 8e-9 - 1.6e-7 off the independent reference where RK4 was
+#: 6.6e-7 - 3.5e-6 (benchmarks/bench_integrator_order.py).
+B6_C13, B6_C23 = 1.0 / 3.0, 2.0 / 3.0
+B6_A21 = 1.0 / 3.0
+B6_A32 = 2.0 / 3.0
+B6_A41, B6_A42, B6_A43 = 1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0
+B6_A51, B6_A52, B6_A53, B6_A54 = -1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0
+B6_A62, B6_A63, B6_A64, B6_A65 = 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 1.0 / 2.0
+B6_A71, B6_A72, B6_A73, B6_A74, B6_A76 = 9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, -16.0 / 11.0
+B6_B1, B6_B3, B6_B5 = 11.0 / 120.0, 27.0 / 40.0, -4.0 / 15.0
+#: The step rule near the water velocity's direction: the normal drag |V_n| V_n is not smooth where V_n -> 0, and
+#: the load-sensitivity rule takes long steps there (it falls with |V_n|), so a step also turns the tangent by at
+#: most ALIGNED_TURN_FACTOR turn_per_step times |V_n|/|V| (the sine of its angle to the water); with relative drag
+#: V_n also turns with the water's gradient G: over a step |dV_n| <= (kappa |V| + |G|) h <= ALIGNED_TURN_FACTOR
+#: turn_per_step |V_n|. |V_n| is floored at ALIGNED_FLOOR times the fastest water along the cable (a straight cable
+#: exactly in line with the current; water slowing to rest at an end, where the floor of the local |V| would shrink
+#: the steps geometrically). Without the rule the sixth-order scheme was worse than RK4 on a cable whose tangent
+#: passes within 0.4 degrees of the current (4.6e-6 against 3.5e-6); without G in it the taut cable of
+#: tests/test_cable_relative_reference.py whose tangent passes within 1 degree of the water was 1.1e-6 off at the
+#: L/48 steps (4.7e-10 with it).
+ALIGNED_TURN_FACTOR = 2.5
+ALIGNED_FLOOR = 1.0e-3
+#: A step that carries V.t through zero (the tangential drag |V.t| V.t has a kink in its second derivative there)
+#: is taken again, once, ending at the secant estimate of that point, unless that is below this fraction of it.
+KINK_MIN_FRACTION = 1.0e-6
 #: Optional compiled integrator (see the module docstring): file name beside this module, the ABI
 #: version it must report (bumped with every change of what it ports: _integrate, _constant_load_position,
 #: _tangent_python, CableSolver._newton's Broyden iterations; in cable_kernel.c too), and the environment
 #: variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 8
+KERNEL_ABI = 9
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -485,13 +528,17 @@ class SolverSettings:
                              (tests/test_cable.py measures the figure).
     max_iterations     [-]   Newton iterations per solve before CableConvergenceError, >= 1.
     max_step_length    [m]   largest integration step of the shooting method, > 0.
-    turn_per_step      [rad] target turning of the tangent per step, in (0, 1].
+    turn_per_step      [rad] target turning of the tangent per step, in (0, 1] (near the water
+                             velocity's direction less: ALIGNED_TURN_FACTOR).
     load_change_per_step [-] target change of the load over a step relative to |T| (bound
                              |df/dt| kappa h^2 / |T|, with |df/dt| <= |V| (2 c_n |V_n| + 3 c_t |V.t|)),
                              in (0, 1]. The step is h = 1/(1/max_step_length + kappa/turn +
                              sqrt(|df/dt| kappa / (|T| load_change))), kappa = |f_perp|/|T|.
-                             Defaults: max 3.9e-6 relative force error on the test cases
-                             with current (tests/test_cable.py), about 60 steps for L = 60 m.
+                             Defaults (for the sixth-order scheme, 2026-12-24): at most 3.4e-8
+                             relative force error on the uniform-current cases of
+                             benchmarks/bench_integrator_order.py (2.5e-8 with a sinking
+                             tether), 2.3e-8 on tests/test_cable_relative_reference.py; 37 - 60
+                             steps (7 load evaluations each) for L = 60 m.
     max_steps          [-]   integration steps per shooting pass before CableConvergenceError.
     max_integrations   [-]   shooting integrations per solve (Newton, line search, finite
                              differences, continuation) before CableConvergenceError: with
@@ -504,9 +551,9 @@ class SolverSettings:
     position_tolerance: float = 1.0e-6
     force_tolerance: float = 1.0e-12
     max_iterations: int = 50
-    max_step_length: float = 10.0
-    turn_per_step: float = 0.2
-    load_change_per_step: float = 1.0e-2
+    max_step_length: float = 6.0
+    turn_per_step: float = 0.4
+    load_change_per_step: float = 4.0e-2
     max_steps: int = 2000
     max_integrations: int = 1500
     force_shooting: int = 0
@@ -818,22 +865,33 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
     The water velocity relative to the cable is V(s) = V + s G (prob.V at s = 0, prob.G its
     gradient along s; G = 0 for a cable at rest or relative_drag = 0). With G = 0 (or |G|^2 below the
     smallest double) the loads use the constant V and the arithmetic is that of the uniform-current
-    integrator, operation for operation; otherwise each RK4 stage takes V at its own s (s, s + h/2,
-    s + h) and the step rule takes |V| at the step's start."""
+    integrator, operation for operation; otherwise each stage takes V at its own s (s + c h) and the step
+    rule takes |V| at the step's start (and |G| in the alignment term)."""
     L, w, cn, ct, iEA = prob.L, prob.w, prob.cn, prob.ct, prob.iEA
     V0x, V0y, V0z = prob.V
     Gx, Gy, Gz = prob.G
     g2 = Gx * Gx + Gy * Gy + Gz * Gz
     graded = g2 > 0.0   # a gradient whose square underflows (|G| below 1e-154 1/s) counts as none
+    g_norm = 0.0
     if graded:
         # |V(s)| is smallest at s_min (where V passes through or near 0: the kink of |V| V)
-        inv_g = 1.0 / math.sqrt(g2)
+        g_norm = math.sqrt(g2)
+        inv_g = 1.0 / g_norm
         s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2
         h_floor = VELOCITY_STEP_FLOOR * prob.Ls
         h_graded = GRADED_STEP_FRACTION * prob.Ls
     inv_hmax, inv_turn, max_steps = 1.0 / prob.h_max, 1.0 / prob.turn, prob.max_steps
     speed = math.sqrt(V0x * V0x + V0y * V0y + V0z * V0z)
+    # the alignment rule's floor of |V_n|: a fraction of the fastest water along the cable (at one of its ends)
+    aligned_floor = speed
+    if graded:
+        VLx, VLy, VLz = V0x + L * Gx, V0y + L * Gy, V0z + L * Gz
+        speed_far = math.sqrt(VLx * VLx + VLy * VLy + VLz * VLz)
+        if speed_far > aligned_floor:
+            aligned_floor = speed_far
+    aligned_floor = ALIGNED_FLOOR * aligned_floor
     inv_eps = 1.0 / prob.load_change
+    tangential = ct > 0.0
     sqrt = math.sqrt
 
     def load(Tx, Ty, Tz, Vx, Vy, Vz):
@@ -847,16 +905,74 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         at = ct * abs(vt) * vt
         return an * nx + at * tx, an * ny + at * ty, w + an * nz + at * tz, n
 
-    Vx, Vy, Vz = Vmx, Vmy, Vmz = Vex, Vey, Vez = V0x, V0y, V0z
+    def inverse(n):
+        return (1.0 / n if n > TENSION_FLOOR else 0.0) + iEA
+
+    def advance(Tx, Ty, Tz, k1x, k1y, k1z, s, h):
+        # one step of Butcher's scheme from (s, T) with k1 = f there: (T_b, k_b = f(T_b), |T_b|, the
+        # position increment); stage velocities at s + c h (c = 1/3, 2/3, 1/3, 1/2, 1/2, 1)
+        if graded:
+            s1, s2, sm, se = s + h * B6_C13, s + h * B6_C23, s + 0.5 * h, s + h
+            V1 = V0x + s1 * Gx, V0y + s1 * Gy, V0z + s1 * Gz
+            V2 = V0x + s2 * Gx, V0y + s2 * Gy, V0z + s2 * Gz
+            Vm = V0x + sm * Gx, V0y + sm * Gy, V0z + sm * Gz
+            Ve = V0x + se * Gx, V0y + se * Gy, V0z + se * Gz
+        else:
+            V1 = V2 = Vm = Ve = V0x, V0y, V0z
+        Y2x, Y2y, Y2z = Tx - h * (B6_A21 * k1x), Ty - h * (B6_A21 * k1y), Tz - h * (B6_A21 * k1z)
+        k2x, k2y, k2z, _ = load(Y2x, Y2y, Y2z, *V1)
+        Y3x, Y3y, Y3z = Tx - h * (B6_A32 * k2x), Ty - h * (B6_A32 * k2y), Tz - h * (B6_A32 * k2z)
+        k3x, k3y, k3z, n3 = load(Y3x, Y3y, Y3z, *V2)
+        Y4x = Tx - h * ((B6_A41 * k1x + B6_A42 * k2x) + B6_A43 * k3x)
+        Y4y = Ty - h * ((B6_A41 * k1y + B6_A42 * k2y) + B6_A43 * k3y)
+        Y4z = Tz - h * ((B6_A41 * k1z + B6_A42 * k2z) + B6_A43 * k3z)
+        k4x, k4y, k4z, n4 = load(Y4x, Y4y, Y4z, *V1)
+        Y5x = Tx - h * (((B6_A51 * k1x + B6_A52 * k2x) + B6_A53 * k3x) + B6_A54 * k4x)
+        Y5y = Ty - h * (((B6_A51 * k1y + B6_A52 * k2y) + B6_A53 * k3y) + B6_A54 * k4y)
+        Y5z = Tz - h * (((B6_A51 * k1z + B6_A52 * k2z) + B6_A53 * k3z) + B6_A54 * k4z)
+        k5x, k5y, k5z, n5 = load(Y5x, Y5y, Y5z, *Vm)
+        Y6x = Tx - h * (((B6_A62 * k2x + B6_A63 * k3x) + B6_A64 * k4x) + B6_A65 * k5x)
+        Y6y = Ty - h * (((B6_A62 * k2y + B6_A63 * k3y) + B6_A64 * k4y) + B6_A65 * k5y)
+        Y6z = Tz - h * (((B6_A62 * k2z + B6_A63 * k3z) + B6_A64 * k4z) + B6_A65 * k5z)
+        k6x, k6y, k6z, n6 = load(Y6x, Y6y, Y6z, *Vm)
+        Y7x = Tx - h * ((((B6_A71 * k1x + B6_A72 * k2x) + B6_A73 * k3x) + B6_A74 * k4x) + B6_A76 * k6x)
+        Y7y = Ty - h * ((((B6_A71 * k1y + B6_A72 * k2y) + B6_A73 * k3y) + B6_A74 * k4y) + B6_A76 * k6y)
+        Y7z = Tz - h * ((((B6_A71 * k1z + B6_A72 * k2z) + B6_A73 * k3z) + B6_A74 * k4z) + B6_A76 * k6z)
+        k7x, k7y, k7z, n7 = load(Y7x, Y7y, Y7z, *Ve)
+        Fx = (B6_B1 * (k1x + k7x) + B6_B3 * (k3x + k4x)) + B6_B5 * (k5x + k6x)
+        Fy = (B6_B1 * (k1y + k7y) + B6_B3 * (k3y + k4y)) + B6_B5 * (k5y + k6y)
+        Fz = (B6_B1 * (k1z + k7z) + B6_B3 * (k3z + k4z)) + B6_B5 * (k5z + k6z)
+        Tbx, Tby, Tbz = Tx - h * Fx, Ty - h * Fy, Tz - h * Fz
+        kbx, kby, kbz, nb = load(Tbx, Tby, Tbz, *Ve)
+        dx, dy, dz = _constant_load_position(Tx, Ty, Tz, Fx, Fy, Fz, h, iEA)
+        # the stages' quadrature minus the straight tension path's T - c h F at the same c (0 for a constant
+        # load): the weights b of stages 3 (c = 2/3), 4 (1/3), 5 and 6 (1/2), 7 (1); stage 2's b is 0
+        h1, h2, hm = h * B6_C13, h * B6_C23, 0.5 * h
+        S1x, S1y, S1z = Tx - h1 * Fx, Ty - h1 * Fy, Tz - h1 * Fz
+        S2x, S2y, S2z = Tx - h2 * Fx, Ty - h2 * Fy, Tz - h2 * Fz
+        Mx, My, Mz = Tx - hm * Fx, Ty - hm * Fy, Tz - hm * Fz
+        g1 = inverse(sqrt(S1x * S1x + S1y * S1y + S1z * S1z))
+        g2 = inverse(sqrt(S2x * S2x + S2y * S2y + S2z * S2z))
+        gm = 2.0 * inverse(sqrt(Mx * Mx + My * My + Mz * Mz))
+        c3, c4, c5, c6, c7, cb = inverse(n3), inverse(n4), inverse(n5), inverse(n6), inverse(n7), inverse(nb)
+        dx += h * (((B6_B3 * (c3 * Y3x - g2 * S2x) + B6_B3 * (c4 * Y4x - g1 * S1x))
+                    + B6_B5 * ((c5 * Y5x + c6 * Y6x) - gm * Mx)) + B6_B1 * (c7 * Y7x - cb * Tbx))
+        dy += h * (((B6_B3 * (c3 * Y3y - g2 * S2y) + B6_B3 * (c4 * Y4y - g1 * S1y))
+                    + B6_B5 * ((c5 * Y5y + c6 * Y6y) - gm * My)) + B6_B1 * (c7 * Y7y - cb * Tby))
+        dz += h * (((B6_B3 * (c3 * Y3z - g2 * S2z) + B6_B3 * (c4 * Y4z - g1 * S1z))
+                    + B6_B5 * ((c5 * Y5z + c6 * Y6z) - gm * Mz)) + B6_B1 * (c7 * Y7z - cb * Tbz))
+        return Tbx, Tby, Tbz, kbx, kby, kbz, nb, dx, dy, dz, Ve
+
+    Vex, Vey, Vez = V0x, V0y, V0z
     Tx, Ty, Tz = T0x, T0y, T0z
-    k1x, k1y, k1z, n = load(Tx, Ty, Tz, Vx, Vy, Vz)
+    k1x, k1y, k1z, n = load(Tx, Ty, Tz, V0x, V0y, V0z)
     s = rx = ry = rz = 0.0
     steps = 0
     while True:
         if record is not None:
             record.append((s, Tx, Ty, Tz, rx, ry, rz))
-        if graded:  # the water velocity at the step's start (the end of the last step)
-            Vx, Vy, Vz = Vex, Vey, Vez
+        Vx, Vy, Vz = Vex, Vey, Vez   # the water velocity at the step's start (the end of the last step)
+        if graded:
             speed = sqrt(Vx * Vx + Vy * Vy + Vz * Vz)
         # step length from the tangent's turning rate |f_perp|/|T|
         m = 1.0 / n if n > TENSION_FLOOR else 0.0
@@ -868,7 +984,16 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         vt = (Vx * Tx + Vy * Ty + Vz * Tz) * m
         vn = sqrt(max(speed * speed - vt * vt, 0.0))
         dfdt = speed * (2.0 * cn * vn + 3.0 * ct * abs(vt))
-        h = 1.0 / (inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m))
+        inv_h = inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m)
+        if speed > 0.0:
+            # the tangent close to the water velocity's direction: |V_n| V_n is not smooth at V_n = 0, so over a
+            # step V_n changes (by the tangent's turning and the water's gradient) by at most ALIGNED_TURN_FACTOR
+            # turn_per_step times |V_n|
+            aligned = aligned_floor
+            if vn > aligned:
+                aligned = vn
+            inv_h = inv_h + (kappa * speed + g_norm) * inv_turn / (ALIGNED_TURN_FACTOR * aligned)
+        h = 1.0 / inv_h
         if graded:
             # the water velocity changes by at most VELOCITY_CHANGE_PER_STEP of itself over a step (the
             # length scale of its direction and of |V| is |V|/|G|), and a step ends at s_min
@@ -885,37 +1010,23 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         last = h >= rem
         if last:
             h = rem  # a sliver of a last step is harmless and keeps r(L) continuous in T(0)
-        hh = 0.5 * h
-        if graded:
-            sm, se = s + hh, s + h
-            Vmx, Vmy, Vmz = V0x + sm * Gx, V0y + sm * Gy, V0z + sm * Gz
-            Vex, Vey, Vez = V0x + se * Gx, V0y + se * Gy, V0z + se * Gz
-        Y2x, Y2y, Y2z = Tx - hh * k1x, Ty - hh * k1y, Tz - hh * k1z
-        k2x, k2y, k2z, n2 = load(Y2x, Y2y, Y2z, Vmx, Vmy, Vmz)
-        Y3x, Y3y, Y3z = Tx - hh * k2x, Ty - hh * k2y, Tz - hh * k2z
-        k3x, k3y, k3z, n3 = load(Y3x, Y3y, Y3z, Vmx, Vmy, Vmz)
-        Y4x, Y4y, Y4z = Tx - h * k3x, Ty - h * k3y, Tz - h * k3z
-        k4x, k4y, k4z, n4 = load(Y4x, Y4y, Y4z, Vex, Vey, Vez)
-        Fx = (k1x + 2.0 * (k2x + k3x) + k4x) / 6.0
-        Fy = (k1y + 2.0 * (k2y + k3y) + k4y) / 6.0
-        Fz = (k1z + 2.0 * (k2z + k3z) + k4z) / 6.0
-        Tbx, Tby, Tbz = Tx - h * Fx, Ty - h * Fy, Tz - h * Fz
-        kbx, kby, kbz, nb = load(Tbx, Tby, Tbz, Vex, Vey, Vez)
-        dx, dy, dz = _constant_load_position(Tx, Ty, Tz, Fx, Fy, Fz, h, iEA)
-        # Simpson correction: RK4 stages minus the straight tension path (0 for constant load)
-        Mx, My, Mz = Tx - hh * Fx, Ty - hh * Fy, Tz - hh * Fz
-        nm = sqrt(Mx * Mx + My * My + Mz * Mz)
-        c2 = (1.0 / n2 if n2 > TENSION_FLOOR else 0.0) + iEA
-        c3 = (1.0 / n3 if n3 > TENSION_FLOOR else 0.0) + iEA
-        c4 = (1.0 / n4 if n4 > TENSION_FLOOR else 0.0) + iEA
-        cb = (1.0 / nb if nb > TENSION_FLOOR else 0.0) + iEA
-        cm = 2.0 * ((1.0 / nm if nm > TENSION_FLOOR else 0.0) + iEA)
-        q = h / 6.0
-        rx += dx + q * (2.0 * (c2 * Y2x + c3 * Y3x - cm * Mx) + c4 * Y4x - cb * Tbx)
-        ry += dy + q * (2.0 * (c2 * Y2y + c3 * Y3y - cm * My) + c4 * Y4y - cb * Tby)
-        rz += dz + q * (2.0 * (c2 * Y2z + c3 * Y3z - cm * Mz) + c4 * Y4z - cb * Tbz)
-        Tx, Ty, Tz = Tbx, Tby, Tbz
-        k1x, k1y, k1z, n = kbx, kby, kbz, nb
+        step = advance(Tx, Ty, Tz, k1x, k1y, k1z, s, h)
+        if tangential:
+            # V.t through zero within the step (the kink of the tangential drag |V.t| V.t): the step is taken
+            # again, once, ending at the secant estimate of that point
+            Vbx, Vby, Vbz = step[10]
+            mb = 1.0 / step[6] if step[6] > TENSION_FLOOR else 0.0
+            vb = (Vbx * step[0] + Vby * step[1] + Vbz * step[2]) * mb
+            if vt * vb < 0.0:
+                fraction = vt / (vt - vb)
+                if fraction > KINK_MIN_FRACTION:
+                    h = h * fraction
+                    last = False
+                    step = advance(Tx, Ty, Tz, k1x, k1y, k1z, s, h)
+        Tx, Ty, Tz, k1x, k1y, k1z, n, dx, dy, dz, (Vex, Vey, Vez) = step
+        rx += dx
+        ry += dy
+        rz += dz
         s += h
         steps += 1
         if last:
@@ -1134,17 +1245,76 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
     G = tuple(seed(6 + i, prob.G[i]) for i in range(3))
     g2 = _ddot(G, G)
     graded = g2[0] > 0.0
+    zero = _dual(0.0, nt)
+    g_norm = zero
     if graded:
-        inv_g = _ddiv(_dual(1.0, nt), _dsqrt(g2))
+        g_norm = _dsqrt(g2)
+        inv_g = _ddiv(_dual(1.0, nt), g_norm)
         s_min = _dscale(-1.0, _ddiv(_ddot(V0, G), g2))
         h_floor = _dual(VELOCITY_STEP_FLOOR * prob.Ls, nt)
         h_graded = _dual(GRADED_STEP_FRACTION * prob.Ls, nt)
     inv_hmax, inv_turn, max_steps = 1.0 / prob.h_max, 1.0 / prob.turn, prob.max_steps
     speed = _dsqrt(_ddot(V0, V0))
+    aligned_floor = speed
+    if graded:
+        VL = tuple(_dadd(V0[i], _dscale(L, G[i])) for i in range(3))
+        speed_far = _dsqrt(_ddot(VL, VL))
+        if speed_far[0] > aligned_floor[0]:
+            aligned_floor = speed_far
+    aligned_floor = _dscale(ALIGNED_FLOOR, aligned_floor)
     inv_eps = 1.0 / prob.load_change
-    zero = _dual(0.0, nt)
+    tangential = ct > 0.0
+
+    def combine(k, coefficients):
+        # sum_j a_j k_j over the stages with a_j != 0, in the order written (as _integrate_python)
+        acc = None
+        for j, a in coefficients:
+            term = tuple(_dscale(a, c) for c in k[j])
+            acc = term if acc is None else tuple(_dadd(acc[i], term[i]) for i in range(3))
+        return acc
+
+    def advance(T, k1, s, h):
+        # _integrate_python's advance() as duals
+        V1 = _dvelocity(V0, G, _dadd(s, _dscale(B6_C13, h)), graded)
+        V2 = _dvelocity(V0, G, _dadd(s, _dscale(B6_C23, h)), graded)
+        Vm = _dvelocity(V0, G, _dadd(s, _dscale(0.5, h)), graded)
+        Ve = _dvelocity(V0, G, _dadd(s, h), graded)
+        k = {1: k1}
+        n = {}
+        stages = ((2, ((1, B6_A21),), V1), (3, ((2, B6_A32),), V2),
+                  (4, ((1, B6_A41), (2, B6_A42), (3, B6_A43)), V1),
+                  (5, ((1, B6_A51), (2, B6_A52), (3, B6_A53), (4, B6_A54)), Vm),
+                  (6, ((2, B6_A62), (3, B6_A63), (4, B6_A64), (5, B6_A65)), Vm),
+                  (7, ((1, B6_A71), (2, B6_A72), (3, B6_A73), (4, B6_A74), (6, B6_A76)), Ve))
+        Y = {}
+        for i, coefficients, V in stages:
+            a = combine(k, coefficients)
+            Y[i] = tuple(_dsub(T[c], _dmul(h, a[c])) for c in range(3))
+            k[i], n[i] = _dload(Y[i], V, w, cn, ct)
+        F = tuple(_dadd(_dadd(_dscale(B6_B1, _dadd(k[1][c], k[7][c])), _dscale(B6_B3, _dadd(k[3][c], k[4][c]))),
+                        _dscale(B6_B5, _dadd(k[5][c], k[6][c]))) for c in range(3))
+        Tb = tuple(_dsub(T[c], _dmul(h, F[c])) for c in range(3))
+        kb, nb = _dload(Tb, Ve, w, cn, ct)
+        d = _dconstant_load_position(T, F, h, iEA)
+        h1, h2, hm = _dscale(B6_C13, h), _dscale(B6_C23, h), _dscale(0.5, h)
+        S1 = tuple(_dsub(T[c], _dmul(h1, F[c])) for c in range(3))
+        S2 = tuple(_dsub(T[c], _dmul(h2, F[c])) for c in range(3))
+        M = tuple(_dsub(T[c], _dmul(hm, F[c])) for c in range(3))
+        g1 = _dshift(iEA, _dinverse(_dsqrt(_ddot(S1, S1))))
+        g2_ = _dshift(iEA, _dinverse(_dsqrt(_ddot(S2, S2))))
+        gm = _dscale(2.0, _dshift(iEA, _dinverse(_dsqrt(_ddot(M, M)))))
+        c3, c4, c5, c6, c7, cb = (_dshift(iEA, _dinverse(x)) for x in (n[3], n[4], n[5], n[6], n[7], nb))
+        Y3, Y4, Y5, Y6, Y7 = Y[3], Y[4], Y[5], Y[6], Y[7]
+        d = tuple(_dadd(d[c], _dmul(h, _dadd(_dadd(_dadd(
+            _dscale(B6_B3, _dsub(_dmul(c3, Y3[c]), _dmul(g2_, S2[c]))),
+            _dscale(B6_B3, _dsub(_dmul(c4, Y4[c]), _dmul(g1, S1[c])))),
+            _dscale(B6_B5, _dsub(_dadd(_dmul(c5, Y5[c]), _dmul(c6, Y6[c])), _dmul(gm, M[c])))),
+            _dscale(B6_B1, _dsub(_dmul(c7, Y7[c]), _dmul(cb, Tb[c]))))))
+            for c in range(3))
+        return Tb, kb, nb, d, Ve
+
     s = zero
-    Vs = Vm = Ve = V0
+    Vs = Ve = V0
     k1, n = _dload(T, V0, w, cn, ct)
     r = (zero, zero, zero)
     steps = 0
@@ -1160,8 +1330,15 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
         vn2 = _dsub(_dmul(speed, speed), _dmul(vt, vt))
         vn = _dsqrt(zero if 0.0 > vn2[0] else vn2)
         dfdt = _dmul(speed, _dadd(_dscale(2.0 * cn, vn), _dscale(3.0 * ct, _dabs(vt))))
-        h = _ddiv(_dual(1.0, nt), _dadd(_dshift(inv_hmax, _dscale(inv_turn, kappa)),
-                                       _dsqrt(_dmul(_dmul(_dscale(inv_eps, dfdt), kappa), m))))
+        inv_h = _dadd(_dshift(inv_hmax, _dscale(inv_turn, kappa)),
+                      _dsqrt(_dmul(_dmul(_dscale(inv_eps, dfdt), kappa), m)))
+        if speed[0] > 0.0:
+            aligned = aligned_floor
+            if vn[0] > aligned[0]:
+                aligned = vn
+            inv_h = _dadd(inv_h, _ddiv(_dscale(inv_turn, _dadd(_dmul(kappa, speed), g_norm)),
+                                       _dscale(ALIGNED_TURN_FACTOR, aligned)))
+        h = _ddiv(_dual(1.0, nt), inv_h)
         if graded:
             hv = _dmul(_dscale(VELOCITY_CHANGE_PER_STEP, speed), inv_g)
             if hv[0] < h_floor[0]:
@@ -1176,28 +1353,18 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
         last = h[0] >= rem[0]
         if last:
             h = rem
-        hh = _dscale(0.5, h)
-        Vm = _dvelocity(V0, G, _dadd(s, hh), graded)
-        Ve = _dvelocity(V0, G, _dadd(s, h), graded)
-        Y2 = tuple(_dsub(T[i], _dmul(hh, k1[i])) for i in range(3))
-        k2, n2 = _dload(Y2, Vm, w, cn, ct)
-        Y3 = tuple(_dsub(T[i], _dmul(hh, k2[i])) for i in range(3))
-        k3, n3 = _dload(Y3, Vm, w, cn, ct)
-        Y4 = tuple(_dsub(T[i], _dmul(h, k3[i])) for i in range(3))
-        k4, n4 = _dload(Y4, Ve, w, cn, ct)
-        F = tuple(_ddivc(_dadd(_dadd(k1[i], _dscale(2.0, _dadd(k2[i], k3[i]))), k4[i]), 6.0) for i in range(3))
-        Tb = tuple(_dsub(T[i], _dmul(h, F[i])) for i in range(3))
-        kb, nb = _dload(Tb, Ve, w, cn, ct)
-        d = _dconstant_load_position(T, F, h, iEA)
-        M = tuple(_dsub(T[i], _dmul(hh, F[i])) for i in range(3))
-        nm = _dsqrt(_ddot(M, M))
-        c2, c3, c4, cb = (_dshift(iEA, _dinverse(x)) for x in (n2, n3, n4, nb))
-        cm = _dscale(2.0, _dshift(iEA, _dinverse(nm)))
-        q = _ddivc(h, 6.0)
-        r = tuple(_dadd(r[i], _dadd(d[i], _dmul(q, _dsub(_dadd(_dscale(2.0, _dsub(_dadd(
-            _dmul(c2, Y2[i]), _dmul(c3, Y3[i])), _dmul(cm, M[i]))), _dmul(c4, Y4[i])), _dmul(cb, Tb[i])))))
-            for i in range(3))
-        T, k1, n = Tb, kb, nb
+        step = advance(T, k1, s, h)
+        if tangential:
+            Tb, _, nb, _, Vb = step
+            vb = _dmul(_ddot(Vb, Tb), _dinverse(nb))
+            if vt[0] * vb[0] < 0.0:
+                fraction = _ddiv(vt, _dsub(vt, vb))
+                if fraction[0] > KINK_MIN_FRACTION:
+                    h = _dmul(h, fraction)
+                    last = False
+                    step = advance(T, k1, s, h)
+        T, k1, n, d, Ve = step
+        r = tuple(_dadd(r[i], d[i]) for i in range(3))
         s = _dadd(s, h)
         steps += 1
         if last:
@@ -1442,9 +1609,11 @@ class CableSolution:
     @property
     def error_estimate(self):
         """[N] Estimated discretisation error of the forces (the larger at the two ends), computed on first
-        access: the same equations solved once more with every step halved (one Newton step from this
-        solution with its Jacobian, two integrations at twice the steps), the difference scaled by
-        Richardson's 16/15 for the fourth-order integrator. 0.0 for the closed form (exact to round-off)."""
+        access: the same equations solved once more with every step halved (chord-Newton steps from this
+        solution, two or more integrations at twice the steps), the difference scaled by Richardson's 64/63 for
+        the sixth-order integrator; for multiple shooting the larger of that and the distance to the solution
+        at a quarter of the steps (a fold's tip can carry a discrete solution that halving alone does not
+        remove). 0.0 for the closed form (exact to round-off)."""
         if self._error_estimate is None:
             self._error_estimate = 0.0 if self._error_fn is None else float(self._error_fn())
         return self._error_estimate
@@ -1815,14 +1984,30 @@ class CableSolver:
             self._budget = int(self.settings.max_integrations)
         candidates = sorted((self._sensitivity(self._oriented(prob, flip), reproducer), flip)
                             for flip in (False, True))
-        for _, flip in candidates:
+        for rank, (_, flip) in enumerate(candidates):
             oriented = self._oriented(prob, flip)
             try:
                 result = self._newton(oriented, self._initial_guess(oriented, reproducer), None, reproducer,
                                       approach_iterations=COLD_DIRECT_ITERATIONS)
-                return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
+                solution = self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
             except CableConvergenceError:
                 continue
+            if rank == 1:
+                # the preferred orientation did not converge from the catenary guess but may from this solution (its
+                # discrete solution is within the discretisation error of it): a cold solve then answers in the
+                # orientation it prefers whichever way its Newton went, as a warm solve that came from there does
+                # (the two orientations' forces differ at the discretisation level, 3e-9 on a slack cable)
+                preferred = candidates[0][1]
+                oriented = self._oriented(prob, preferred)
+                start = solution.end_force if preferred else solution.top_force
+                try:
+                    T0, TL, R, iterations, Jinv = self._newton(oriented, tuple(map(float, start)), None, reproducer,
+                                                               approach_iterations=COLD_DIRECT_ITERATIONS)
+                    return self._finish(oriented, preferred, top_v, end_v, T0, TL, R,
+                                        solution.iterations + iterations, Jinv, reproducer, cold=True)
+                except CableConvergenceError:
+                    pass   # the solution found stands (and its warm start, stored by _finish: Newton stores none)
+            return solution
         self._budget = int(self.settings.max_integrations)
         try:
             return self._multiple_shooting(prob, top_v, end_v, reproducer)
@@ -2451,17 +2636,16 @@ class CableSolver:
                               "Jinv": self._invert(Jr, T0, reproducer)}
             except CableConvergenceError:
                 pass
-        def error_estimate():
-            # the refined equations converged from this solution (a fold's segment can be far from linear
-            # there: one Newton step overshot a case 1000-fold), then Richardson
-            fine = [_refined(seg) for seg in segments]
+        def refined_solution(fine, X_start):
+            # the refined equations converged from X_start (a fold's segment can be far from linear there: one Newton
+            # step overshot a case 1000-fold): Newton with the refined map's own Jacobian and a backtracking line
+            # search, to its noise floor or until its step is ESTIMATE_CONTRACTION of the first
             weights = self._ms_weights(prob, M, scale)
-            Xf = X
+            Xf = X_start
             outf = self._ms_sweep(fine, Xf, reproducer)
             R = self._ms_residual(prob, Xf, outf)
             merit, first = float(np.linalg.norm(R * weights)), None
             for _ in range(2 * ESTIMATE_ITERATIONS):
-                # Newton with the refined map's own Jacobian and a backtracking line search, to its noise floor
                 Jf = self._ms_jacobian(fine, Xf, reproducer)[0]
                 step = -np.linalg.solve(Jf, R).reshape(M, 3)
                 for halving in range(SHOOTING_LINE_SEARCH_HALVINGS):
@@ -2478,8 +2662,19 @@ class CableSolver:
                 first = size if first is None else first
                 if size <= ESTIMATE_CONTRACTION * first:
                     break
-            return RICHARDSON_FOURTH_ORDER * max(float(np.linalg.norm(Xf[0] - X[0])),
-                                                 float(np.linalg.norm(outf[-1, 0:3] - out[-1, 0:3])))
+            return Xf, outf
+
+        def error_estimate():
+            # Richardson from the solution at half the steps, and the distance to the one at a quarter: a fold's tip
+            # can carry a discrete solution that refinement removes only slowly (ends 1.3e-3 L apart in 0.83 m/s,
+            # tests/test_cable_domain.py: the default steps' solution and the half steps' 9e-5 N apart, the quarter
+            # steps' 7.6e-3 N away; the collocation reference 5.6e-3 N), where the first alone would be 60 times low
+            half = [_refined(seg) for seg in segments]
+            X_half, out_half = refined_solution(half, X)
+            X_quarter, out_quarter = refined_solution([_refined(seg) for seg in half], X_half)
+            return RICHARDSON_SIXTH_ORDER * max(max(float(np.linalg.norm(Xf[0] - X[0])),
+                                                    float(np.linalg.norm(outf[-1, 0:3] - out[-1, 0:3])))
+                                                for Xf, outf in ((X_half, out_half), (X_quarter, out_quarter)))
 
         R = self._ms_residual(prob, X, out)
         total_drag = (T0[0] - TL[0], T0[1] - TL[1], T0[2] - TL[2] - prob.w * prob.L)
@@ -2858,7 +3053,7 @@ class CableSolver:
                     break
                 T0f = _add(T0f, step)
                 TLf, Rf = self._evaluate(fine, T0f, reproducer)
-            return RICHARDSON_FOURTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
+            return RICHARDSON_SIXTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
         # all immutable (tuples): the warm start is stored without copies
         self._warm = cache["warm"] = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL,

@@ -1,7 +1,7 @@
 /* Optional compiled kernel of the cable core's shooting integrator (tethersim/cores/cable.py).
  *
  * A C99 port of cable.py's _integrate() (the step nodes recorded when asked), with the load function
- * (the water velocity V + s G relative to the cable, taken at each RK4 stage's s when G != 0),
+ * (the water velocity V + s G relative to the cable, taken at each stage's s when G != 0),
  * the step rule, _constant_load_position() and the TENSION_FLOOR guards, written operation for
  * operation in the order of the Python code, so that its results are BITWISE equal to the
  * pure-Python path (which stays the reference and the fallback; tests/test_cable_kernel.py
@@ -24,13 +24,42 @@
 #ifndef TANGENT_PASS   /* the kernel; the #else branch at the end is its tangent section */
 #include <math.h>
 
-#define KERNEL_ABI 8
+#define KERNEL_ABI 9
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
-#define VELOCITY_CHANGE_PER_STEP 0.05
+#define VELOCITY_CHANGE_PER_STEP 0.1
 #define VELOCITY_STEP_FLOOR 1.0e-3
-#define GRADED_STEP_FRACTION (1.0 / 96.0)
+#define GRADED_STEP_FRACTION (1.0 / 48.0)
+/* cable.py ALIGNED_TURN_FACTOR, ALIGNED_FLOOR and KINK_MIN_FRACTION: the step rule near the water's direction and
+ * the step taken again to where V.t passes through zero */
+#define ALIGNED_TURN_FACTOR 2.5
+#define ALIGNED_FLOOR 1.0e-3
+#define KINK_MIN_FRACTION 1.0e-6
+/* cable.py B6_*: Butcher's seven-stage scheme of order 6 (the same doubles: each a quotient of two exact integers) */
+#define B6_C13 (1.0 / 3.0)
+#define B6_C23 (2.0 / 3.0)
+#define B6_A21 (1.0 / 3.0)
+#define B6_A32 (2.0 / 3.0)
+#define B6_A41 (1.0 / 12.0)
+#define B6_A42 (1.0 / 3.0)
+#define B6_A43 (-1.0 / 12.0)
+#define B6_A51 (-1.0 / 16.0)
+#define B6_A52 (9.0 / 8.0)
+#define B6_A53 (-3.0 / 16.0)
+#define B6_A54 (-3.0 / 8.0)
+#define B6_A62 (9.0 / 8.0)
+#define B6_A63 (-3.0 / 8.0)
+#define B6_A64 (-3.0 / 4.0)
+#define B6_A65 (1.0 / 2.0)
+#define B6_A71 (9.0 / 44.0)
+#define B6_A72 (-9.0 / 11.0)
+#define B6_A73 (63.0 / 44.0)
+#define B6_A74 (18.0 / 11.0)
+#define B6_A76 (-16.0 / 11.0)
+#define B6_B1 (11.0 / 120.0)
+#define B6_B3 (27.0 / 40.0)
+#define B6_B5 (-4.0 / 15.0)
 
 /* Layout of the problem array (cable.py _kernel_problem): */
 /* V: water velocity relative to the cable at s = 0 [m/s]; G: its gradient along s [1/s]; LS: the length [m]
@@ -118,6 +147,89 @@ static void record_node(double *node, double s, double Tx, double Ty, double Tz,
     node[6] = rz;
 }
 
+/* One step of Butcher's scheme from (s, T) with k1 = f there (cable.py _integrate_python's advance()): T_b, k_b =
+ * f(T_b), |T_b|, the position increment d, and the water velocity at the step's end (pe) */
+typedef struct {
+    double Tx, Ty, Tz, kx, ky, kz, n, dx, dy, dz;
+} Step;
+
+static void advance(const double *prob, int graded, double Tx, double Ty, double Tz, double k1x, double k1y,
+                    double k1z, double s, double h, Step *o, Load *pe)
+{
+    const double cn = prob[P_CN], ct = prob[P_CT], iEA = prob[P_IEA];
+    Load p1 = {prob[P_W], cn, ct, prob[P_VX], prob[P_VY], prob[P_VZ]};
+    Load p2 = p1, pm = p1;
+    *pe = p1;
+    if (graded) {
+        const double V0x = prob[P_VX], V0y = prob[P_VY], V0z = prob[P_VZ];
+        const double Gx = prob[P_GX], Gy = prob[P_GY], Gz = prob[P_GZ];
+        double s1 = s + h * B6_C13, s2 = s + h * B6_C23, sm = s + 0.5 * h, se = s + h;
+        p1.Vx = V0x + s1 * Gx;
+        p1.Vy = V0y + s1 * Gy;
+        p1.Vz = V0z + s1 * Gz;
+        p2.Vx = V0x + s2 * Gx;
+        p2.Vy = V0y + s2 * Gy;
+        p2.Vz = V0z + s2 * Gz;
+        pm.Vx = V0x + sm * Gx;
+        pm.Vy = V0y + sm * Gy;
+        pm.Vz = V0z + sm * Gz;
+        pe->Vx = V0x + se * Gx;
+        pe->Vy = V0y + se * Gy;
+        pe->Vz = V0z + se * Gz;
+    }
+    double k2x, k2y, k2z, n2, k3x, k3y, k3z, n3, k4x, k4y, k4z, n4, k5x, k5y, k5z, n5, k6x, k6y, k6z, n6;
+    double k7x, k7y, k7z, n7;
+    double Y2x = Tx - h * (B6_A21 * k1x), Y2y = Ty - h * (B6_A21 * k1y), Y2z = Tz - h * (B6_A21 * k1z);
+    load(&p1, Y2x, Y2y, Y2z, &k2x, &k2y, &k2z, &n2);
+    double Y3x = Tx - h * (B6_A32 * k2x), Y3y = Ty - h * (B6_A32 * k2y), Y3z = Tz - h * (B6_A32 * k2z);
+    load(&p2, Y3x, Y3y, Y3z, &k3x, &k3y, &k3z, &n3);
+    double Y4x = Tx - h * ((B6_A41 * k1x + B6_A42 * k2x) + B6_A43 * k3x);
+    double Y4y = Ty - h * ((B6_A41 * k1y + B6_A42 * k2y) + B6_A43 * k3y);
+    double Y4z = Tz - h * ((B6_A41 * k1z + B6_A42 * k2z) + B6_A43 * k3z);
+    load(&p1, Y4x, Y4y, Y4z, &k4x, &k4y, &k4z, &n4);
+    double Y5x = Tx - h * (((B6_A51 * k1x + B6_A52 * k2x) + B6_A53 * k3x) + B6_A54 * k4x);
+    double Y5y = Ty - h * (((B6_A51 * k1y + B6_A52 * k2y) + B6_A53 * k3y) + B6_A54 * k4y);
+    double Y5z = Tz - h * (((B6_A51 * k1z + B6_A52 * k2z) + B6_A53 * k3z) + B6_A54 * k4z);
+    load(&pm, Y5x, Y5y, Y5z, &k5x, &k5y, &k5z, &n5);
+    double Y6x = Tx - h * (((B6_A62 * k2x + B6_A63 * k3x) + B6_A64 * k4x) + B6_A65 * k5x);
+    double Y6y = Ty - h * (((B6_A62 * k2y + B6_A63 * k3y) + B6_A64 * k4y) + B6_A65 * k5y);
+    double Y6z = Tz - h * (((B6_A62 * k2z + B6_A63 * k3z) + B6_A64 * k4z) + B6_A65 * k5z);
+    load(&pm, Y6x, Y6y, Y6z, &k6x, &k6y, &k6z, &n6);
+    double Y7x = Tx - h * ((((B6_A71 * k1x + B6_A72 * k2x) + B6_A73 * k3x) + B6_A74 * k4x) + B6_A76 * k6x);
+    double Y7y = Ty - h * ((((B6_A71 * k1y + B6_A72 * k2y) + B6_A73 * k3y) + B6_A74 * k4y) + B6_A76 * k6y);
+    double Y7z = Tz - h * ((((B6_A71 * k1z + B6_A72 * k2z) + B6_A73 * k3z) + B6_A74 * k4z) + B6_A76 * k6z);
+    load(pe, Y7x, Y7y, Y7z, &k7x, &k7y, &k7z, &n7);
+    double Fx = (B6_B1 * (k1x + k7x) + B6_B3 * (k3x + k4x)) + B6_B5 * (k5x + k6x);
+    double Fy = (B6_B1 * (k1y + k7y) + B6_B3 * (k3y + k4y)) + B6_B5 * (k5y + k6y);
+    double Fz = (B6_B1 * (k1z + k7z) + B6_B3 * (k3z + k4z)) + B6_B5 * (k5z + k6z);
+    double Tbx = Tx - h * Fx, Tby = Ty - h * Fy, Tbz = Tz - h * Fz;
+    load(pe, Tbx, Tby, Tbz, &o->kx, &o->ky, &o->kz, &o->n);
+    double dx, dy, dz;
+    constant_load_position(Tx, Ty, Tz, Fx, Fy, Fz, h, iEA, &dx, &dy, &dz);
+    /* the stages' quadrature minus the straight tension path (cable.py) */
+    double h1 = h * B6_C13, h2 = h * B6_C23, hm = 0.5 * h;
+    double S1x = Tx - h1 * Fx, S1y = Ty - h1 * Fy, S1z = Tz - h1 * Fz;
+    double S2x = Tx - h2 * Fx, S2y = Ty - h2 * Fy, S2z = Tz - h2 * Fz;
+    double Mx = Tx - hm * Fx, My = Ty - hm * Fy, Mz = Tz - hm * Fz;
+    double g1 = inverse_tension(sqrt(S1x * S1x + S1y * S1y + S1z * S1z)) + iEA;
+    double g2 = inverse_tension(sqrt(S2x * S2x + S2y * S2y + S2z * S2z)) + iEA;
+    double gm = 2.0 * (inverse_tension(sqrt(Mx * Mx + My * My + Mz * Mz)) + iEA);
+    double c3 = inverse_tension(n3) + iEA, c4 = inverse_tension(n4) + iEA, c5 = inverse_tension(n5) + iEA;
+    double c6 = inverse_tension(n6) + iEA, c7 = inverse_tension(n7) + iEA, cb = inverse_tension(o->n) + iEA;
+    dx += h * (((B6_B3 * (c3 * Y3x - g2 * S2x) + B6_B3 * (c4 * Y4x - g1 * S1x))
+                + B6_B5 * ((c5 * Y5x + c6 * Y6x) - gm * Mx)) + B6_B1 * (c7 * Y7x - cb * Tbx));
+    dy += h * (((B6_B3 * (c3 * Y3y - g2 * S2y) + B6_B3 * (c4 * Y4y - g1 * S1y))
+                + B6_B5 * ((c5 * Y5y + c6 * Y6y) - gm * My)) + B6_B1 * (c7 * Y7y - cb * Tby));
+    dz += h * (((B6_B3 * (c3 * Y3z - g2 * S2z) + B6_B3 * (c4 * Y4z - g1 * S1z))
+                + B6_B5 * ((c5 * Y5z + c6 * Y6z) - gm * Mz)) + B6_B1 * (c7 * Y7z - cb * Tbz));
+    o->Tx = Tbx;
+    o->Ty = Tby;
+    o->Tz = Tbz;
+    o->dx = dx;
+    o->dy = dy;
+    o->dz = dz;
+}
+
 __attribute__((visibility("default"))) int tethersim_cable_kernel_abi(void)
 {
     return KERNEL_ABI;
@@ -132,23 +244,33 @@ __attribute__((visibility("default"))) int tethersim_cable_kernel_abi(void)
 __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     const double *prob, long long max_steps, double T0x, double T0y, double T0z, double *out, double *record)
 {
-    const double L = prob[P_L], cn = prob[P_CN], ct = prob[P_CT], iEA = prob[P_IEA];
+    const double L = prob[P_L], cn = prob[P_CN], ct = prob[P_CT];
     const double V0x = prob[P_VX], V0y = prob[P_VY], V0z = prob[P_VZ];
     const double Gx = prob[P_GX], Gy = prob[P_GY], Gz = prob[P_GZ];
     const double g2 = Gx * Gx + Gy * Gy + Gz * Gz;
     const int graded = g2 > 0.0; /* a gradient whose square underflows counts as none (cable.py) */
-    double inv_g = 0.0, s_min = 0.0, h_floor = 0.0, h_graded = 0.0;
+    const int tangential = ct > 0.0;
+    double g_norm = 0.0, inv_g = 0.0, s_min = 0.0, h_floor = 0.0, h_graded = 0.0;
     if (graded) {
-        inv_g = 1.0 / sqrt(g2);
+        g_norm = sqrt(g2);
+        inv_g = 1.0 / g_norm;
         s_min = -(V0x * Gx + V0y * Gy + V0z * Gz) / g2;
         h_floor = VELOCITY_STEP_FLOOR * prob[P_LS];
         h_graded = GRADED_STEP_FRACTION * prob[P_LS];
     }
-    /* the water velocity at the step's start (ps), its middle (pm) and its end (pe) */
+    /* the water velocity at the step's start (ps) and at the end of the step taken (pe) */
     Load ps = {prob[P_W], cn, ct, V0x, V0y, V0z};
-    Load pm = ps, pe = ps;
+    Load pe = ps;
     const double inv_hmax = 1.0 / prob[P_H_MAX], inv_turn = 1.0 / prob[P_TURN];
     double speed = sqrt(V0x * V0x + V0y * V0y + V0z * V0z);
+    double aligned_floor = speed;   /* the fastest water along the cable (cable.py) */
+    if (graded) {
+        double VLx = V0x + L * Gx, VLy = V0y + L * Gy, VLz = V0z + L * Gz;
+        double speed_far = sqrt(VLx * VLx + VLy * VLy + VLz * VLz);
+        if (speed_far > aligned_floor)
+            aligned_floor = speed_far;
+    }
+    aligned_floor = ALIGNED_FLOOR * aligned_floor;
     const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
 
     double Tx = T0x, Ty = T0y, Tz = T0z;
@@ -159,10 +281,9 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     for (;;) {
         if (record)
             record_node(record + 7 * steps, s, Tx, Ty, Tz, rx, ry, rz);
-        if (graded) {
-            ps = pe;
+        ps = pe;
+        if (graded)
             speed = sqrt(ps.Vx * ps.Vx + ps.Vy * ps.Vy + ps.Vz * ps.Vz);
-        }
         const double Vx = ps.Vx, Vy = ps.Vy, Vz = ps.Vz;
         /* step length from the tangent's turning rate and the drag's sensitivity (cable.py) */
         double m = inverse_tension(n);
@@ -173,7 +294,14 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
         double vn2 = speed * speed - vt * vt;
         double vn = sqrt(0.0 > vn2 ? 0.0 : vn2); /* Python max(vn2, 0.0) */
         double dfdt = speed * (2.0 * cn * vn + 3.0 * ct * fabs(vt));
-        double h = 1.0 / (inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m));
+        double inv_h = inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m);
+        if (speed > 0.0) {   /* near the water velocity's direction (cable.py ALIGNED_TURN_FACTOR) */
+            double aligned = aligned_floor;
+            if (vn > aligned)
+                aligned = vn;
+            inv_h = inv_h + (kappa * speed + g_norm) * inv_turn / (ALIGNED_TURN_FACTOR * aligned);
+        }
+        double h = 1.0 / inv_h;
         if (graded) {
             double hv = VELOCITY_CHANGE_PER_STEP * speed * inv_g;
             if (hv < h_floor)
@@ -189,49 +317,30 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
         int last = h >= rem;
         if (last)
             h = rem;
-        double hh = 0.5 * h;
-        if (graded) {
-            double sm = s + hh, se = s + h;
-            pm.Vx = V0x + sm * Gx;
-            pm.Vy = V0y + sm * Gy;
-            pm.Vz = V0z + sm * Gz;
-            pe.Vx = V0x + se * Gx;
-            pe.Vy = V0y + se * Gy;
-            pe.Vz = V0z + se * Gz;
+        Step o;
+        advance(prob, graded, Tx, Ty, Tz, k1x, k1y, k1z, s, h, &o, &pe);
+        if (tangential) {   /* V.t through zero within the step: taken again to the secant estimate (cable.py) */
+            double mb = inverse_tension(o.n);
+            double vb = (pe.Vx * o.Tx + pe.Vy * o.Ty + pe.Vz * o.Tz) * mb;
+            if (vt * vb < 0.0) {
+                double fraction = vt / (vt - vb);
+                if (fraction > KINK_MIN_FRACTION) {
+                    h = h * fraction;
+                    last = 0;
+                    advance(prob, graded, Tx, Ty, Tz, k1x, k1y, k1z, s, h, &o, &pe);
+                }
+            }
         }
-        double k2x, k2y, k2z, n2, k3x, k3y, k3z, n3, k4x, k4y, k4z, n4, kbx, kby, kbz, nb;
-        double Y2x = Tx - hh * k1x, Y2y = Ty - hh * k1y, Y2z = Tz - hh * k1z;
-        load(&pm, Y2x, Y2y, Y2z, &k2x, &k2y, &k2z, &n2);
-        double Y3x = Tx - hh * k2x, Y3y = Ty - hh * k2y, Y3z = Tz - hh * k2z;
-        load(&pm, Y3x, Y3y, Y3z, &k3x, &k3y, &k3z, &n3);
-        double Y4x = Tx - h * k3x, Y4y = Ty - h * k3y, Y4z = Tz - h * k3z;
-        load(&pe, Y4x, Y4y, Y4z, &k4x, &k4y, &k4z, &n4);
-        double Fx = (k1x + 2.0 * (k2x + k3x) + k4x) / 6.0;
-        double Fy = (k1y + 2.0 * (k2y + k3y) + k4y) / 6.0;
-        double Fz = (k1z + 2.0 * (k2z + k3z) + k4z) / 6.0;
-        double Tbx = Tx - h * Fx, Tby = Ty - h * Fy, Tbz = Tz - h * Fz;
-        load(&pe, Tbx, Tby, Tbz, &kbx, &kby, &kbz, &nb);
-        double dx, dy, dz;
-        constant_load_position(Tx, Ty, Tz, Fx, Fy, Fz, h, iEA, &dx, &dy, &dz);
-        /* Simpson correction: RK4 stages minus the straight tension path */
-        double Mx = Tx - hh * Fx, My = Ty - hh * Fy, Mz = Tz - hh * Fz;
-        double nm = sqrt(Mx * Mx + My * My + Mz * Mz);
-        double c2 = inverse_tension(n2) + iEA;
-        double c3 = inverse_tension(n3) + iEA;
-        double c4 = inverse_tension(n4) + iEA;
-        double cb = inverse_tension(nb) + iEA;
-        double cm = 2.0 * (inverse_tension(nm) + iEA);
-        double q = h / 6.0;
-        rx += dx + q * (2.0 * (c2 * Y2x + c3 * Y3x - cm * Mx) + c4 * Y4x - cb * Tbx);
-        ry += dy + q * (2.0 * (c2 * Y2y + c3 * Y3y - cm * My) + c4 * Y4y - cb * Tby);
-        rz += dz + q * (2.0 * (c2 * Y2z + c3 * Y3z - cm * Mz) + c4 * Y4z - cb * Tbz);
-        Tx = Tbx;
-        Ty = Tby;
-        Tz = Tbz;
-        k1x = kbx;
-        k1y = kby;
-        k1z = kbz;
-        n = nb;
+        Tx = o.Tx;
+        Ty = o.Ty;
+        Tz = o.Tz;
+        k1x = o.kx;
+        k1y = o.ky;
+        k1z = o.kz;
+        n = o.n;
+        rx += o.dx;
+        ry += o.dy;
+        rz += o.dz;
         s += h;
         steps += 1;
         if (last)
@@ -543,6 +652,8 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
 #define dload TANGENT_NAME(dload, TANGENT_PASS)
 #define dconstant_load_position TANGENT_NAME(dconstant_load_position, TANGENT_PASS)
 #define dvelocity TANGENT_NAME(dvelocity, TANGENT_PASS)
+#define dcombine TANGENT_NAME(dcombine, TANGENT_PASS)
+#define dadvance TANGENT_NAME(dadvance, TANGENT_PASS)
 #define tangent_pass TANGENT_NAME(tangent_pass, TANGENT_PASS)
 
 /* the tangents as one GCC/Clang vector: each element's arithmetic is the IEEE operation on that element
@@ -759,6 +870,75 @@ static inline __attribute__((always_inline)) void dvelocity(const Dual *V0, cons
     }
 }
 
+/* the sum of a_j k_j over the listed stages, in the order listed (cable.py _tangent_python's combine()) */
+static inline __attribute__((always_inline)) void dcombine(Dual (*k)[3], int count, const int *stage,
+                                                         const double *a, Dual *acc)
+{
+    for (int c = 0; c < 3; c++) {
+        acc[c] = dscale(a[0], k[stage[0]][c]);
+        for (int j = 1; j < count; j++)
+            acc[c] = dadd(acc[c], dscale(a[j], k[stage[j]][c]));
+    }
+}
+
+/* advance() of tethersim_cable_integrate as duals (cable.py _tangent_python's advance()): Tb, kb, |Tb|, the
+ * position increment d and the water velocity at the step's end Ve */
+static inline __attribute__((always_inline)) void dadvance(const Dual *V0, const Dual *G, int graded, double w,
+                                                         double cn, double ct, double iEA, const Dual *T,
+                                                         const Dual *k1, Dual s, Dual h, Dual *Tb, Dual *kb,
+                                                         Dual *nb, Dual *d, Dual *Ve)
+{
+    static const int st2[] = {1}, st3[] = {2}, st4[] = {1, 2, 3}, st5[] = {1, 2, 3, 4}, st6[] = {2, 3, 4, 5};
+    static const int st7[] = {1, 2, 3, 4, 6};
+    static const double a2[] = {B6_A21}, a3[] = {B6_A32}, a4[] = {B6_A41, B6_A42, B6_A43};
+    static const double a5[] = {B6_A51, B6_A52, B6_A53, B6_A54}, a6[] = {B6_A62, B6_A63, B6_A64, B6_A65};
+    static const double a7[] = {B6_A71, B6_A72, B6_A73, B6_A74, B6_A76};
+    const int *stages[8] = {0, 0, st2, st3, st4, st5, st6, st7};
+    const double *coefficients[8] = {0, 0, a2, a3, a4, a5, a6, a7};
+    const int counts[8] = {0, 0, 1, 1, 3, 4, 4, 5};
+    Dual V1[3], V2[3], Vm[3];
+    dvelocity(V0, G, dadd(s, dscale(B6_C13, h)), graded, V1);
+    dvelocity(V0, G, dadd(s, dscale(B6_C23, h)), graded, V2);
+    dvelocity(V0, G, dadd(s, dscale(0.5, h)), graded, Vm);
+    dvelocity(V0, G, dadd(s, h), graded, Ve);
+    const Dual *Vstage[8] = {0, 0, V1, V2, V1, Vm, Vm, Ve};
+    Dual k[8][3], Y[8][3], n[8], a[3];
+    for (int c = 0; c < 3; c++)
+        k[1][c] = k1[c];
+    for (int i = 2; i <= 7; i++) {
+        dcombine(k, counts[i], stages[i], coefficients[i], a);
+        for (int c = 0; c < 3; c++)
+            Y[i][c] = dsub(T[c], dmul(h, a[c]));
+        n[i] = dload(Y[i], Vstage[i], w, cn, ct, k[i]);
+    }
+    Dual F[3], S1[3], S2[3], M[3];
+    for (int c = 0; c < 3; c++)
+        F[c] = dadd(dadd(dscale(B6_B1, dadd(k[1][c], k[7][c])), dscale(B6_B3, dadd(k[3][c], k[4][c]))),
+                    dscale(B6_B5, dadd(k[5][c], k[6][c])));
+    for (int c = 0; c < 3; c++)
+        Tb[c] = dsub(T[c], dmul(h, F[c]));
+    *nb = dload(Tb, Ve, w, cn, ct, kb);
+    dconstant_load_position(T, F, h, iEA, d);
+    Dual h1 = dscale(B6_C13, h), h2 = dscale(B6_C23, h), hm = dscale(0.5, h);
+    for (int c = 0; c < 3; c++) {
+        S1[c] = dsub(T[c], dmul(h1, F[c]));
+        S2[c] = dsub(T[c], dmul(h2, F[c]));
+        M[c] = dsub(T[c], dmul(hm, F[c]));
+    }
+    Dual g1 = dshift(iEA, dinverse(dsqrt(ddot(S1, S1))));
+    Dual g2 = dshift(iEA, dinverse(dsqrt(ddot(S2, S2))));
+    Dual gm = dscale(2.0, dshift(iEA, dinverse(dsqrt(ddot(M, M)))));
+    Dual c3 = dshift(iEA, dinverse(n[3])), c4 = dshift(iEA, dinverse(n[4])), c5 = dshift(iEA, dinverse(n[5]));
+    Dual c6 = dshift(iEA, dinverse(n[6])), c7 = dshift(iEA, dinverse(n[7])), cb = dshift(iEA, dinverse(*nb));
+    for (int c = 0; c < 3; c++) {
+        Dual q3 = dscale(B6_B3, dsub(dmul(c3, Y[3][c]), dmul(g2, S2[c])));
+        Dual q4 = dscale(B6_B3, dsub(dmul(c4, Y[4][c]), dmul(g1, S1[c])));
+        Dual q5 = dscale(B6_B5, dsub(dadd(dmul(c5, Y[5][c]), dmul(c6, Y[6][c])), dmul(gm, M[c])));
+        Dual q7 = dscale(B6_B1, dsub(dmul(c7, Y[7][c]), dmul(cb, Tb[c])));
+        d[c] = dadd(d[c], dmul(h, dadd(dadd(dadd(q3, q4), q5), q7)));
+    }
+}
+
 /* tethersim_cable_tangent's pass of TANGENT_LANES lanes, for 1 <= n_tangents <= TANGENT_LANES */
 static long long tangent_pass(const double *prob, long long max_steps, double T0x, double T0y, double T0z,
                               long long n_tangents, const double *seeds, double *out)
@@ -779,21 +959,33 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
     }
     const Dual g2 = ddot(G, G);
     const int graded = g2.v > 0.0;
-    Dual inv_g = dconst(0.0), s_min = dconst(0.0), h_floor = dconst(0.0), h_graded = dconst(0.0);
+    const int tangential = ct > 0.0;
+    const Dual zero = dconst(0.0);
+    Dual g_norm = zero, inv_g = zero, s_min = zero, h_floor = zero, h_graded = zero;
     if (graded) {
-        inv_g = ddiv(dconst(1.0), dsqrt(g2));
+        g_norm = dsqrt(g2);
+        inv_g = ddiv(dconst(1.0), g_norm);
         s_min = dscale(-1.0, ddiv(ddot(V0, G), g2));
         h_floor = dconst(VELOCITY_STEP_FLOOR * prob[P_LS]);
         h_graded = dconst(GRADED_STEP_FRACTION * prob[P_LS]);
     }
     const double inv_hmax = 1.0 / prob[P_H_MAX], inv_turn = 1.0 / prob[P_TURN];
     Dual speed = dsqrt(ddot(V0, V0));
+    Dual aligned_floor = speed;
+    if (graded) {
+        Dual VL[3];
+        for (int i = 0; i < 3; i++)
+            VL[i] = dadd(V0[i], dscale(L, G[i]));
+        Dual speed_far = dsqrt(ddot(VL, VL));
+        if (speed_far.v > aligned_floor.v)
+            aligned_floor = speed_far;
+    }
+    aligned_floor = dscale(ALIGNED_FLOOR, aligned_floor);
     const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
-    const Dual zero = dconst(0.0);
     Dual s = zero, r[3] = {zero, zero, zero};
-    Dual Vs[3], Vm[3], Ve[3], k1[3], n;
+    Dual Vs[3], Ve[3], k1[3], n;
     for (int i = 0; i < 3; i++)
-        Vs[i] = Vm[i] = Ve[i] = V0[i];
+        Vs[i] = Ve[i] = V0[i];
     n = dload(T, V0, w, cn, ct, k1);
     long long steps = 0;
     for (;;) {
@@ -812,8 +1004,16 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
         Dual vn2 = dsub(dmul(speed, speed), dmul(vt, vt));
         Dual vn = dsqrt(0.0 > vn2.v ? zero : vn2);
         Dual dfdt = dmul(speed, dadd(dscale(2.0 * cn, vn), dscale(3.0 * ct, dabs(vt))));
-        Dual h = ddiv(dconst(1.0), dadd(dshift(inv_hmax, dscale(inv_turn, kappa)),
-                                                dsqrt(dmul(dmul(dscale(inv_eps, dfdt), kappa), m))));
+        Dual inv_h = dadd(dshift(inv_hmax, dscale(inv_turn, kappa)),
+                          dsqrt(dmul(dmul(dscale(inv_eps, dfdt), kappa), m)));
+        if (speed.v > 0.0) {
+            Dual aligned = aligned_floor;
+            if (vn.v > aligned.v)
+                aligned = vn;
+            inv_h = dadd(inv_h, ddiv(dscale(inv_turn, dadd(dmul(kappa, speed), g_norm)),
+                                     dscale(ALIGNED_TURN_FACTOR, aligned)));
+        }
+        Dual h = ddiv(dconst(1.0), inv_h);
         if (graded) {
             Dual hv = dmul(dscale(VELOCITY_CHANGE_PER_STEP, speed), inv_g);
             if (hv.v < h_floor.v)
@@ -829,40 +1029,21 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
         int last = h.v >= rem.v;
         if (last)
             h = rem;
-        Dual hh = dscale(0.5, h);
-        dvelocity(V0, G, dadd(s, hh), graded, Vm);
-        dvelocity(V0, G, dadd(s, h), graded, Ve);
-        Dual Y2[3], Y3[3], Y4[3], Tb[3], F[3], M[3], k2[3], k3[3], k4[3], kb[3], d[3];
-        for (int i = 0; i < 3; i++)
-            Y2[i] = dsub(T[i], dmul(hh, k1[i]));
-        Dual n2 = dload(Y2, Vm, w, cn, ct, k2);
-        for (int i = 0; i < 3; i++)
-            Y3[i] = dsub(T[i], dmul(hh, k2[i]));
-        Dual n3 = dload(Y3, Vm, w, cn, ct, k3);
-        for (int i = 0; i < 3; i++)
-            Y4[i] = dsub(T[i], dmul(h, k3[i]));
-        Dual n4 = dload(Y4, Ve, w, cn, ct, k4);
-        for (int i = 0; i < 3; i++)
-            F[i] = ddivc(dadd(dadd(k1[i], dscale(2.0, dadd(k2[i], k3[i]))), k4[i]), 6.0);
-        for (int i = 0; i < 3; i++)
-            Tb[i] = dsub(T[i], dmul(h, F[i]));
-        Dual nb = dload(Tb, Ve, w, cn, ct, kb);
-        dconstant_load_position(T, F, h, iEA, d);
-        for (int i = 0; i < 3; i++)
-            M[i] = dsub(T[i], dmul(hh, F[i]));
-        Dual nm = dsqrt(ddot(M, M));
-        Dual c2 = dshift(iEA, dinverse(n2));
-        Dual c3 = dshift(iEA, dinverse(n3));
-        Dual c4 = dshift(iEA, dinverse(n4));
-        Dual cb = dshift(iEA, dinverse(nb));
-        Dual cm = dscale(2.0, dshift(iEA, dinverse(nm)));
-        Dual q = ddivc(h, 6.0);
-        for (int i = 0; i < 3; i++) {
-            Dual inner = dsub(dadd(dmul(c2, Y2[i]), dmul(c3, Y3[i])), dmul(cm, M[i]));
-            Dual simpson = dsub(dadd(dscale(2.0, inner), dmul(c4, Y4[i])), dmul(cb, Tb[i]));
-            r[i] = dadd(r[i], dadd(d[i], dmul(q, simpson)));
+        Dual Tb[3], kb[3], nb, d[3];
+        dadvance(V0, G, graded, w, cn, ct, iEA, T, k1, s, h, Tb, kb, &nb, d, Ve);
+        if (tangential) {
+            Dual vb = dmul(ddot(Ve, Tb), dinverse(nb));
+            if (vt.v * vb.v < 0.0) {
+                Dual fraction = ddiv(vt, dsub(vt, vb));
+                if (fraction.v > KINK_MIN_FRACTION) {
+                    h = dmul(h, fraction);
+                    last = 0;
+                    dadvance(V0, G, graded, w, cn, ct, iEA, T, k1, s, h, Tb, kb, &nb, d, Ve);
+                }
+            }
         }
         for (int i = 0; i < 3; i++) {
+            r[i] = dadd(r[i], d[i]);
             T[i] = Tb[i];
             k1[i] = kb[i];
         }
@@ -907,6 +1088,8 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
 #undef dload
 #undef dconstant_load_position
 #undef dvelocity
+#undef dcombine
+#undef dadvance
 #undef tangent_pass
 #undef TANGENT_LANES
 #undef TANGENT_NAME
