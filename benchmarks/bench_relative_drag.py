@@ -59,7 +59,7 @@ def median_s(fn, repeats):
 
 def ours(core, case):
     """(solution or the exception, median cold time [s]) of one core on one case."""
-    solver = core.CableSolver(core.CableParams(EA=case.EA, relative_drag=1))
+    solver = core.CableSolver(core.CableParams(EA=case.EA, wet_weight=case.wet_weight, relative_drag=1))
 
     def cold():
         solver.reset()

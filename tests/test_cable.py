@@ -167,16 +167,29 @@ CURRENT_CASES = [
 ]
 
 
+#: The solver's forces against the DOP853 reference at the default settings (issue 13's target), relative to the force
+#: scale max(|F_ref|, |w| L) as in benchmarks/bench_cable_domain.py: measured with the sixth-order scheme at most
+#: 6.3e-8 (the current along a horizontal span; 1.4e-7 of its 0.92 N alone). With RK4 3.5e-6, against the 1e-5 of
+#: |F_ref| asserted then.
+REFERENCE_TOLERANCE = 1e-7
+
+
+def scaled(a, b, params):
+    """|a - b| relative to the force scale max(|b|, |w| L)."""
+    return float(np.linalg.norm(np.asarray(a) - np.asarray(b))
+                 / max(float(np.linalg.norm(b)), abs(params.wet_weight) * params.length))
+
+
 @pytest.mark.parametrize("end,current", CURRENT_CASES + [
     ((35.0, 9.0, 25.0), (0.4, 0.1, 0.05)),   # shooting from the top is ill-conditioned here
 ])
 def test_current_matches_independent_reference(end, current):
-    """Shooting vs scipy DOP853 (rtol 1e-12) + hybr root on the same equations: <= 1e-5 relative."""
+    """Shooting vs scipy DOP853 (rtol 1e-12) + hybr root on the same equations: within REFERENCE_TOLERANCE."""
     params = CableParams()
     sol = CableSolver(params).solve(TOP, end, current)
     ref_end, ref_top = reference_shooting(params, TOP, end, current, sol.top_force)
-    assert rel(sol.end_force, ref_end) <= 1e-5
-    assert rel(sol.top_force, ref_top) <= 1e-5
+    assert scaled(sol.end_force, ref_end, params) <= REFERENCE_TOLERANCE
+    assert scaled(sol.top_force, ref_top, params) <= REFERENCE_TOLERANCE
 
 
 @pytest.mark.parametrize("end,current", CURRENT_CASES[:4])
@@ -184,8 +197,8 @@ def test_inextensible_with_current_matches_reference(end, current):
     params = CableParams(EA=0.0)
     sol = CableSolver(params).solve(TOP, end, current)
     ref_end, ref_top = reference_shooting(params, TOP, end, current, sol.top_force)
-    assert rel(sol.end_force, ref_end) <= 1e-5
-    assert rel(sol.top_force, ref_top) <= 1e-5
+    assert scaled(sol.end_force, ref_end, params) <= REFERENCE_TOLERANCE
+    assert scaled(sol.top_force, ref_top, params) <= REFERENCE_TOLERANCE
 
 
 #: Solver settings fine enough that its discretisation error (RK4 steps, at most 10 m long by default)

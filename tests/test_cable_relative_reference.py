@@ -9,10 +9,11 @@ cases is about 1e-12 of the compared scale (rtol 1e-13, shooting from the vehicl
 starting point and solve_bvp at tol 1e-10 all agree with it to <= 7.6e-13;
 ``python tests/relative_drag_reference.py`` prints the table).
 
-Tolerance: 1e-6 of max(|F_ref|, |w| L) on each end force, default SolverSettings, for the sinking 0.10 N/m
-tether the cases were designed with. The default, slightly buoyant tether (-0.034 N/m) is checked on the same
-cases at 2e-6: the floor |w| L of the error scale is three times smaller there, so about the same absolute
-error (at most 3.2e-6 N, surge_with_current's top force) reads 1.44e-6.
+Tolerance: 1e-7 of max(|F_ref|, |w| L) on each end force (issue 13's target), default SolverSettings, for the
+sinking 0.10 N/m tether the cases were designed with (measured with the sixth-order scheme at most 1.7e-8; with
+RK4 4.9e-7, against the 1e-6 asserted then). The default, slightly buoyant tether (-0.034 N/m) is checked on the
+same cases at 2e-7: the floor |w| L of the error scale is three times smaller there (with RK4 at most 3.2e-6 N,
+surge_with_current's top force, read 1.44e-6).
 
 Origin of the speeds: the system study of README.md ("System files and the master"): 0.3 m/s
 current towards north, vehicle speed through the water 0.43-0.50 m/s in surge and turning,
@@ -33,9 +34,9 @@ from cable_reference import reference_shooting
 from relative_drag_reference import catenary_forces, reference_relative
 from tethersim.cores.cable import CableParams, CableSolver
 
-TOLERANCE = 1.0e-6
+TOLERANCE = 1.0e-7
 #: the tolerance for the default buoyant tether (see the module docstring)
-BUOYANT_TOLERANCE = 2.0e-6
+BUOYANT_TOLERANCE = 2.0e-7
 SINKING = 0.10
 ROUNDOFF = 1.0e-12
 ORIGIN = (0.0, 0.0, 0.0)
