@@ -509,10 +509,10 @@ def test_step_limit_raises_instead_of_hanging():
         solver.solve(TOP, (20.0, 0.0, 40.0), (0.3, 0.0, 0.0))
 
 
-# --- known gap: sharp bottoms under the default step rule --------------------------------------
+# --- sharp bottoms under the default step rule (a known gap until 2026-12-24) -----------------------
 #: Heavy, slack cables in a weak current whose tension minimum is narrower than RESOLVED_BEND_LENGTH
 #: (T_min / (w + (c_n + c_t)|V|^2) = 0.2-0.4 m): inside the property test's convergence domain, found by
-#: the independent equilibrium (tests/cable_equilibrium.py). The default steps give forces 6e-4 to 2e-3
+#: the independent equilibrium (tests/cable_equilibrium.py). RK4's default steps gave forces 6e-4 to 2e-3
 #: away from the scipy reference; FINE steps agree with it. (end [m], current [m/s], length [m], w [N/m], EA [N])
 SHARP_BOTTOM_CASES = [
     ((-0.02080362686650369, 1.6896185060537638, 13.96531444873057),
@@ -533,25 +533,19 @@ def _sharp_bottom_error(end, current, length, w, EA, settings):
     return max(rel(sol.end_force, ref_end), rel(sol.top_force, ref_top))
 
 
-#: The known gap: the default step rule does not resolve a tension minimum narrower than ~0.5 m. With RK4 the three
-#: cases were 6.0e-4, 2.1e-3, 1.2e-3 off the reference; with the sixth-order scheme 1.3e-4, 1.9e-4 and 1.3e-6, so the
-#: third now passes.
-SHARP_BOTTOM_GAP = pytest.mark.xfail(strict=True, reason="known gap: the default step rule does not resolve a "
-                                     "tension minimum narrower than ~0.5 m (measured 1.3e-4, 1.9e-4 against the "
-                                     "reference); remove this mark when it does")
-
-
-@pytest.mark.parametrize("end,current,length,w,EA", [pytest.param(*case, marks=SHARP_BOTTOM_GAP)
-                                                     for case in SHARP_BOTTOM_CASES[:2]] + SHARP_BOTTOM_CASES[2:])
+#: The gap that was: the default step rule did not resolve a tension minimum narrower than ~0.5 m. With RK4 the three
+#: cases were 6.0e-4, 2.1e-3, 1.2e-3 off the reference (a strict xfail); the sixth-order scheme alone 1.3e-4, 1.9e-4,
+#: 1.3e-6; with its rule on the tension's change per step (TENSION_TURN_FACTOR) 2.2e-9, 6.6e-9, 8.9e-10.
+@pytest.mark.parametrize("end,current,length,w,EA", SHARP_BOTTOM_CASES)
 def test_default_steps_resolve_a_sharp_bottom(end, current, length, w, EA):
-    assert _sharp_bottom_error(end, current, length, w, EA, SolverSettings()) <= DISCRETISATION_TOLERANCE
+    assert _sharp_bottom_error(end, current, length, w, EA, SolverSettings()) <= REFERENCE_TOLERANCE
 
 
 @pytest.mark.parametrize("end,current,length,w,EA", SHARP_BOTTOM_CASES)
 def test_error_estimate_shows_the_sharp_bottom_gap(end, current, length, w, EA):
     """Where the default steps do not resolve the bottom, the solution's error_estimate says so: it is the
-    same order as the true error against the reference (measured ratios 0.59, 1.04, 0.87 with RK4; 1.13, 1.02, 0.97
-    with the sixth-order scheme)."""
+    same order as the true error against the reference (measured ratios 0.59, 1.04, 0.87 with RK4; 1.007, 1.008,
+    1.001 now)."""
     params = CableParams(length=length, wet_weight=w, EA=EA)
     sol = CableSolver(params).solve(TOP, end, current)
     ref_end, ref_top = reference_shooting(params, TOP, end, current, sol.top_force)

@@ -181,12 +181,13 @@ _RK4_ENDS_TOGETHER_CASES = [
     (47.2583638230913, 0.1, 100000.0, (-0.04120692847203185, -0.0015143737004122903, -0.06996230526824063),
      (0.9189402085606663, 0.11976747743744309, 0.0535999936139628)),
 ]
-#: Which of them multiple shooting solves depends on the discrete map: with the sixth-order scheme (2026-12-24) it
-#: solves two of the five that failed with RK4 and fails on four of the seven hairpins it solved with RK4 (cold; all
-#: solve, the others by the limit of ends together). So the hairpins multiple shooting solves now ...
-HAIRPINS = [_HAIRPIN_CASES[i] for i in (0, 5, 6)] + [_RK4_ENDS_TOGETHER_CASES[i] for i in (0, 4)]
-#: ... and the configurations where it fails and the limit answers.
-ENDS_TOGETHER = [_RK4_ENDS_TOGETHER_CASES[i] for i in (1, 2, 3)] + [_HAIRPIN_CASES[i] for i in (1, 2, 3, 4)]
+#: Which of them multiple shooting solves depends on the discrete map. With the sixth-order scheme and its step rule on
+#: the tension's change (a fold's tip resolved: TENSION_TURN_FACTOR; 2026-12-24) it solves nine of the twelve cold,
+#: four of them among the five that failed with RK4, and the limit of ends together answers the other three. So the
+#: hairpins multiple shooting solves ...
+HAIRPINS = _HAIRPIN_CASES[:6] + [_RK4_ENDS_TOGETHER_CASES[i] for i in (0, 1, 4)]
+#: ... and the configurations where it fails and the limit answers (span/L 3.8e-6, 1.3e-5 and 2.4e-5).
+ENDS_TOGETHER = [_RK4_ENDS_TOGETHER_CASES[2], _RK4_ENDS_TOGETHER_CASES[3], _HAIRPIN_CASES[6]]
 #: A fold with an independent reference: the ends 1.3e-3 L apart in 0.83 m/s (the first RK4 ends-together case).
 FOLDED_REFERENCE_CASE = _RK4_ENDS_TOGETHER_CASES[0]
 #: tests/folded_reference.py on it: its collocation at tol 1e-10 (residual 1e-10; at tol 1e-8 the same to 1e-15),
@@ -251,16 +252,16 @@ def test_the_folded_limit_is_within_its_error_estimate_of_the_independent_refere
 
 
 def test_multiple_shooting_on_a_fold_is_within_its_error_estimate_of_the_independent_reference():
-    """On the same fold multiple shooting converges (since the sixth-order scheme), to a discrete solution that
-    refinement removes only slowly: 5.6e-3 N off the reference, at half the steps 1.2e-5 N. The solution at half
-    the steps next to it is 9e-5 N away, so Richardson alone claimed 60 times too little; the estimate also measures
-    the distance to the solution at a quarter of the steps (7.6e-3 N)."""
+    """On the same fold multiple shooting converges (since the sixth-order scheme and its rule on the tension's change,
+    which resolves the tip): 3.2e-8 N off the reference (1.3e-8 of the force; issue 13's folded cables: 1e-6), its
+    estimate 3.2e-8 N. Without the tension rule it converged 5.6e-3 N off, where halving alone estimated 9e-5 N; the
+    estimate's distance to the quarter steps' solution said 7.6e-3 N."""
     length, w, EA, end, current = FOLDED_REFERENCE_CASE
     sol = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)).solve(TOP, end, current)
     assert sol.method == "multiple shooting"
     error = _folded_reference_error(sol)
-    assert error <= sol.error_estimate, (error, sol.error_estimate)
-    assert error >= sol.error_estimate / 20.0
+    assert error <= 1e-6 * np.linalg.norm(sol.top_force)
+    assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (error, sol.error_estimate)
 
 
 @pytest.mark.parametrize("length, w, EA, end, current", HAIRPINS)
@@ -279,15 +280,11 @@ def test_ends_nearly_together_in_a_strong_current_converge(length, w, EA, end, c
 
 
 
-def test_a_warm_solve_follows_a_hairpin_that_a_cold_solve_cannot_find():
-    """Ends 8 mm apart in 0.95 m/s, then the vehicle end 1 cm on: the direct warm Newton fails there, the
-    continuation from the last solution (CableSolver._ms_follow) converges, and the force moves by 1.2e-4
-    of itself. A cold solve of the moved point (6.6e-5 L apart) finds no hairpin (it did not before this change
-    either) and returns the limit of a vanishing span: within its error estimate of the warm solution (measured
-    1.2e-4 N against 1.9e-3 N; the warm solution's own estimate is 8.5e-7 N). Since the sixth-order scheme that
-    hairpin gets the limit cold; the same holds on the one 6 mm apart in 0.82 m/s: the force moves by 6.4e-5 of
-    itself, the limit is 1.2e-3 N from the warm solution within its estimate of 6.4e-3 N, and the warm solution's
-    own estimate (with the distance to the quarter steps' solution) is 4.0e-3 N."""
+def test_a_warm_solve_follows_a_hairpin():
+    """Ends 6 mm apart in 0.82 m/s, then the vehicle end 1 cm on: the warm solve converges on the segments, the force
+    moves by 3.1e-4 of itself, and a cold solve of the moved point gives the same hairpin within their error estimates
+    (measured 1.1e-9 N apart, estimates 4.3e-9 and 2.9e-9 N). With RK4 the cold solve of the point 1 cm on found no
+    hairpin at all (the limit of ends together answered, within its estimate of 1.9e-3 N of the warm solution)."""
     length, w, EA, end, current = HAIRPINS[0]
     params = CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)
     solver = CableSolver(params)
@@ -297,10 +294,8 @@ def test_a_warm_solve_follows_a_hairpin_that_a_cold_solve_cannot_find():
     assert second.method == "multiple shooting" and second.residual <= SolverSettings().position_tolerance
     assert np.linalg.norm(second.end_force - first.end_force) <= 1e-3 * np.linalg.norm(first.end_force)
     cold = CableSolver(params).solve(TOP, moved, current)
-    assert cold.method == "ends together"
-    assert second.error_estimate < cold.error_estimate
     assert max(np.linalg.norm(cold.end_force - second.end_force),
-               np.linalg.norm(cold.top_force - second.top_force)) <= cold.error_estimate
+               np.linalg.norm(cold.top_force - second.top_force)) <= 2.0 * (cold.error_estimate + second.error_estimate)
 
 
 def test_warm_solves_follow_a_dive_from_the_folded_start():
@@ -340,7 +335,7 @@ def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_sea
     """A docked vehicle moves a little with the ship: the solve after the limit gives the limit again, without the
     multiple-shooting attempts that failed (a second each), and in the same current without scanning for the
     free-hanging direction again (10 ms); once the ends are apart solving resumes cold."""
-    length, w, EA, end, current = ENDS_TOGETHER[2]
+    length, w, EA, end, current = ENDS_TOGETHER[0]
     solver = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0))
     assert solver.solve(TOP, end, current).method == "ends together"
     searched = _count_searches(solver, monkeypatch)
@@ -400,7 +395,7 @@ def test_ends_together_with_relative_drag_while_the_end_moves_give_the_limit_in_
     in V(L/2), checked by its definition with the tests' own load function, and its error estimate grows by twice
     the spread |v_end| / |V(L/2)|. Against the collocation: 6.6e-3 and 1.1e-2 N off, estimates 4.6e-2 and 3.7e-2 N
     (the collocation was computed once, from the limit's shape; the values are pinned here). Multiple shooting is
-    disabled: since the sixth-order scheme it converges on the first (the next test)."""
+    disabled (it fails there, but which hairpins it finds moves with the discrete map)."""
     from cable_reference import _load
     _without_multiple_shooting(monkeypatch)
     params = CableParams()
@@ -421,17 +416,6 @@ def test_ends_together_with_relative_drag_while_the_end_moves_give_the_limit_in_
         (8.0 * np.linalg.norm(end) / params.length + 2.0 * spread) * scale, rel=1e-12)
     error = max(np.linalg.norm(sol.top_force - top_force), np.linalg.norm(sol.end_force - end_force))
     assert error <= sol.error_estimate, (error, sol.error_estimate)
-
-
-def test_multiple_shooting_on_the_moving_hairpin_is_within_its_error_estimate_of_the_collocation():
-    """Where the sixth-order scheme's multiple shooting converges on the first moving pair (the RK4 one did not): 1.8e-3 N
-    off the pinned collocation, its estimate 3.6e-3 N."""
-    end, current, end_velocity, top_force, end_force = MOVING_TOGETHER[0]
-    sol = CableSolver(CableParams()).solve(TOP, end, current, end_velocity=end_velocity)
-    assert sol.method == "multiple shooting"
-    error = max(np.linalg.norm(sol.top_force - top_force), np.linalg.norm(sol.end_force - end_force))
-    assert error <= sol.error_estimate, (error, sol.error_estimate)
-    assert error >= sol.error_estimate / 20.0
 
 
 def test_with_relative_drag_the_limits_damping_is_the_derivative_of_its_end_force_in_the_end_velocity(monkeypatch):
@@ -470,10 +454,24 @@ def test_the_pinned_collocations_of_the_moving_ends_are_what_solve_bvp_finds(
     np.testing.assert_allclose(far, end_force, atol=1e-8)
 
 
-def test_the_default_tether_docked_at_the_top_gives_the_limit_within_its_estimate_of_the_collocation():
+def test_the_default_tether_docked_at_the_top_multiple_shooting_within_its_estimate_of_the_collocation():
     """The vehicle docked at the cage: its tether point 0.2 m aft of and 5 cm above its origin, at the top (3.4e-3 L
-    from it) in 0.5 m/s along the tether point's line, where multiple shooting fails (as in 0.2 and 0.3 m/s): the
-    limit, within its estimate of solve_bvp's collocation (1.6e-2 N off, estimate 5.6e-2 N)."""
+    from it) in 0.5 m/s along the tether point's line. With RK4 multiple shooting failed there (and in 0.2 and 0.3
+    m/s); since the sixth-order scheme's tension rule it converges, 1.9e-7 N off solve_bvp's collocation (started
+    from its shape), its estimate 1.9e-7 N."""
+    params = CableParams()
+    end, current = (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.method == "multiple shooting"
+    top, far = _collocated(params, end, current, (0.0, 0.0, 0.0), sol)
+    error = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - far))
+    assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (error, sol.error_estimate)
+
+
+def test_the_default_tether_docked_at_the_top_gives_the_limit_within_its_estimate_of_the_collocation(monkeypatch):
+    """The same where multiple shooting fails (disabled here): the limit, within its estimate of solve_bvp's
+    collocation (1.6e-2 N off, estimate 5.6e-2 N)."""
+    _without_multiple_shooting(monkeypatch)
     params = CableParams()
     end, current = (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)
     sol = CableSolver(params).solve(TOP, end, current)
@@ -485,8 +483,10 @@ def test_the_default_tether_docked_at_the_top_gives_the_limit_within_its_estimat
 
 
 def test_after_a_failed_search_the_limit_holds_while_the_span_stays_within_half_again_of_it(monkeypatch):
-    """Found where the search failed at 0.206 m (3.4e-3 L, beyond ENDS_TOGETHER_HOLD_FRACTION's 2e-3 L), the limit
-    is given again without searching up to 1.5 times that span; beyond it the search resumes."""
+    """Found where the search failed at 0.206 m (3.4e-3 L, beyond ENDS_TOGETHER_HOLD_FRACTION's 2e-3 L; multiple
+    shooting disabled, as it converges there since the sixth-order scheme), the limit is given again without searching
+    up to 1.5 times that span; beyond it the search resumes."""
+    _without_multiple_shooting(monkeypatch)
     solver = CableSolver(CableParams())
     assert solver.solve(TOP, (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)).method == "ends together"
     searched = _count_searches(solver, monkeypatch)

@@ -26,13 +26,14 @@ FOLDED_REFERENCE = {
     "E": ((-8.19271199414, 4.20474718374, -3.00592869428), (-8.022080171, 4.85059899006, -2.73003044846)),
     "F": ((0.349633352798, 9.67111128637, -0.118736707353), (-0.200031049265, 9.49769886954, -0.981547024556)),
 }
-#: At the default steps the folded cases are 1.8e-6 to 4.3e-6 off the reference (relative to max(|F|, |w| L)),
-#: as ordinary cables are: the step rule's discretisation error, not the fold's. Asserted with a margin here,
-#: and the solution's error estimate must give that error (within ESTIMATE_FACTOR; measured 0.89-2.4).
-DEFAULT_TOLERANCE = 1e-5
+#: At the default steps the folded cases are 1.8e-8 to 9.1e-8 off the reference (relative to max(|F|, |w| L);
+#: with RK4 1.8e-6 to 4.3e-6, asserted at 1e-5 then; the sixth-order scheme without the step rule on the tension's
+#: change, TENSION_TURN_FACTOR, 3.1e-8 to 1.9e-6). Asserted at issue 13's 1e-6 for folded cables, and the solution's
+#: error estimate must give that error (within ESTIMATE_FACTOR; measured 1.00-1.02, with RK4 0.89-2.4).
+DEFAULT_TOLERANCE = 1e-6
 ESTIMATE_FACTOR = 3.0
-#: With every step a quarter as long (turn_per_step 0.05, max_step_length 2.5 m, load_change_per_step 1e-2/16)
-#: the error falls as h^4: measured 4.6e-9 to 5.7e-8, within the issue's 1e-6 and its 1e-7 accuracy target.
+#: With finer steps (turn_per_step 0.05, max_step_length 2.5 m, load_change_per_step 1e-2/16: a quarter of RK4's
+#: defaults) the error was measured 4.6e-9 to 5.7e-8 with RK4, within the issue's 1e-7 accuracy target.
 FINE_TOLERANCE = 1e-7
 PARAMS = CableParams(relative_drag=0)
 

@@ -65,6 +65,11 @@ def reference(kernel_folder):
 
 def _bits(value):
     if isinstance(value, (float, np.floating)):
+        if math.isnan(value):
+            # a NaN's sign and payload are not the contract's: IEEE 754 leaves them to the hardware and operand order
+            # (a compiler may commute a * b), and on x86 the result of two NaN operands is the first's. Found on a
+            # tension of 3.6e-119 N, whose derivatives overflow to NaN in both paths (with RK4 too).
+            return "nan"
         return struct.pack("<d", float(value))
     if isinstance(value, (tuple, list, np.ndarray)):
         return tuple(_bits(v) for v in value)

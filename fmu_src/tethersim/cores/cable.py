@@ -392,6 +392,15 @@ B6_B1, B6_B3, B6_B5 = 11.0 / 120.0, 27.0 / 40.0, -4.0 / 15.0
 #: L/48 steps (4.7e-10 with it).
 ALIGNED_TURN_FACTOR = 2.5
 ALIGNED_FLOOR = 1.0e-3
+#: Where the load lies along the tangent the turning rate is small though the tension falls to a fraction of itself
+#: within a step (a fold's tip, where it reverses), so a step also changes the tension by at most TENSION_TURN_FACTOR
+#: turn_per_step of |T| (h <= 0.5 |T| / |f| at the default 0.4): the folded reference cases of
+#: tests/test_cable_folded.py were up to 1.9e-6 off without it, 9.1e-8 with it; the uniform-current cases of
+#: benchmarks/bench_integrator_order.py (|T| / |f| of 5 - 20 m) 12 % more steps, 1.4e-8 instead of 3.4e-8.
+TENSION_TURN_FACTOR = 1.25
+#: ... but a step is not shortened by that rule below this fraction of L (a straight cable whose tension passes
+#: through zero, a vertical one with the current along it, would otherwise take ever shorter steps towards the zero).
+TENSION_STEP_FLOOR = 1.0e-4
 #: A step that carries V.t through zero (the tangential drag |V.t| V.t has a kink in its second derivative there)
 #: is taken again, once, ending at the secant estimate of that point, unless that is below this fraction of it.
 KINK_MIN_FRACTION = 1.0e-6
@@ -400,7 +409,7 @@ KINK_MIN_FRACTION = 1.0e-6
 #: _tangent_python, CableSolver._newton's Broyden iterations; in cable_kernel.c too), and the environment
 #: variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 9
+KERNEL_ABI = 10
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -890,6 +899,7 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         if speed_far > aligned_floor:
             aligned_floor = speed_far
     aligned_floor = ALIGNED_FLOOR * aligned_floor
+    inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob.Ls)
     inv_eps = 1.0 / prob.load_change
     tangential = ct > 0.0
     sqrt = math.sqrt
@@ -985,6 +995,12 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         vn = sqrt(max(speed * speed - vt * vt, 0.0))
         dfdt = speed * (2.0 * cn * vn + 3.0 * ct * abs(vt))
         inv_h = inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m)
+        # the tension changes over a step by at most TENSION_TURN_FACTOR turn_per_step of itself (a fold's tip), the
+        # step not below TENSION_STEP_FLOOR L
+        tension = sqrt(k1x * k1x + k1y * k1y + k1z * k1z) * m * inv_turn / TENSION_TURN_FACTOR
+        if tension > inv_tension_floor:
+            tension = inv_tension_floor
+        inv_h = inv_h + tension
         if speed > 0.0:
             # the tangent close to the water velocity's direction: |V_n| V_n is not smooth at V_n = 0, so over a
             # step V_n changes (by the tangent's turning and the water's gradient) by at most ALIGNED_TURN_FACTOR
@@ -1262,6 +1278,7 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
         if speed_far[0] > aligned_floor[0]:
             aligned_floor = speed_far
     aligned_floor = _dscale(ALIGNED_FLOOR, aligned_floor)
+    inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob.Ls)
     inv_eps = 1.0 / prob.load_change
     tangential = ct > 0.0
 
@@ -1332,6 +1349,10 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
         dfdt = _dmul(speed, _dadd(_dscale(2.0 * cn, vn), _dscale(3.0 * ct, _dabs(vt))))
         inv_h = _dadd(_dshift(inv_hmax, _dscale(inv_turn, kappa)),
                       _dsqrt(_dmul(_dmul(_dscale(inv_eps, dfdt), kappa), m)))
+        tension = _ddivc(_dscale(inv_turn, _dmul(_dsqrt(_ddot(k1, k1)), m)), TENSION_TURN_FACTOR)
+        if tension[0] > inv_tension_floor:
+            tension = _dual(inv_tension_floor, nt)
+        inv_h = _dadd(inv_h, tension)
         if speed[0] > 0.0:
             aligned = aligned_floor
             if vn[0] > aligned[0]:

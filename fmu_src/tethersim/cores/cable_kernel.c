@@ -24,7 +24,7 @@
 #ifndef TANGENT_PASS   /* the kernel; the #else branch at the end is its tangent section */
 #include <math.h>
 
-#define KERNEL_ABI 9
+#define KERNEL_ABI 10
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -36,6 +36,9 @@
 #define ALIGNED_TURN_FACTOR 2.5
 #define ALIGNED_FLOOR 1.0e-3
 #define KINK_MIN_FRACTION 1.0e-6
+/* cable.py TENSION_TURN_FACTOR: the tension's change per step */
+#define TENSION_TURN_FACTOR 1.25
+#define TENSION_STEP_FLOOR 1.0e-4
 /* cable.py B6_*: Butcher's seven-stage scheme of order 6 (the same doubles: each a quotient of two exact integers) */
 #define B6_C13 (1.0 / 3.0)
 #define B6_C23 (2.0 / 3.0)
@@ -271,6 +274,7 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
             aligned_floor = speed_far;
     }
     aligned_floor = ALIGNED_FLOOR * aligned_floor;
+    const double inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob[P_LS]);
     const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
 
     double Tx = T0x, Ty = T0y, Tz = T0z;
@@ -295,6 +299,10 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
         double vn = sqrt(0.0 > vn2 ? 0.0 : vn2); /* Python max(vn2, 0.0) */
         double dfdt = speed * (2.0 * cn * vn + 3.0 * ct * fabs(vt));
         double inv_h = inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m);
+        double tension = sqrt(k1x * k1x + k1y * k1y + k1z * k1z) * m * inv_turn / TENSION_TURN_FACTOR;
+        if (tension > inv_tension_floor)
+            tension = inv_tension_floor;
+        inv_h = inv_h + tension;
         if (speed > 0.0) {   /* near the water velocity's direction (cable.py ALIGNED_TURN_FACTOR) */
             double aligned = aligned_floor;
             if (vn > aligned)
@@ -981,6 +989,7 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
             aligned_floor = speed_far;
     }
     aligned_floor = dscale(ALIGNED_FLOOR, aligned_floor);
+    const double inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob[P_LS]);
     const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
     Dual s = zero, r[3] = {zero, zero, zero};
     Dual Vs[3], Ve[3], k1[3], n;
@@ -1006,6 +1015,10 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
         Dual dfdt = dmul(speed, dadd(dscale(2.0 * cn, vn), dscale(3.0 * ct, dabs(vt))));
         Dual inv_h = dadd(dshift(inv_hmax, dscale(inv_turn, kappa)),
                           dsqrt(dmul(dmul(dscale(inv_eps, dfdt), kappa), m)));
+        Dual tension = ddivc(dscale(inv_turn, dmul(dsqrt(ddot(k1, k1)), m)), TENSION_TURN_FACTOR);
+        if (tension.v > inv_tension_floor)
+            tension = dconst(inv_tension_floor);
+        inv_h = dadd(inv_h, tension);
         if (speed.v > 0.0) {
             Dual aligned = aligned_floor;
             if (vn.v > aligned.v)
