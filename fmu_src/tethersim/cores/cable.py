@@ -139,13 +139,13 @@ ENDS_TOGETHER_GRADIENT_FRACTION (10 %) of itself, its estimate grown by twice th
 Known gaps (README; benchmarks/bench_cable_domain.py --together 400 --seed 2, where none fails now): ends
 further apart than that can still end in ``CableConvergenceError`` (before the reach of 3e-2 L: 3 of 400 at
 span/L 1e-3 - 3e-2 in 0.6-1 m/s; with relative drag a docked vehicle drifting beyond it, where the quasi-static
-hairpin's branch ends), and so can ends together with relative drag while they move apart faster. Hairpins
-whose tip tension falls to 1e-3 - 0.1 N converge, but no independent check resolves their tip: the
-equilibrium of the shape closes only to 1e-3 - 6e-2 there, and their error estimates reach 2e-2 of the force
-below 1e-3 L.
+hairpin's branch ends), and so can ends together with relative drag while they move apart faster. With RK4,
+hairpins whose tip tension falls to 1e-3 - 0.1 N converged but no independent check resolved their tip; since the
+sixth-order scheme's rule on the tension's change two of them are checked (a fold at 1.3e-3 L: 3.2e-8 N off an
+independent collocation; the default tether docked at the top in 0.5 m/s: 1.9e-7 N), the rest is not.
 With relative drag the linear velocity profile streams slack cables into hairpins whose quasi-static
-branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Slack cables with a tension minimum narrower
-than about 0.5 m are 6e-4 to 2e-3 off at the default step settings (the error estimate shows it).
+branch ends (the open-loop surge start past t = 3.9 s, the end at 0.78 m/s). Slack cables with a tension minimum
+narrower than about 0.5 m, 6e-4 to 2e-3 off with RK4, are within 1e-8 now (tests/test_cable.py).
 
 Optional compiled kernel: the shooting integration (:func:`_integrate`, which is nearly all the time
 of a solve with current; with or without recording the step nodes for the shape; and with forward
