@@ -454,17 +454,23 @@ def test_the_pinned_collocations_of_the_moving_ends_are_what_solve_bvp_finds(
     np.testing.assert_allclose(far, end_force, atol=1e-8)
 
 
+def _docked_solve_and_its_collocation_error(method):
+    """The default tether from the top to the docked tether point (-0.2, 0, -0.05) m in 0.5 m/s, solved by ``method``:
+    (the solution, its force error against solve_bvp's collocation started from its shape [N])."""
+    params = CableParams()
+    end, current = (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.method == method
+    top, far = _collocated(params, end, current, (0.0, 0.0, 0.0), sol)
+    return sol, max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - far))
+
+
 def test_the_default_tether_docked_at_the_top_multiple_shooting_within_its_estimate_of_the_collocation():
     """The vehicle docked at the cage: its tether point 0.2 m aft of and 5 cm above its origin, at the top (3.4e-3 L
     from it) in 0.5 m/s along the tether point's line. With RK4 multiple shooting failed there (and in 0.2 and 0.3
     m/s); since the sixth-order scheme's tension rule it converges, 1.9e-7 N off solve_bvp's collocation (started
     from its shape), its estimate 1.9e-7 N."""
-    params = CableParams()
-    end, current = (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)
-    sol = CableSolver(params).solve(TOP, end, current)
-    assert sol.method == "multiple shooting"
-    top, far = _collocated(params, end, current, (0.0, 0.0, 0.0), sol)
-    error = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - far))
+    sol, error = _docked_solve_and_its_collocation_error("multiple shooting")
     assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (error, sol.error_estimate)
 
 
@@ -472,12 +478,7 @@ def test_the_default_tether_docked_at_the_top_gives_the_limit_within_its_estimat
     """The same where multiple shooting fails (disabled here): the limit, within its estimate of solve_bvp's
     collocation (1.6e-2 N off, estimate 5.6e-2 N)."""
     _without_multiple_shooting(monkeypatch)
-    params = CableParams()
-    end, current = (-0.2, 0.0, -0.05), (0.5, 0.0, 0.0)
-    sol = CableSolver(params).solve(TOP, end, current)
-    assert sol.method == "ends together"
-    top, far = _collocated(params, end, current, (0.0, 0.0, 0.0), sol)
-    error = max(np.linalg.norm(sol.top_force - top), np.linalg.norm(sol.end_force - far))
+    sol, error = _docked_solve_and_its_collocation_error("ends together")
     assert error <= sol.error_estimate, (error, sol.error_estimate)
     assert error >= sol.error_estimate / 20.0
 
