@@ -380,6 +380,12 @@ B6_A51, B6_A52, B6_A53, B6_A54 = -1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0
 B6_A62, B6_A63, B6_A64, B6_A65 = 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 1.0 / 2.0
 B6_A71, B6_A72, B6_A73, B6_A74, B6_A76 = 9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, -16.0 / 11.0
 B6_B1, B6_B3, B6_B5 = 11.0 / 120.0, 27.0 / 40.0, -4.0 / 15.0
+#: ... stages 2-7 as the dual integrator (_tangent_python) sums them: (stage, its (j, A_ij) with A_ij != 0 in the order
+#: summed, the index of its node in (1/3, 2/3, 1/2, 1), where its water velocity is taken)
+B6_STAGES = ((2, ((1, B6_A21),), 0), (3, ((2, B6_A32),), 1), (4, ((1, B6_A41), (2, B6_A42), (3, B6_A43)), 0),
+             (5, ((1, B6_A51), (2, B6_A52), (3, B6_A53), (4, B6_A54)), 2),
+             (6, ((2, B6_A62), (3, B6_A63), (4, B6_A64), (5, B6_A65)), 2),
+             (7, ((1, B6_A71), (2, B6_A72), (3, B6_A73), (4, B6_A74), (6, B6_A76)), 3))
 #: The step rule near the water velocity's direction: the normal drag |V_n| V_n is not smooth where V_n -> 0, and
 #: the load-sensitivity rule takes long steps there (it falls with |V_n|), so a step also turns the tangent by at
 #: most ALIGNED_TURN_FACTOR turn_per_step times |V_n|/|V| (the sine of its angle to the water); with relative drag
@@ -1030,9 +1036,9 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         if tangential:
             # V.t through zero within the step (the kink of the tangential drag |V.t| V.t): the step is taken
             # again, once, ending at the secant estimate of that point
-            Vbx, Vby, Vbz = step[10]
-            mb = 1.0 / step[6] if step[6] > TENSION_FLOOR else 0.0
-            vb = (Vbx * step[0] + Vby * step[1] + Vbz * step[2]) * mb
+            Tbx, Tby, Tbz, _, _, _, nb, _, _, _, (Vbx, Vby, Vbz) = step
+            mb = 1.0 / nb if nb > TENSION_FLOOR else 0.0
+            vb = (Vbx * Tbx + Vby * Tby + Vbz * Tbz) * mb
             if vt * vb < 0.0:
                 fraction = vt / (vt - vb)
                 if fraction > KINK_MIN_FRACTION:
@@ -1292,22 +1298,16 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
 
     def advance(T, k1, s, h):
         # _integrate_python's advance() as duals
-        V1 = _dvelocity(V0, G, _dadd(s, _dscale(B6_C13, h)), graded)
-        V2 = _dvelocity(V0, G, _dadd(s, _dscale(B6_C23, h)), graded)
-        Vm = _dvelocity(V0, G, _dadd(s, _dscale(0.5, h)), graded)
+        nodes = tuple(_dvelocity(V0, G, _dadd(s, _dscale(c, h)), graded) for c in (B6_C13, B6_C23, 0.5))
         Ve = _dvelocity(V0, G, _dadd(s, h), graded)
+        nodes += (Ve,)
         k = {1: k1}
         n = {}
-        stages = ((2, ((1, B6_A21),), V1), (3, ((2, B6_A32),), V2),
-                  (4, ((1, B6_A41), (2, B6_A42), (3, B6_A43)), V1),
-                  (5, ((1, B6_A51), (2, B6_A52), (3, B6_A53), (4, B6_A54)), Vm),
-                  (6, ((2, B6_A62), (3, B6_A63), (4, B6_A64), (5, B6_A65)), Vm),
-                  (7, ((1, B6_A71), (2, B6_A72), (3, B6_A73), (4, B6_A74), (6, B6_A76)), Ve))
         Y = {}
-        for i, coefficients, V in stages:
+        for i, coefficients, node in B6_STAGES:
             a = combine(k, coefficients)
             Y[i] = tuple(_dsub(T[c], _dmul(h, a[c])) for c in range(3))
-            k[i], n[i] = _dload(Y[i], V, w, cn, ct)
+            k[i], n[i] = _dload(Y[i], nodes[node], w, cn, ct)
         F = tuple(_dadd(_dadd(_dscale(B6_B1, _dadd(k[1][c], k[7][c])), _dscale(B6_B3, _dadd(k[3][c], k[4][c]))),
                         _dscale(B6_B5, _dadd(k[5][c], k[6][c]))) for c in range(3))
         Tb = tuple(_dsub(T[c], _dmul(h, F[c])) for c in range(3))
@@ -2010,25 +2010,26 @@ class CableSolver:
             try:
                 result = self._newton(oriented, self._initial_guess(oriented, reproducer), None, reproducer,
                                       approach_iterations=COLD_DIRECT_ITERATIONS)
-                solution = self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
             except CableConvergenceError:
                 continue
             if rank == 1:
                 # the preferred orientation did not converge from the catenary guess but may from this solution (its
-                # discrete solution is within the discretisation error of it): a cold solve then answers in the
-                # orientation it prefers whichever way its Newton went, as a warm solve that came from there does
-                # (the two orientations' forces differ at the discretisation level, 3e-9 on a slack cable)
+                # discrete solution is within the discretisation error of it; in the other orientation it starts
+                # from the far end's tension reversed, T'(0) = -T(L)): a cold solve then answers in the orientation
+                # it prefers whichever way its Newton went, as a warm solve that came from there does (the two
+                # orientations' forces differ at the discretisation level, 3e-9 on a slack cable)
                 preferred = candidates[0][1]
-                oriented = self._oriented(prob, preferred)
-                start = solution.end_force if preferred else solution.top_force
+                oriented_preferred = self._oriented(prob, preferred)
                 try:
-                    T0, TL, R, iterations, Jinv = self._newton(oriented, tuple(map(float, start)), None, reproducer,
-                                                               approach_iterations=COLD_DIRECT_ITERATIONS)
-                    return self._finish(oriented, preferred, top_v, end_v, T0, TL, R,
-                                        solution.iterations + iterations, Jinv, reproducer, cold=True)
+                    T0, TL, R, iterations, Jinv = self._newton(oriented_preferred, _scale(-1.0, result[1]), None,
+                                                               reproducer, approach_iterations=COLD_DIRECT_ITERATIONS)
+                    oriented, flip, result = oriented_preferred, preferred, (T0, TL, R, result[3] + iterations, Jinv)
                 except CableConvergenceError:
-                    pass   # the solution found stands (and its warm start, stored by _finish: Newton stores none)
-            return solution
+                    pass   # the solution found stands
+            try:
+                return self._finish(oriented, flip, top_v, end_v, *result, reproducer, cold=True)
+            except CableConvergenceError:
+                continue
         self._budget = int(self.settings.max_integrations)
         try:
             return self._multiple_shooting(prob, top_v, end_v, reproducer)
