@@ -24,15 +24,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from _support import load_cable_core  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
-from relative_drag_reference import reference_relative  # noqa: E402
+from relative_drag_reference import reference_relative, scaled_error  # noqa: E402
 from test_cable_relative_reference import CASES, TOLERANCE  # noqa: E402
 
 COLD_REPEATS = 10
@@ -41,11 +39,6 @@ REFERENCE_REPEATS = 3
 
 def load_core(kernel):
     return load_cable_core(kernel, "bench_relative_drag_core")
-
-
-def scaled_error(a, b, params):
-    return float(np.linalg.norm(np.asarray(a) - np.asarray(b))
-                 / max(float(np.linalg.norm(b)), abs(params.wet_weight) * params.length))
 
 
 def median_s(fn, repeats):

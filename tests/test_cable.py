@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, Phase, example, given, settings as hsettings
 
 from cable_equilibrium import equilibrium_residuals
 from cable_reference import moorpy_forces, reference_shooting
+from relative_drag_reference import scaled_error
 from tethersim.cores import cable
 from tethersim.cores.cable import (INEXTENSIBLE_TAUT_MARGIN, CableConvergenceError, CableParameterError,
     CableParams, CableSolver, InfeasibleCableError, SolverSettings)
@@ -174,12 +175,6 @@ CURRENT_CASES = [
 REFERENCE_TOLERANCE = 1e-7
 
 
-def scaled(a, b, params):
-    """|a - b| relative to the force scale max(|b|, |w| L)."""
-    return float(np.linalg.norm(np.asarray(a) - np.asarray(b))
-                 / max(float(np.linalg.norm(b)), abs(params.wet_weight) * params.length))
-
-
 @pytest.mark.parametrize("end,current", CURRENT_CASES + [
     ((35.0, 9.0, 25.0), (0.4, 0.1, 0.05)),   # shooting from the top is ill-conditioned here
 ])
@@ -188,8 +183,8 @@ def test_current_matches_independent_reference(end, current):
     params = CableParams()
     sol = CableSolver(params).solve(TOP, end, current)
     ref_end, ref_top = reference_shooting(params, TOP, end, current, sol.top_force)
-    assert scaled(sol.end_force, ref_end, params) <= REFERENCE_TOLERANCE
-    assert scaled(sol.top_force, ref_top, params) <= REFERENCE_TOLERANCE
+    assert scaled_error(sol.end_force, ref_end, params) <= REFERENCE_TOLERANCE
+    assert scaled_error(sol.top_force, ref_top, params) <= REFERENCE_TOLERANCE
 
 
 @pytest.mark.parametrize("end,current", CURRENT_CASES[:4])
@@ -197,8 +192,8 @@ def test_inextensible_with_current_matches_reference(end, current):
     params = CableParams(EA=0.0)
     sol = CableSolver(params).solve(TOP, end, current)
     ref_end, ref_top = reference_shooting(params, TOP, end, current, sol.top_force)
-    assert scaled(sol.end_force, ref_end, params) <= REFERENCE_TOLERANCE
-    assert scaled(sol.top_force, ref_top, params) <= REFERENCE_TOLERANCE
+    assert scaled_error(sol.end_force, ref_end, params) <= REFERENCE_TOLERANCE
+    assert scaled_error(sol.top_force, ref_top, params) <= REFERENCE_TOLERANCE
 
 
 #: Solver settings fine enough that its discretisation error (RK4 steps, at most 10 m long by default)

@@ -503,7 +503,6 @@ def test_a_docked_vehicle_drifting_off_with_relative_drag_gets_the_limit_and_nev
     spread of the water velocity, of the force scale). Held after a search failed further out, the limit is still
     not given beyond ENDS_TOGETHER_FRACTION L (1.8 m) without searching. (Since the sixth-order scheme multiple
     shooting converges at that point, estimate 4.9e-3 N; it is disabled here.)"""
-    from tethersim.cores import cable as core
     _without_multiple_shooting(monkeypatch)
     solver = CableSolver()
     end, current, velocity = (1.056177831775062, 0.0, -0.06262917884669736), (0.5, 0.0, 0.0), (0.0195739, 0.0, 0.0015171)
@@ -516,8 +515,8 @@ def test_a_docked_vehicle_drifting_off_with_relative_drag_gets_the_limit_and_nev
     V, hanging, _ = solver._warm["together"]
     solver._warm = {"together": (V, hanging, 1.3)}    # as if the search had failed at 1.3 m: held up to 1.95 m ...
     searched = _count_searches(solver, monkeypatch)
-    beyond = 1.01 * core.ENDS_TOGETHER_FRACTION * 60.0   # ... but not beyond the reach
-    with pytest.raises(core.CableConvergenceError):       # (where the disabled multiple shooting is all there is)
+    beyond = 1.01 * cable.ENDS_TOGETHER_FRACTION * 60.0   # ... but not beyond the reach
+    with pytest.raises(cable.CableConvergenceError):       # (where the disabled multiple shooting is all there is)
         solver.solve(TOP, (beyond, 0.0, 0.0), current, end_velocity=velocity)
     assert searched
 
@@ -527,20 +526,19 @@ def test_the_free_hanging_direction_followed_from_the_last_is_the_one_the_scan_f
     the direction is then found next to the last one (a few dozen load evaluations instead of the scan's 720 and its
     bisections), and it is the scan's. Given a direction far from any root (the opposite one, whose lam < 0) the
     scan is made."""
-    from tethersim.cores import cable as core
     settings = SolverSettings()
     calls = []
-    original = core._Problem.load
+    original = cable._Problem.load
 
     def counted(self, t, s=0.0):
         calls.append(1)
         return original(self, t, s)
 
-    monkeypatch.setattr(core._Problem, "load", counted)
+    monkeypatch.setattr(cable._Problem, "load", counted)
     last = None
     for k in range(6):
         velocity = (0.8 + 0.002 * k, -0.001 * k, 0.003 * (k % 2))
-        prob = core._Problem(CableParams(), settings, (0.0, 0.0, 0.02), 60.0, velocity)
+        prob = cable._Problem(CableParams(), settings, (0.0, 0.0, 0.02), 60.0, velocity)
         calls.clear()
         scanned = CableSolver._free_hanging(prob)
         scan_calls = len(calls)

@@ -27,11 +27,10 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 
-import numpy as np
 import pytest
 
 from cable_reference import reference_shooting
-from relative_drag_reference import catenary_forces, reference_relative
+from relative_drag_reference import catenary_forces, reference_relative, scaled_error
 from tethersim.cores.cable import CableParams, CableSolver
 
 TOLERANCE = 1.0e-7
@@ -95,12 +94,6 @@ CASES = [
          end_velocity=(0.7699623602674759, 0.0, -0.11764579057561858)),
 ]
 IDS = [c.name for c in CASES]
-
-
-def scaled_error(a, b, params):
-    """|a - b| / max(|b|, w L)."""
-    return float(np.linalg.norm(np.asarray(a) - np.asarray(b))
-                 / max(float(np.linalg.norm(b)), abs(params.wet_weight) * params.length))
 
 
 @functools.lru_cache(maxsize=None)
