@@ -87,6 +87,33 @@ def test_error_estimate_tracks_the_error_against_an_independent_reference(end, c
     assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (sol.method, sol.error_estimate, error)
 
 
+#: (length, wet weight, EA, end, current): the worst of 20 configurations of the domain benchmark's regimes along the
+#: current and short span (seed 2, index 9 of each), slack cables in a strong current whose tension is low (0.7 - 1.8 N)
+#: and whose tangent barely turns: 6.4e-7 and 1.2e-7 of the force off the reference before the step rule on the drag's
+#: sensitivity per unit tension (SENSITIVITY_TURN_FACTOR), 3.8e-8 and 1.2e-8 with it.
+LOW_TENSION_CASES = [
+    (29.02652278489076, 0.1, 100000.0, (-6.3806541107778205, 2.3655352633462354, 1.1279261202722728),
+     (0.4731416218343837, -0.1368285165814534, 0.03365930648055835)),
+    (25.539262716037, 0.1, 100000.0, (-0.31880861624127055, -2.498833933400593, 3.416353563567169),
+     (0.8186283551515801, -0.4677362044682685, 0.07714205226824535)),
+]
+
+
+@pytest.mark.parametrize("length, w, EA, end, current", LOW_TENSION_CASES)
+def test_slack_cables_of_low_tension_in_a_strong_current_are_within_1e_7_of_the_reference(length, w, EA, end, current):
+    """Issue 13's accuracy where the tension equations couple fastest for the step the turning allows (lambda h of 1.3
+    before the sensitivity rule): both forces within 1e-7 of max(|F|, |w| L) of tests/relative_drag_reference.py, and
+    the error estimate says so."""
+    params = CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.method == "shooting"
+    ref_end, ref_top = reference_relative(params, TOP, end, current, T0_guess=np.array(sol.top_force))
+    scale = max(sol.top_tension, sol.end_tension, abs(w) * length)
+    error = max(np.linalg.norm(sol.end_force - ref_end), np.linalg.norm(sol.top_force - ref_top))
+    assert error <= 1e-7 * scale, error / scale
+    assert sol.error_estimate <= 1e-7 * scale
+
+
 @pytest.mark.parametrize("regime", ["short", "along"])
 def test_a_warm_solves_error_estimate_is_the_converged_refined_solutions(regime):
     """A host reads the stiffness, then the error estimate, of every warm solve. The estimate is Richardson's
@@ -182,12 +209,15 @@ _RK4_ENDS_TOGETHER_CASES = [
      (0.9189402085606663, 0.11976747743744309, 0.0535999936139628)),
 ]
 #: Which of them multiple shooting solves depends on the discrete map. With the sixth-order scheme and its step rule on
-#: the tension's change (a fold's tip resolved: TENSION_TURN_FACTOR; 2026-12-24) it solves nine of the twelve cold,
-#: four of them among the five that failed with RK4, and the limit of ends together answers the other three. So the
+#: the tension's change (a fold's tip resolved: TENSION_TURN_FACTOR; 2026-12-24) it solved nine of the twelve cold;
+#: with the rule on the drag's sensitivity per unit tension (SENSITIVITY_TURN_FACTOR, 2026-12-24, later) seven, two
+#: of them among the five that failed with RK4, and the limit of ends together answers the other five (a floor of that
+#: rule at 1e-3 L instead of 1e-4 L lost another one: the set moves with any change of the steps at the tip). So the
 #: hairpins multiple shooting solves ...
-HAIRPINS = _HAIRPIN_CASES[:6] + [_RK4_ENDS_TOGETHER_CASES[i] for i in (0, 1, 4)]
-#: ... and the configurations where it fails and the limit answers (span/L 3.8e-6, 1.3e-5 and 2.4e-5).
-ENDS_TOGETHER = [_RK4_ENDS_TOGETHER_CASES[2], _RK4_ENDS_TOGETHER_CASES[3], _HAIRPIN_CASES[6]]
+HAIRPINS = _HAIRPIN_CASES[:1] + _HAIRPIN_CASES[2:6] + [_RK4_ENDS_TOGETHER_CASES[i] for i in (0, 4)]
+#: ... and the configurations where it fails and the limit answers (span/L 3.8e-6 to 2.3e-4).
+ENDS_TOGETHER = [_RK4_ENDS_TOGETHER_CASES[2], _RK4_ENDS_TOGETHER_CASES[3], _HAIRPIN_CASES[6], _HAIRPIN_CASES[1],
+                 _RK4_ENDS_TOGETHER_CASES[1]]
 #: A fold with an independent reference: the ends 1.3e-3 L apart in 0.83 m/s (the first RK4 ends-together case).
 FOLDED_REFERENCE_CASE = _RK4_ENDS_TOGETHER_CASES[0]
 #: tests/folded_reference.py on it: its collocation at tol 1e-10 (residual 1e-10; at tol 1e-8 the same to 1e-15),

@@ -407,6 +407,17 @@ TENSION_TURN_FACTOR = 1.25
 #: ... but a step is not shortened by that rule below this fraction of L (a straight cable whose tension passes
 #: through zero, a vertical one with the current along it, would otherwise take ever shorter steps towards the zero).
 TENSION_STEP_FLOOR = 1.0e-4
+#: The drag's sensitivity to the tangent per unit tension, lambda = dfdt / |T| [1/m], is the rate at which the tension
+#: equations couple their components (the norm of their Jacobian): a step also keeps lambda h below
+#: SENSITIVITY_TURN_FACTOR turn_per_step (h <= 2 |T| / dfdt at the default 0.4). The load-sensitivity rule bounds the
+#: load's change along the solution only (it falls with the turning rate); on a slack cable in a strong current, whose
+#: tension is low and whose tangent barely turns, it allowed lambda h of 1.3, and the sixth-order scheme lost its
+#: order there: the worst of 20 configurations per regime of benchmarks/bench_cable_domain.py (seed 2) was 6.4e-7 of
+#: the force along the current and 1.2e-7 in a short span, 3.8e-8 and 1.2e-8 with the rule, at 9 % (ordinary) to
+#: 16 % (short span) more steps (tests/test_cable_domain.py LOW_TENSION_CASES). Like the tension rule it does not
+#: shorten a step below TENSION_STEP_FLOOR L (lambda grows without bound where the tension passes through zero: the
+#: vertical cable with the current along it otherwise ran into max_steps).
+SENSITIVITY_TURN_FACTOR = 5.0
 #: A step that carries V.t through zero (the tangential drag |V.t| V.t has a kink in its second derivative there)
 #: is taken again, once, ending at the secant estimate of that point, unless that is below this fraction of it.
 KINK_MIN_FRACTION = 1.0e-6
@@ -415,7 +426,7 @@ KINK_MIN_FRACTION = 1.0e-6
 #: _tangent_python, CableSolver._newton's Broyden iterations; in cable_kernel.c too), and the environment
 #: variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 10
+KERNEL_ABI = 11
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -907,6 +918,7 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
     aligned_floor = ALIGNED_FLOOR * aligned_floor
     inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob.Ls)
     inv_eps = 1.0 / prob.load_change
+    inv_sensitivity = inv_turn / SENSITIVITY_TURN_FACTOR
     tangential = ct > 0.0
     sqrt = math.sqrt
 
@@ -1001,6 +1013,11 @@ def _integrate_python(prob, T0x, T0y, T0z, record=None):
         vn = sqrt(max(speed * speed - vt * vt, 0.0))
         dfdt = speed * (2.0 * cn * vn + 3.0 * ct * abs(vt))
         inv_h = inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m)
+        # lambda h <= SENSITIVITY_TURN_FACTOR turn_per_step, the step not below TENSION_STEP_FLOOR L by this rule either
+        sensitivity = dfdt * m * inv_sensitivity
+        if sensitivity > inv_tension_floor:
+            sensitivity = inv_tension_floor
+        inv_h = inv_h + sensitivity
         # the tension changes over a step by at most TENSION_TURN_FACTOR turn_per_step of itself (a fold's tip), the
         # step not below TENSION_STEP_FLOOR L
         tension = sqrt(k1x * k1x + k1y * k1y + k1z * k1z) * m * inv_turn / TENSION_TURN_FACTOR
@@ -1286,6 +1303,7 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
     aligned_floor = _dscale(ALIGNED_FLOOR, aligned_floor)
     inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob.Ls)
     inv_eps = 1.0 / prob.load_change
+    inv_sensitivity = inv_turn / SENSITIVITY_TURN_FACTOR
     tangential = ct > 0.0
 
     def combine(k, coefficients):
@@ -1349,6 +1367,10 @@ def _tangent_python(prob, T0x, T0y, T0z, seeds):
         dfdt = _dmul(speed, _dadd(_dscale(2.0 * cn, vn), _dscale(3.0 * ct, _dabs(vt))))
         inv_h = _dadd(_dshift(inv_hmax, _dscale(inv_turn, kappa)),
                       _dsqrt(_dmul(_dmul(_dscale(inv_eps, dfdt), kappa), m)))
+        sensitivity = _dscale(inv_sensitivity, _dmul(dfdt, m))
+        if sensitivity[0] > inv_tension_floor:
+            sensitivity = _dual(inv_tension_floor, nt)
+        inv_h = _dadd(inv_h, sensitivity)
         tension = _ddivc(_dscale(inv_turn, _dmul(_dsqrt(_ddot(k1, k1)), m)), TENSION_TURN_FACTOR)
         if tension[0] > inv_tension_floor:
             tension = _dual(inv_tension_floor, nt)

@@ -24,7 +24,7 @@
 #ifndef TANGENT_PASS   /* the kernel; the #else branch at the end is its tangent section */
 #include <math.h>
 
-#define KERNEL_ABI 10
+#define KERNEL_ABI 11
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -38,6 +38,8 @@
 #define KINK_MIN_FRACTION 1.0e-6
 /* cable.py TENSION_TURN_FACTOR: the tension's change per step */
 #define TENSION_TURN_FACTOR 1.25
+/* cable.py SENSITIVITY_TURN_FACTOR: the drag's sensitivity per unit tension times the step */
+#define SENSITIVITY_TURN_FACTOR 5.0
 #define TENSION_STEP_FLOOR 1.0e-4
 /* cable.py B6_*: Butcher's seven-stage scheme of order 6 (the same doubles: each a quotient of two exact integers) */
 #define B6_C13 (1.0 / 3.0)
@@ -276,6 +278,7 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
     aligned_floor = ALIGNED_FLOOR * aligned_floor;
     const double inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob[P_LS]);
     const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
+    const double inv_sensitivity = inv_turn / SENSITIVITY_TURN_FACTOR;
 
     double Tx = T0x, Ty = T0y, Tz = T0z;
     double k1x, k1y, k1z, n;
@@ -299,6 +302,10 @@ __attribute__((visibility("default"))) long long tethersim_cable_integrate(
         double vn = sqrt(0.0 > vn2 ? 0.0 : vn2); /* Python max(vn2, 0.0) */
         double dfdt = speed * (2.0 * cn * vn + 3.0 * ct * fabs(vt));
         double inv_h = inv_hmax + kappa * inv_turn + sqrt(dfdt * inv_eps * kappa * m);
+        double sensitivity = dfdt * m * inv_sensitivity;
+        if (sensitivity > inv_tension_floor)
+            sensitivity = inv_tension_floor;
+        inv_h = inv_h + sensitivity;
         double tension = sqrt(k1x * k1x + k1y * k1y + k1z * k1z) * m * inv_turn / TENSION_TURN_FACTOR;
         if (tension > inv_tension_floor)
             tension = inv_tension_floor;
@@ -991,6 +998,7 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
     aligned_floor = dscale(ALIGNED_FLOOR, aligned_floor);
     const double inv_tension_floor = 1.0 / (TENSION_STEP_FLOOR * prob[P_LS]);
     const double inv_eps = 1.0 / prob[P_LOAD_CHANGE];
+    const double inv_sensitivity = inv_turn / SENSITIVITY_TURN_FACTOR;
     Dual s = zero, r[3] = {zero, zero, zero};
     Dual Vs[3], Ve[3], k1[3], n;
     for (int i = 0; i < 3; i++)
@@ -1015,6 +1023,10 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
         Dual dfdt = dmul(speed, dadd(dscale(2.0 * cn, vn), dscale(3.0 * ct, dabs(vt))));
         Dual inv_h = dadd(dshift(inv_hmax, dscale(inv_turn, kappa)),
                           dsqrt(dmul(dmul(dscale(inv_eps, dfdt), kappa), m)));
+        Dual sensitivity = dscale(inv_sensitivity, dmul(dfdt, m));
+        if (sensitivity.v > inv_tension_floor)
+            sensitivity = dconst(inv_tension_floor);
+        inv_h = dadd(inv_h, sensitivity);
         Dual tension = ddivc(dscale(inv_turn, dmul(dsqrt(ddot(k1, k1)), m)), TENSION_TURN_FACTOR);
         if (tension.v > inv_tension_floor)
             tension = dconst(inv_tension_floor);
