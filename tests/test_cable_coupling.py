@@ -7,6 +7,8 @@ linearised force against the wrench of the force it should apply.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -221,10 +223,13 @@ def test_the_vehicle_takes_the_secant_from_its_last_step_and_keeps_it_in_its_sta
     assert np.abs(fresh.x - after_secant).max() > 0.0             # and it made a difference
 
 
-def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian():
+def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian(monkeypatch):
     # Two solvers follow the same path; the host of the first reads the stiffness after every solve. Its
     # warm start then holds the exact inverse Jacobian at the last solution instead of the Broyden estimate:
     # fewer iterations (measured: 2 instead of 3 for 286 of 300 1-cm moves), the same answer to round-off.
+    # (The prediction to first order: on this straight path the extrapolation of the last three solves gives the
+    # plain solver the same 2 iterations, test_the_extrapolated_warm_start_...)
+    monkeypatch.setattr(cable, "WARM_HISTORY", 1)
     params = cable.CableParams()
     reading, plain = cable.CableSolver(params), cable.CableSolver(params)
     move = np.array((0.01, 0.002, -0.005))
@@ -243,14 +248,42 @@ def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian():
     assert sum(iterations["reading"]) <= sum(iterations["plain"]) - 10, iterations
 
 
+@pytest.mark.parametrize("curved", [False, True])
+def test_the_extrapolated_warm_start_needs_fewer_iterations_for_the_same_answer(monkeypatch, curved):
+    """Along a smooth path the warm start extrapolates the last three solves (cable.WARM_HISTORY): fewer Newton
+    iterations than the first-order prediction (cable.WARM_HISTORY = 1) on the same path, the same forces to
+    round-off. Measured on 19 moves of 1.1 cm: straight 39 against 57, on a circle of 0.5 m radius 48 against 57 (there
+    the Broyden Jacobian's error in its correction for the path's curvature leaves a third of the solves at 3)."""
+    params = cable.CableParams()
+    path = [np.array((20.0, 0.0, 30.0)) + (0.5 * np.array((math.cos(0.022 * k) - 1.0, math.sin(0.022 * k), 0.0))
+                                             if curved else k * np.array((0.01, 0.002, -0.005))) for k in range(20)]
+
+    def run():
+        solver = cable.CableSolver(params)
+        solved = [solver.solve(TOP, end, CURRENT, 60.0) for end in path]
+        assert all(s.method == "shooting" for s in solved)
+        return [s.end_force for s in solved], sum(s.iterations for s in solved[1:])
+
+    forces, iterations = run()
+    monkeypatch.setattr(cable, "WARM_HISTORY", 1)
+    forces_first_order, iterations_first_order = run()
+    for a, b in zip(forces, forces_first_order):
+        assert np.abs(a - b).max() <= 1e-12 * np.linalg.norm(b)
+    assert iterations <= iterations_first_order - 5, (iterations, iterations_first_order)
+
+
 @pytest.mark.parametrize("end0, current", [((30.0, 0.0, 30.0), (0.3, 0.0, 0.0)),    # solved from the vehicle end
                                            ((20.0, 0.0, 40.0), (0.3, 0.0, 0.0))])   # solved from the top
-def test_reading_the_damping_lets_the_next_warm_solve_predict_a_change_of_the_end_velocity(end0, current):
+def test_reading_the_damping_lets_the_next_warm_solve_predict_a_change_of_the_end_velocity(end0, current,
+                                                                                           monkeypatch):
     # With relative drag the end force depends on the end velocity (the damping, 14 N s/m here), so an
     # accelerating vehicle changes the solve at every step even where it hardly moves. Once the damping has
     # been read, the warm start predicts T(0) from dT(0)/dv too; measured: 195 instead of 259 and 236 instead
     # of 292 iterations over 39 steps of 0.05 s at 0.1 m/s^2, the answers the same to round-off (4e-15, 1.3e-13).
-    # The other solver reads the damping as well, but its warm start is stripped of that derivative.
+    # The other solver reads the damping as well, but its warm start is stripped of that derivative. Both predict to
+    # first order (cable.WARM_HISTORY = 1): the extrapolation of the last three solves follows this smooth
+    # acceleration too, and with it both take 182 - 202 iterations, the derivative then saving 1 %.
+    monkeypatch.setattr(cable, "WARM_HISTORY", 1)
     params = cable.CableParams(relative_drag=1)
     predicting, plain = cable.CableSolver(params), cable.CableSolver(params)
     acceleration = np.array((0.1, 0.05, -0.05))

@@ -383,6 +383,28 @@ def test_while_the_ends_stay_together_the_next_solves_give_the_limit_without_sea
     assert apart.method in ("shooting", "multiple shooting")
 
 
+def test_past_the_end_of_a_hairpins_branch_the_error_names_it():
+    """The main job docked at the top in 0.8 m/s with relative drag stops at 9.0 s (benchmarks/bench_docked.py): the
+    vehicle 2.37 m (4e-2 L) downstream, beyond the limit of ends together, moving off at 0.096 m/s. Followed there by
+    continuation in the end velocity, the hairpin's tip tension falls linearly towards zero (1.6e-2 N at 0.75 of that
+    velocity, 2.8e-4 N at 0.99) and at 0.995 no equilibrium is found: the error says that the branch ended, with the
+    tip's last tension, instead of only that multiple shooting failed."""
+    params = CableParams(relative_drag=1)
+    end, current = (2.374660557638342, 0.0, -0.06297373823337571), (0.8, 0.0, 0.0)
+    velocity = np.array((0.09626789526303779, 0.0, 0.0013945974239453272))
+    solver = CableSolver(params)
+    tips = []
+    for fraction in np.linspace(0.75, 0.99, 9):
+        sol = solver.solve(TOP, end, current, end_velocity=tuple(fraction * velocity))
+        assert sol.method == "multiple shooting"
+        tips.append(float(np.linalg.norm(sol.tension_profile(20001), axis=1).min()))
+    assert all(b < a for a, b in zip(tips, tips[1:]))                  # falling ...
+    slope = (tips[0] - tips[-1]) / (0.99 - 0.75)
+    assert tips[-1] / slope < 0.02                                       # ... to reach zero within 2 % more velocity
+    with pytest.raises(cable.CableBranchEndError, match="tip carried"):
+        solver.solve(TOP, end, current, end_velocity=tuple(0.995 * velocity))
+
+
 @pytest.mark.parametrize("w, current", [(-0.034, (0.8, 0.0, 0.0)), (0.1, (0.5, 0.3, 0.0))])
 def test_a_launch_from_the_cage_in_a_strong_current_runs_through(w, current):
     """The vehicle leaves the cage at the top, 2 cm down per solve: the first solves (ends within 2e-3 L = 0.12 m)

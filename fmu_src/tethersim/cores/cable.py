@@ -341,6 +341,15 @@ CATENARY_MAX_LOG_STEP = 2.0
 CATENARY_MAX_ANGLE_STEP = 1.0
 #: The part of CableSolver._key that a warm start needs unchanged (parameters and settings).
 KEY_MODEL = slice(3, None)
+#: A solve that finds no equilibrium after one whose smallest tension was below this fraction of its largest names
+#: the end of a hairpin's branch (CableBranchEndError): the vehicle docked in 0.8 m/s with relative drag, followed by
+#: continuation in its end velocity, has its tip's tension fall linearly, 1.6e-2 N at 0.75 of the failing step's
+#: velocity, 3.2e-4 N (9e-5 of the force) at 0.99, zero at about 0.995, where multiple shooting stops converging
+#: (tests/test_cable_domain.py).
+BRANCH_END_TENSION_FRACTION = 1.0e-3
+#: The warm start keeps the last WARM_HISTORY single-shooting solves of a cable along its path (span, T(0), water
+#: gradient) to extrapolate the next one quadratically (CableSolver._warm_guess; below 3 it predicts to first order).
+WARM_HISTORY = 3
 #: The stiffness and damping are taken at T(0) rounded to a power-of-two grid of about this fraction of
 #: |T(0)|: far below their own accuracy (7e-9 to 9e-8 against differences of whole solves), far above
 #: the last bits in which two warm-start histories differ (their T(0) 6e-14 apart), so such histories
@@ -449,6 +458,12 @@ class InfeasibleCableError(CableError):
 
 class CableConvergenceError(CableError):
     """No convergence within the iteration limit; the message holds a reproducer."""
+
+
+class CableBranchEndError(CableConvergenceError):
+    """No equilibrium next to the last one, whose hairpin's tip carried almost no tension: where the tip's tension
+    reaches zero the quasi-static hairpin's branch of equilibria ends (past it the tip would carry compression; the
+    real cable moves, which the lumped-mass cable models)."""
 
 
 def _check_finite_range(name, value, low=None, high=None, low_open=False):
@@ -1528,6 +1543,11 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+def _extrapolated(a, b, c):
+    """The quadratic extrapolation 3 a - 3 b + c of a sequence ..., c, b, a (3-vectors) to its next member."""
+    return (3.0 * (a[0] - b[0]) + c[0], 3.0 * (a[1] - b[1]) + c[1], 3.0 * (a[2] - b[2]) + c[2])
+
+
 def _norm(a):
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
@@ -1964,16 +1984,30 @@ class CableSolver:
         back to a cold solve. With relative drag, once the last solve's damping (or stiffness) was read,
         a change of the end velocity is predicted too, through dT(0)/dv."""
         warm = self._warm
-        T0 = _add(warm["T0"], _matvec(warm["Jinv"], _sub(prob.D, warm["D"])))
+        # (a warm start handed back by multiple shooting has neither the water nor a history)
+        (V, G), (V_last, G_last) = prob.top_water, warm.get("top_water", (None, None))
+        T_ref, D_ref, G_ref = warm["T0"], warm["D"], G_last
+        history = warm.get("history", ())
+        if len(history) == 3 and prob.L == warm["key"][0] and V == V_last:
+            # the last three solves of this cable (the same length and water velocity at the top) extrapolated
+            # quadratically, as a sequence, to this one: on a smooth path the prediction is then off by third
+            # differences instead of second ones, and the Jacobian only corrects for where this span and gradient lie
+            # off the extrapolated ones (1.1 cm moves of a 60 m cable: 2 Newton iterations instead of 3 on a straight
+            # path, 2.5 on a circle of 0.5 m radius, tests/test_cable_coupling.py). Used where the extrapolation comes
+            # at least as close to this solve's span and gradient as the last solve
+            (D1, T1, G1), (D2, T2, G2), (D3, T3, G3) = history
+            Dx, Gx = _extrapolated(D1, D2, D3), _extrapolated(G1, G2, G3)
+            if _norm(_sub(prob.D, Dx)) <= _norm(_sub(prob.D, D1)) and _norm(_sub(G, Gx)) <= _norm(_sub(G, G1)):
+                T_ref, D_ref, G_ref = _extrapolated(T1, T2, T3), Dx, Gx
+        T0 = _add(T_ref, _matvec(warm["Jinv"], _sub(prob.D, D_ref)))
         dT0_dv = warm.get("dT0_dv")
         if dT0_dv is not None and prob.L == warm["key"][0]:
             # the derivative in the end velocity is known (the damping was read): a change of the end velocity
             # alone, at the same current and top velocity (the same water velocity V at the top; its gradient
             # G = -(v_end - v_top) / L), is predicted too; any other change of the water velocity is left to the
             # iteration
-            (V, G), (V_last, G_last) = prob.top_water, warm["top_water"]
-            if V == V_last and G != G_last:
-                T0 = _add(T0, _matvec(dT0_dv, _scale(-prob.L, _sub(G, G_last))))
+            if V == V_last and G != G_ref:
+                T0 = _add(T0, _matvec(dT0_dv, _scale(-prob.L, _sub(G, G_ref))))
         return T0, warm["Jinv"]
 
     def _solve_shooting(self, prob, top_v, end_v, reproducer):
@@ -1990,7 +2024,7 @@ class CableSolver:
         each orientation (best first), then multiple shooting (_multiple_shooting). Each stage has its
         own budget of max_integrations (a multiple-shooting sweep over all segments counts as one).
         """
-        warm = self._warm
+        warm = last = self._warm
         failure = None
         if warm is not None and "together" in warm:
             # the last solve was the limit of ends together: while the ends stay together, so is this one (multiple
@@ -2059,10 +2093,37 @@ class CableSolver:
             together = self._ends_together(prob, top_v, _norm(prob.D))
             if together is not None:
                 return together
+            tip = None
+            if last is not None and "key" in last and last["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
+                tip = self._tip_tension(last)
+            if tip is not None and tip[0] <= BRANCH_END_TENSION_FRACTION * tip[1]:
+                raise CableBranchEndError(
+                    f"no equilibrium next to the last one, whose hairpin's tip carried {tip[0]:.3g} N ({tip[0] / tip[1]:.2g} "
+                    f"of its largest tension {tip[1]:.3g} N): near where the tip's tension reaches zero and the quasi-static "
+                    f"hairpin's branch of equilibria ends; past it the cable moves (a dynamic cable, LumpedMassCable.fmu, "
+                    f"models that); "
+                    f"{_reason(exc, reproducer)}; reproduce with: {reproducer}") from None
             if failure is None:
                 raise
             raise CableConvergenceError(f"{_reason(exc, reproducer)} (after the warm start failed: "
                                         f"{_reason(failure, reproducer)}); reproduce with: {reproducer}") from None
+
+    def _tip_tension(self, warm):
+        """(smallest, largest) |T| [N] along the last solution (warm: its warm start), at the step nodes of its
+        integration; None where it cannot be integrated again."""
+        L, V, G = warm["key"][0:3]
+        last = _Problem(self.params, self.settings, warm["D"], L, V, G)
+        try:
+            if "ms" in warm:
+                X = warm["ms"]
+                tensions = [np.linalg.norm(_recorded_nodes(seg, *X[k])[:, 1:4], axis=1)
+                            for k, seg in enumerate(self._segments(last, X.shape[0]))]
+            else:
+                tensions = [np.linalg.norm(_recorded_nodes(last, *warm["T0"])[:, 1:4], axis=1)]
+        except _StepLimit:
+            return None
+        tensions = np.concatenate(tensions)
+        return float(tensions.min()), float(tensions.max())
 
     @staticmethod
     def _free_hanging(prob, near=None):
@@ -3061,6 +3122,7 @@ class CableSolver:
             dT0 = end_velocity_derivative()
             return dT0 if flip else -(JT @ dT0 + dTL)
 
+        previous = self._warm
         if cold:
             JT, Jinv, *_ = linearisation()
             K = stiffness_from(JT, Jinv)
@@ -3069,7 +3131,6 @@ class CableSolver:
             stiffness = lambda: stiffness_from(*linearisation())  # noqa: E731
             # Secant update along the actual move of the end: the next prediction T0 + Jinv dD
             # is then exact to second order for a smoothly moving vehicle.
-            previous = self._warm
             if previous is not None and previous["key"] == self._key(prob) and previous["flip"] == flip:
                 updated = self._broyden(Jinv, _sub(T0, previous["T0"]), _sub(prob.D, previous["D"]))
                 Jinv = Jinv if updated is None else updated
@@ -3099,9 +3160,17 @@ class CableSolver:
                 TLf, Rf = self._evaluate(fine, T0f, reproducer)
             return RICHARDSON_SIXTH_ORDER * max(_norm(_sub(T0f, T0)), _norm(_sub(TLf, TL)))
 
+        # the last solves of this cable along its path (newest first, at most WARM_HISTORY), for _warm_guess's
+        # extrapolation: a cold solve starts a new one, as does a change of length, orientation or water at the top
+        entry = (prob.D, T0, prob.top_water[1])
+        history = (entry,)
+        if not cold and previous is not None and previous["flip"] == flip and "history" in previous \
+                and previous["key"][0] == prob.L and previous["top_water"][0] == prob.top_water[0] \
+                and previous["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
+            history = (entry,) + previous["history"][:WARM_HISTORY - 1]
         # all immutable (tuples): the warm start is stored without copies
         self._warm = cache["warm"] = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL,
-                                      "Jinv": Jinv, "top_water": prob.top_water}
+                                      "Jinv": Jinv, "top_water": prob.top_water, "history": history}
         if cold:
             predict_velocity(self._warm)
         return CableSolution(end_v if flip else top_v, T0, TL, total_drag, _norm(R), iterations,
