@@ -242,7 +242,10 @@ class UmbilicalCable(support.TethersimSlave):
         # (multiple shooting counts the iterations of its hybrid method from several starts; each start has
         # its own bound, so the count says nothing about being close to failing)
         if sol.method == "shooting" and sol.iterations > ITERATION_WARNING_FRACTION * limit:
-            self.log_warning(f"cable solve needed {sol.iterations} of max_iterations = {limit} Newton iterations "
+            # (a solve can go through several Newton stages, a cold solve's second orientation or a warm solve's
+            # continuation, each bounded by max_iterations: the count is their sum and may exceed it)
+            self.log_warning(f"cable solve needed {sol.iterations} Newton iterations in all (max_iterations = {limit} "
+                             f"bounds each of its stages) "
                              f"(top = {top}, end = {end}, current = {current}, length = {length})")
 
     def _check_top_lifted(self, sol, top):

@@ -335,7 +335,8 @@ def test_a_solve_close_to_the_iteration_limit_is_logged_as_a_warning_with_its_in
     assert d.get("solver_iterations") == [needed]
     ((status, category, msg),) = messages
     assert status == Fmi2Status.warning and category == "logStatusWarning"
-    assert f"needed {needed} of max_iterations = {2 * needed - 1}" in msg and "current = (0.05, 0.0, 0.0)" in msg
+    assert f"needed {needed} Newton iterations in all (max_iterations = {2 * needed - 1} bounds each of its stages)" \
+        in msg and "current = (0.05, 0.0, 0.0)" in msg
 
 
 def test_from_the_source_tree_a_slave_loads_its_core_by_path_under_its_own_name():
