@@ -284,8 +284,9 @@ def test_the_folded_limit_is_within_its_error_estimate_of_the_independent_refere
 def test_multiple_shooting_on_a_fold_is_within_its_error_estimate_of_the_independent_reference():
     """On the same fold multiple shooting converges (since the sixth-order scheme and its rule on the tension's change,
     which resolves the tip): 3.2e-8 N off the reference (1.3e-8 of the force; issue 13's folded cables: 1e-6), its
-    estimate 3.2e-8 N. Without the tension rule it converged 5.6e-3 N off, where halving alone estimated 9e-5 N; the
-    estimate's distance to the quarter steps' solution said 7.6e-3 N."""
+    estimate 3.2e-8 N. Without the tension rule it converged 5.6e-3 N off, where halving estimated 9e-5 N and the
+    quarter steps' solution was 7.6e-3 N away (the estimate measured that distance too until the sensitivity rule;
+    over 130 multiple-shooting hairpins it is now 1.012 times the half steps', at most 2.02)."""
     length, w, EA, end, current = FOLDED_REFERENCE_CASE
     sol = CableSolver(CableParams(length=length, wet_weight=w, EA=EA, relative_drag=0)).solve(TOP, end, current)
     assert sol.method == "multiple shooting"

@@ -115,16 +115,16 @@ forces then differ from single shooting's at the discretisation level (another d
 solution.method says which.
 
 Every solution carries an ``error_estimate`` [N] (Richardson: the same equations once more at half
-the steps, chord-Newton from the solution; for multiple shooting also the distance to the solution at a
-quarter of the steps; computed when read): on the reference cases it matches the true error within a few
+the steps, chord-Newton from the solution; computed when read): on the reference cases it matches the true error within a few
 per cent (tests/test_cable_domain.py).
 
 Which hairpins multiple shooting finds depends on the discrete map: with the sixth-order scheme it solved
 two of the five short-span configurations where it had failed with RK4 and failed on four of seven it had
 solved (all are answered, by the limit below). The converged ones are not always the accurate discrete
-solution: at 1.3e-3 L in 0.83 m/s it converges 5.6e-3 N off an independent collocation (at half the steps
-1.2e-5 N off), and its estimate says 7.6e-3 N, measured by the quarter steps (halving alone, 9e-5 N, did not
-show it).
+solution: before the step rule on the tension's change, at 1.3e-3 L in 0.83 m/s it converged 5.6e-3 N off an
+independent collocation while halving the steps estimated 9e-5 N (the quarter steps' solution, 7.6e-3 N away,
+showed it, and the estimate measured that distance too until 2026-12-24 evening); with that rule it converges
+3.2e-8 N off, estimate 3.2e-8 N.
 
 Ends together: where multiple shooting fails with the ends within ENDS_TOGETHER_FRACTION (3e-2) L of each
 other (a vehicle docked at its cage or TMS in a current: 5 of the 3,000 short-span configurations of seeds
@@ -1674,9 +1674,7 @@ class CableSolution:
         """[N] Estimated discretisation error of the forces (the larger at the two ends), computed on first
         access: the same equations solved once more with every step halved (chord-Newton steps from this
         solution, two or more integrations at twice the steps), the difference scaled by Richardson's 64/63 for
-        the sixth-order integrator; for multiple shooting the larger of that and the distance to the solution
-        at a quarter of the steps (a fold's tip can carry a discrete solution that halving alone does not
-        remove). 0.0 for the closed form (exact to round-off)."""
+        the sixth-order integrator. 0.0 for the closed form (exact to round-off)."""
         if self._error_estimate is None:
             self._error_estimate = 0.0 if self._error_fn is None else float(self._error_fn())
         return self._error_estimate
@@ -2770,16 +2768,17 @@ class CableSolver:
             return Xf, outf
 
         def error_estimate():
-            # Richardson from the solution at half the steps, and the distance to the one at a quarter: a fold's tip
-            # can carry a discrete solution that refinement removes only slowly (ends 1.3e-3 L apart in 0.83 m/s,
-            # tests/test_cable_domain.py: the default steps' solution and the half steps' 9e-5 N apart, the quarter
-            # steps' 7.6e-3 N away; the collocation reference 5.6e-3 N), where the first alone would be 60 times low
+            # Richardson from the solution at half the steps. Until 2026-12-24 evening also the distance to the one at a
+            # quarter: before the tension rule a fold's tip carried a discrete solution that halving removed only slowly
+            # (ends 1.3e-3 L apart in 0.83 m/s: the default steps' and the half steps' solutions 9e-5 N apart, the
+            # quarter steps' 7.6e-3 N away, the collocation reference 5.6e-3 N). With the tension and sensitivity rules
+            # the quarter steps' distance is 1.012 times the half steps' (median; at most 2.02, on a 4e-9 N estimate)
+            # over 130 multiple-shooting hairpins at span/L 1e-4 - 3e-2, as sixth order gives (1.015); it cost the
+            # most expensive of the estimate's solves
             half = [_refined(seg) for seg in segments]
             X_half, out_half = refined_solution(half, X)
-            X_quarter, out_quarter = refined_solution([_refined(seg) for seg in half], X_half)
-            return RICHARDSON_SIXTH_ORDER * max(max(float(np.linalg.norm(Xf[0] - X[0])),
-                                                    float(np.linalg.norm(outf[-1, 0:3] - out[-1, 0:3])))
-                                                for Xf, outf in ((X_half, out_half), (X_quarter, out_quarter)))
+            return RICHARDSON_SIXTH_ORDER * max(float(np.linalg.norm(X_half[0] - X[0])),
+                                                float(np.linalg.norm(out_half[-1, 0:3] - out[-1, 0:3])))
 
         R = self._ms_residual(prob, X, out)
         total_drag = (T0[0] - TL[0], T0[1] - TL[1], T0[2] - TL[2] - prob.w * prob.L)
