@@ -344,8 +344,11 @@ KEY_MODEL = slice(3, None)
 #: A solve that finds no equilibrium after one whose smallest tension was below this fraction of its largest names
 #: the end of a hairpin's branch (CableBranchEndError): the vehicle docked in 0.8 m/s with relative drag, followed by
 #: continuation in its end velocity, has its tip's tension fall linearly, 1.6e-2 N at 0.75 of the failing step's
-#: velocity, 3.2e-4 N (9e-5 of the force) at 0.99, zero at about 0.995, where multiple shooting stops converging
-#: (tests/test_cable_domain.py).
+#: velocity, 2.8e-4 N (8e-5 of the largest tension) at 0.99, zero at about 0.995, where multiple shooting stops
+#: converging (tests/test_cable_domain.py); in the run itself the last solution's tip carried 2.6e-3 N (7.4e-4). It is
+#: a hint, not a proof: hairpins that converge have tips of 7e-5 to 0.13 of their largest tension (median 1e-2, 72
+#: multiple-shooting solutions at span/L 1e-4 - 3e-2), the slackest where the ends are nearly together, where the limit
+#: of ends together answers instead of an error.
 BRANCH_END_TENSION_FRACTION = 1.0e-3
 #: The warm start keeps the last WARM_HISTORY single-shooting solves of a cable along its path (span, T(0), water
 #: gradient) to extrapolate the next one quadratically (CableSolver._warm_guess; below 3 it predicts to first order).
@@ -461,9 +464,10 @@ class CableConvergenceError(CableError):
 
 
 class CableBranchEndError(CableConvergenceError):
-    """No equilibrium next to the last one, whose hairpin's tip carried almost no tension: where the tip's tension
-    reaches zero the quasi-static hairpin's branch of equilibria ends (past it the tip would carry compression; the
-    real cable moves, which the lumped-mass cable models)."""
+    """No equilibrium found next to the last one, whose hairpin's tip carried almost no tension: likely the end of the
+    hairpin's branch of quasi-static equilibria, which ends where the tip's tension reaches zero (past it the tip would
+    carry compression; the real cable moves, which the lumped-mass cable models). Likely, not proven: the last
+    solution's tension is all the solve knows of the trend (BRANCH_END_TENSION_FRACTION)."""
 
 
 def _check_finite_range(name, value, low=None, high=None, low_open=False):
@@ -2096,10 +2100,10 @@ class CableSolver:
                 tip = self._tip_tension(last)
             if tip is not None and tip[0] <= BRANCH_END_TENSION_FRACTION * tip[1]:
                 raise CableBranchEndError(
-                    f"no equilibrium next to the last one, whose hairpin's tip carried {tip[0]:.3g} N ({tip[0] / tip[1]:.2g} "
-                    f"of its largest tension {tip[1]:.3g} N): near where the tip's tension reaches zero and the quasi-static "
-                    f"hairpin's branch of equilibria ends; past it the cable moves (a dynamic cable, LumpedMassCable.fmu, "
-                    f"models that); "
+                    f"no equilibrium found next to the last one, whose hairpin's tip carried only {tip[0]:.3g} N "
+                    f"({tip[0] / tip[1]:.2g} of its largest tension {tip[1]:.3g} N): likely the end of the hairpin's "
+                    f"branch of quasi-static equilibria, where the tip's tension reaches zero; past it the cable moves (a "
+                    f"dynamic cable, LumpedMassCable.fmu, models that); "
                     f"{_reason(exc, reproducer)}; reproduce with: {reproducer}") from None
             if failure is None:
                 raise
