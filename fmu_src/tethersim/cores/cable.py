@@ -3167,7 +3167,8 @@ class CableSolver:
         # extrapolation: a cold solve starts a new one, as does a change of length, orientation or water at the top
         entry = (prob.D, T0, prob.top_water[1])
         history = (entry,)
-        if not cold and previous is not None and previous["flip"] == flip and "history" in previous \
+        # (only a single-shooting warm start has a history: the others, multiple shooting's and the limit's, lack it)
+        if not cold and previous is not None and "history" in previous and previous["flip"] == flip \
                 and previous["key"][0] == prob.L and previous["top_water"][0] == prob.top_water[0] \
                 and previous["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
             history = (entry,) + previous["history"][:WARM_HISTORY - 1]
