@@ -114,6 +114,30 @@ def test_slack_cables_of_low_tension_in_a_strong_current_are_within_1e_7_of_the_
     assert sol.error_estimate <= 1e-7 * scale
 
 
+def test_multiple_shooting_along_the_current_in_3d_matches_collocation_within_its_error_estimate():
+    """A slack cable with the current 2.0 degrees off the span line, not quite planar (the domain benchmark's regime
+    along the current, seed 3, index 0; multiple shooting): against scipy's solve_bvp collocation (its own equations,
+    no shooting, tol 1e-10, 6,010 nodes; the solver's profile only seeds its Newton) the forces are 8.8e-9 N off
+    (4.3e-9 of the force) and the error estimate is 1.005 of that. The DOP853 shooting reference
+    (tests/relative_drag_reference.py) is 1.7e-8 off both here: it restarts at the drag's kinks only where the problem
+    is exactly planar, so against it the estimate looked 0.32 of the error."""
+    from relative_drag_reference import collocation_solution
+    params = CableParams(relative_drag=0)
+    end, current = (-14.555378813402886, -1.1041441013953757, -0.12677092846031762), \
+        (-0.33544726718589674, -0.014934811169765383, 0.0022552742920516978)
+    sol = CableSolver(params).solve(TOP, end, current)
+    assert sol.method == "multiple shooting"
+    s = np.linspace(0.0, params.length, 2001)
+    points, tensions = sol.profile(2001)
+    bvp = collocation_solution(params, TOP, end, current, tol=1e-10, start=(s, np.vstack([tensions.T, points.T])),
+                               max_nodes=2_000_000)
+    assert bvp.status == 0
+    end_force, top_force = -bvp.sol(params.length)[:3], bvp.y[:3, 0]
+    error = max(np.linalg.norm(sol.end_force - end_force), np.linalg.norm(sol.top_force - top_force))
+    assert error <= 1e-8 * max(sol.top_tension, sol.end_tension)
+    assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (sol.error_estimate, error)
+
+
 @pytest.mark.parametrize("regime", ["short", "along"])
 def test_a_warm_solves_error_estimate_is_the_converged_refined_solutions(regime):
     """A host reads the stiffness, then the error estimate, of every warm solve. The estimate is Richardson's

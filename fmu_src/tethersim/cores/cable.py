@@ -115,8 +115,8 @@ forces then differ from single shooting's at the discretisation level (another d
 solution.method says which.
 
 Every solution carries an ``error_estimate`` [N] (Richardson: the same equations once more at half
-the steps, chord-Newton from the solution; computed when read): on the reference cases it matches the true error within a few
-per cent (tests/test_cable_domain.py).
+the steps, chord-Newton from the solution; computed when read): on the reference cases it matches the
+true error within a few per cent (tests/test_cable_domain.py).
 
 Which hairpins multiple shooting finds depends on the discrete map: with the sixth-order scheme it solved
 two of the five short-span configurations where it had failed with RK4 and failed on four of seven it had
@@ -2102,8 +2102,8 @@ class CableSolver:
                 raise CableBranchEndError(
                     f"no equilibrium found next to the last one, whose hairpin's tip carried only {tip[0]:.3g} N "
                     f"({tip[0] / tip[1]:.2g} of its largest tension {tip[1]:.3g} N): likely the end of the hairpin's "
-                    f"branch of quasi-static equilibria, where the tip's tension reaches zero; past it the cable moves (a "
-                    f"dynamic cable, LumpedMassCable.fmu, models that); "
+                    f"branch of quasi-static equilibria, where the tip's tension reaches zero; past it the cable moves "
+                    f"(a dynamic cable, LumpedMassCable.fmu, models that); "
                     f"{_reason(exc, reproducer)}; reproduce with: {reproducer}") from None
             if failure is None:
                 raise
