@@ -121,18 +121,12 @@ def test_multiple_shooting_along_the_current_in_3d_matches_collocation_within_it
     (4.3e-9 of the force) and the error estimate is 1.005 of that. The DOP853 shooting reference
     (tests/relative_drag_reference.py) is 1.7e-8 off both here: it restarts at the drag's kinks only where the problem
     is exactly planar, so against it the estimate looked 0.32 of the error."""
-    from relative_drag_reference import collocation_solution
     params = CableParams(relative_drag=0)
     end, current = (-14.555378813402886, -1.1041441013953757, -0.12677092846031762), \
         (-0.33544726718589674, -0.014934811169765383, 0.0022552742920516978)
     sol = CableSolver(params).solve(TOP, end, current)
     assert sol.method == "multiple shooting"
-    s = np.linspace(0.0, params.length, 2001)
-    points, tensions = sol.profile(2001)
-    bvp = collocation_solution(params, TOP, end, current, tol=1e-10, start=(s, np.vstack([tensions.T, points.T])),
-                               max_nodes=2_000_000)
-    assert bvp.status == 0
-    end_force, top_force = -bvp.sol(params.length)[:3], bvp.y[:3, 0]
+    top_force, end_force = _collocated(params, end, current, (0.0, 0.0, 0.0), sol, tol=1e-10)
     error = max(np.linalg.norm(sol.end_force - end_force), np.linalg.norm(sol.top_force - top_force))
     assert error <= 1e-8 * max(sol.top_tension, sol.end_tension)
     assert 0.5 * error <= sol.error_estimate <= 2.0 * error, (sol.error_estimate, error)
@@ -454,12 +448,14 @@ MOVING_TOGETHER = [
 ]
 
 
-def _collocated(params, end, current, end_velocity, sol):
-    """solve_bvp's solution of the same boundary value problem from ``sol``'s shape: (top force, end force) [N]."""
-    from relative_drag_reference import collocation_solution
+def _collocated(params, end, current, end_velocity, sol, tol=None):
+    """solve_bvp's solution of the same boundary value problem from ``sol``'s shape: (top force, end force) [N], to
+    ``tol`` (None: collocation_solution's default)."""
+    from relative_drag_reference import COLLOCATION_GUESS_TOL, collocation_solution
     s = np.linspace(0.0, params.length, 4000)
     shape, tension = sol.profile(len(s))
     bvp = collocation_solution(params, TOP, end, current, (0.0, 0.0, 0.0), end_velocity,
+                               tol=COLLOCATION_GUESS_TOL if tol is None else tol,
                                start=(s, np.vstack([tension.T, shape.T])), max_nodes=400_000)
     assert bvp.status == 0, bvp.message
     return bvp.y[:3, 0], -bvp.y[:3, -1]

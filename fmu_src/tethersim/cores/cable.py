@@ -2110,11 +2110,15 @@ class CableSolver:
             raise CableConvergenceError(f"{_reason(exc, reproducer)} (after the warm start failed: "
                                         f"{_reason(failure, reproducer)}); reproduce with: {reproducer}") from None
 
+    def _warm_problem(self, warm):
+        """The problem of the solve that left the warm start ``warm`` (in its orientation: its span, length and water)."""
+        L, V, G = warm["key"][0:3]
+        return _Problem(self.params, self.settings, warm["D"], L, V, G)
+
     def _tip_tension(self, warm):
         """(smallest, largest) |T| [N] along the last solution (warm: its warm start), at the step nodes of its
         integration; None where it cannot be integrated again."""
-        L, V, G = warm["key"][0:3]
-        last = _Problem(self.params, self.settings, warm["D"], L, V, G)
+        last = self._warm_problem(warm)
         try:
             if "ms" in warm:
                 X = warm["ms"]
@@ -2294,15 +2298,12 @@ class CableSolver:
         if "ms" in warm:
             X = warm["ms"]
             return lambda M: np.array(X) if X.shape[0] == M else None
-        L, V, G = warm["key"][0:3]
-        last = _Problem(self.params, self.settings, warm["D"], L, V, G)
-        record = []
+        last = self._warm_problem(warm)
         try:
-            _integrate_python(last, *warm["T0"], record)
+            nodes = _recorded_nodes(last, *warm["T0"])   # the kernel where loaded: the same bits
         except _StepLimit:
             return lambda M: None
-        nodes = np.array(record)
-        s, T = nodes[:, 0] / L, nodes[:, 1:4]
+        s, T = nodes[:, 0] / last.L, nodes[:, 1:4]
         if warm["flip"]:   # integrated from the vehicle end: T_phys(s) = -T(L - s)
             s, T = 1.0 - s[::-1], -T[::-1]
         return lambda M: np.array([np.interp(np.arange(M) / M, s, T[:, k]) for k in range(3)]).T
@@ -3125,7 +3126,7 @@ class CableSolver:
             dT0 = end_velocity_derivative()
             return dT0 if flip else -(JT @ dT0 + dTL)
 
-        previous = self._warm
+        previous, key = self._warm, self._key(prob)
         if cold:
             JT, Jinv, *_ = linearisation()
             K = stiffness_from(JT, Jinv)
@@ -3134,7 +3135,7 @@ class CableSolver:
             stiffness = lambda: stiffness_from(*linearisation())  # noqa: E731
             # Secant update along the actual move of the end: the next prediction T0 + Jinv dD
             # is then exact to second order for a smoothly moving vehicle.
-            if previous is not None and previous["key"] == self._key(prob) and previous["flip"] == flip:
+            if previous is not None and previous["key"] == key and previous["flip"] == flip:
                 updated = self._broyden(Jinv, _sub(T0, previous["T0"]), _sub(prob.D, previous["D"]))
                 Jinv = Jinv if updated is None else updated
         def error_estimate():
@@ -3170,10 +3171,10 @@ class CableSolver:
         # (only a single-shooting warm start has a history: the others, multiple shooting's and the limit's, lack it)
         if not cold and previous is not None and "history" in previous and previous["flip"] == flip \
                 and previous["key"][0] == prob.L and previous["top_water"][0] == prob.top_water[0] \
-                and previous["key"][KEY_MODEL] == self._key(prob)[KEY_MODEL]:
+                and previous["key"][KEY_MODEL] == key[KEY_MODEL]:
             history = (entry,) + previous["history"][:WARM_HISTORY - 1]
         # all immutable (tuples): the warm start is stored without copies
-        self._warm = cache["warm"] = {"key": self._key(prob), "flip": flip, "D": prob.D, "T0": T0, "TL": TL,
+        self._warm = cache["warm"] = {"key": key, "flip": flip, "D": prob.D, "T0": T0, "TL": TL,
                                       "Jinv": Jinv, "top_water": prob.top_water, "history": history}
         if cold:
             predict_velocity(self._warm)
