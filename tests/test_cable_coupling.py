@@ -305,3 +305,35 @@ def test_reading_the_damping_lets_the_next_warm_solve_predict_a_change_of_the_en
             iterations["plain"] += b.iterations
     assert flipped == {end0[2] == 30.0}   # the orientation the case is there for
     assert iterations["predicting"] <= 0.9 * iterations["plain"], iterations
+
+
+def _exact_inverse(M):
+    """The inverse of the 3x3 matrix M (floats taken as exact rationals) by the adjugate in rational
+    arithmetic, rounded once to floats: the reference for cable._inverse3."""
+    from fractions import Fraction
+
+    F = [[Fraction(x) for x in row] for row in M]
+    adj = [[F[(j + 1) % 3][(i + 1) % 3] * F[(j + 2) % 3][(i + 2) % 3]
+            - F[(j + 1) % 3][(i + 2) % 3] * F[(j + 2) % 3][(i + 1) % 3] for j in range(3)] for i in range(3)]
+    det = sum(F[0][j] * adj[j][0] for j in range(3))
+    return np.array([[float(adj[i][j] / det) for j in range(3)] for i in range(3)])
+
+
+def test_the_3x3_inverse_is_within_its_condition_of_the_exact_inverse():
+    """_inverse3 (the shooting Jacobians' inverse: warm starts, stiffness, damping) against the exact rational
+    inverse, on matrices of condition 1e5 - 1e10 and norms 1e-6 - 1e6 (the shooting Jacobians near a fold
+    reach 1e7): the relative error is within cond(M) eps, as for LAPACK's; a row swap is needed for a zero
+    leading entry, and a singular matrix has none."""
+    rng = np.random.default_rng(7)
+    eps = np.finfo(float).eps
+    for _ in range(200):
+        U, _r = np.linalg.qr(rng.normal(size=(3, 3)))
+        V, _r = np.linalg.qr(rng.normal(size=(3, 3)))
+        sv = np.array([1.0, 10.0 ** rng.uniform(-5, 0), 10.0 ** rng.uniform(-10, -5)]) * 10.0 ** rng.uniform(-6, 6)
+        M = (U @ np.diag(sv) @ V.T).tolist()
+        exact = _exact_inverse(M)
+        error = np.linalg.norm(np.array(cable._inverse3(M)) - exact) / np.linalg.norm(exact)
+        assert error <= np.linalg.cond(np.array(M)) * eps
+    swapped = ((0.0, 2.0, 0.0), (4.0, 0.0, 0.0), (0.0, 0.0, 0.5))
+    assert cable._inverse3(swapped) == ((0.0, 0.25, 0.0), (0.5, 0.0, 0.0), (0.0, 0.0, 2.0))
+    assert cable._inverse3(((1.0, 2.0, 3.0), (2.0, 4.0, 6.0), (0.0, 0.0, 1.0))) is None

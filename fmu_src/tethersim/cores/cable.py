@@ -360,6 +360,8 @@ WARM_HISTORY = 3
 #: quotient's noise (1e-10 of K). At 1e-11 that happened about once in 200 solves and left libcosim's
 #: run of the 60 s surge 2.1e-9 from ours; at 1e-9 (once in 2e4 solves) 2.9e-13.
 LINEARISATION_QUANTUM = 1.0e-9
+#: The seeds of _linearisation are kept for this many (length, orientation) pairs of a solver (then renewed).
+LINEARISATION_SEEDS_KEPT = 16
 #: Central finite-difference step [m/s] of the end velocity for the damping d(end_force)/d(end velocity), where
 #: the map has no derivative (CableSolver._central_linearisation).
 #: Not larger: with relative drag the step sequence moves with the velocity (the step that ends where |V|
@@ -1267,10 +1269,17 @@ _TENSION_SEEDS = tuple(unit + (0.0,) * 6 for unit in _UNIT_VECTORS)
 TANGENTS_MAX = 8
 
 
-def _tangent(prob, T0x, T0y, T0z, seeds):
+def _seed_array(seeds):
+    """The seeds of one kernel pass as its C array (9 doubles each)."""
+    return (ctypes.c_double * (9 * len(seeds)))(*(float(x) for seed in seeds for x in seed))
+
+
+def _tangent(prob, T0x, T0y, T0z, seeds, packed=None):
     """The integration from T(0) with the derivatives of its results along ``seeds``: the kernel's
     tethersim_cable_tangent when it is loaded (in passes of TANGENTS_MAX seeds), else
-    :func:`_tangent_python` (arguments, result and bits of the latter)."""
+    :func:`_tangent_python` (arguments, result and bits of the latter). packed: the seeds as _seed_array made
+    them, for at most TANGENTS_MAX seeds (one pass), where a caller keeps it (building it took 10 us of the
+    stiffness's Python)."""
     if _kernel_tangent is None or prob.max_steps > KERNEL_MAX_STEPS:
         return _tangent_python(prob, T0x, T0y, T0z, seeds)
     problem, columns = prob.kernel_problem(), [[] for _ in range(6)]
@@ -1278,7 +1287,7 @@ def _tangent(prob, T0x, T0y, T0z, seeds):
         chunk = seeds[first:first + TANGENTS_MAX]
         nt = len(chunk)
         out = (ctypes.c_double * (7 + 6 * nt))()
-        flat = (ctypes.c_double * (9 * nt))(*(float(x) for seed in chunk for x in seed))
+        flat = packed if packed is not None else _seed_array(chunk)
         steps = _kernel_tangent(problem, prob.max_steps, T0x, T0y, T0z, nt, flat, out)
         if steps < 0:
             raise _StepLimit(prob.max_steps, out[6 + 6 * nt])
@@ -1525,7 +1534,7 @@ KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_function
 # The Newton/Broyden iteration works on 3-vectors as tuples of 3 floats and on 3x3 matrices as
 # tuples of 3 row tuples: a numpy operation on such small arrays costs about 1 us of call
 # overhead, plain float arithmetic a tenth of that, and a warm solve does a few hundred of them.
-# numpy is kept where it is not on that path (matrix inversion, stiffness, closed form, shape).
+# numpy is kept where it is not on that path (stiffness products, closed form, shape; the 3x3 inverse is _inverse3).
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
@@ -1561,6 +1570,17 @@ def _matvec(M, v):
     return (_dot(M[0], v), _dot(M[1], v), _dot(M[2], v))
 
 
+def _matmul(A, B):
+    """A B for the 3x3 matrices A and B (rows), each entry summed as _dot sums."""
+    return tuple((a[0] * B[0][0] + a[1] * B[1][0] + a[2] * B[2][0], a[0] * B[0][1] + a[1] * B[1][1] + a[2] * B[2][1],
+                  a[0] * B[0][2] + a[1] * B[1][2] + a[2] * B[2][2]) for a in A)
+
+
+def _negated(M):
+    """-M for the 3x3 matrix M (rows)."""
+    return tuple((-m[0], -m[1], -m[2]) for m in M)
+
+
 def _vecmat(v, M):
     """v^T M (a row vector) for the 3x3 matrix M (rows)."""
     return _add_scaled(_add_scaled(_scale(v[0], M[0]), v[1], M[1]), v[2], M[2])
@@ -1573,6 +1593,38 @@ def _frobenius(M):
 def _from_columns(c0, c1, c2):
     """The 3x3 matrix (rows) with the given columns."""
     return tuple(zip(c0, c1, c2))
+
+
+def _inverse3(M):
+    """The inverse (rows) of the 3x3 matrix M (rows) by Gauss-Jordan elimination with partial pivoting, in
+    plain floats, or None where a pivot is exactly 0 (M singular). As accurate as LAPACK's LU inverse behind
+    numpy.linalg.inv on the shooting Jacobians (errors within cond(M) eps, their condition up to 1e7 near a
+    fold), and about 4x faster on this path: numpy's call overhead on a 3x3 array was 30 - 50 us of the
+    stiffness's ~100 us of Python in the hover run."""
+    a = [[M[0][0], M[0][1], M[0][2], 1.0, 0.0, 0.0],
+         [M[1][0], M[1][1], M[1][2], 0.0, 1.0, 0.0],
+         [M[2][0], M[2][1], M[2][2], 0.0, 0.0, 1.0]]
+    for c in range(3):
+        p = c
+        for r in range(c + 1, 3):
+            if abs(a[r][c]) > abs(a[p][c]):
+                p = r
+        if p != c:
+            a[c], a[p] = a[p], a[c]
+        row = a[c]
+        pivot = row[c]
+        if pivot == 0.0:
+            return None
+        for j in range(c + 1, 6):
+            row[j] = row[j] / pivot
+        for r in range(3):
+            if r != c:
+                other = a[r]
+                f = other[c]
+                if f != 0.0:
+                    for j in range(c + 1, 6):
+                        other[j] = other[j] - f * row[j]
+    return tuple(tuple(r[3:6]) for r in a)
 
 
 def _all_finite(M):
@@ -1830,6 +1882,7 @@ class CableSolver:
         self.settings = settings
         self._warm = None
         self._budget = None  # integrations left in the current solve (None: unlimited)
+        self._seeds_kept = {}  # _linearisation_seeds' (seeds, kernel array) by (length, orientation, relative drag)
 
     # -- warm-start state -------------------------------------------------------------------
     def get_state(self):
@@ -2959,15 +3012,16 @@ class CableSolver:
     @staticmethod
     def _invert(J, T0, reproducer):
         """Inverse of the 3x3 matrix J (row tuples or an array), or CableConvergenceError when it has none."""
-        try:
-            Jinv = np.linalg.inv(np.array(J, dtype=float))
-        except np.linalg.LinAlgError:
+        if isinstance(J, np.ndarray):
+            J = J.tolist()
+        Jinv = _inverse3(J)
+        if Jinv is None:
             raise CableConvergenceError(
-                f"singular shooting Jacobian at T(0) = {list(T0)!r} N; reproduce with: {reproducer}") from None
-        if not np.all(np.isfinite(Jinv)):
+                f"singular shooting Jacobian at T(0) = {list(T0)!r} N; reproduce with: {reproducer}")
+        if not _all_finite(Jinv):
             raise CableConvergenceError(
                 f"non-finite shooting Jacobian at T(0) = {list(T0)!r} N; reproduce with: {reproducer}")
-        return tuple(map(tuple, Jinv.tolist()))
+        return Jinv
 
     @staticmethod
     def _broyden(Jinv, dx, dR):
@@ -2999,7 +3053,7 @@ class CableSolver:
         return None
 
     def _linearisation(self, prob, T0, flip, reproducer):
-        """(dT(L)/dT(0), dr(L)/dT(0), dT(L)/dv, dr(L)/dv) at T0, 3x3 arrays, from the forward sensitivities of
+        """(dT(L)/dT(0), dr(L)/dT(0), dT(L)/dv, dr(L)/dv) at T0, 3x3 (row tuples), from the forward sensitivities of
         the integration (_tangent: the exact derivatives of the discrete map, on the side of each of its
         branches the value takes), v the vehicle end's velocity at fixed T(0); the last two None without
         relative drag. The end velocity moves the water velocity V + s G: from the top, G by -dv/L; from
@@ -3008,25 +3062,39 @@ class CableSolver:
         within their step, were up to 4.3 % off the differences of whole solves, which these match to
         3e-6 in 16 of such 17 cases (benchmarks/bench_cable_linearisation.py; tests/test_cable_coupling.py).
         One tangent integration counts as TANGENT_SWEEP_COST integrations of the budget."""
-        seeds = _TENSION_SEEDS
-        if self.params.relative_drag:
-            L = prob.L
-            if flip:
-                seeds += tuple((0.0, 0.0, 0.0) + _scale(-1.0, e) + _scale(1.0 / L, e) for e in _UNIT_VECTORS)
-            else:
-                seeds += tuple((0.0,) * 6 + _scale(-1.0 / L, e) for e in _UNIT_VECTORS)
+        seeds, packed = self._linearisation_seeds(prob.L, flip)
         if self._budget is not None:
             self._budget -= TANGENT_SWEEP_COST
             if self._budget < 0:
                 raise self._budget_error(reproducer)
         try:
-            _, _, rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds)
+            _, _, rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds, packed)
         except _StepLimit as exc:
             raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
-        D = np.array(rows)   # rows: T(L) x y z, r(L) x y z; columns: the seeds
+        # rows: T(L) x y z, r(L) x y z; columns: the seeds (3x3 blocks as row tuples)
+        JT, Jr = tuple(r[0:3] for r in rows[0:3]), tuple(r[0:3] for r in rows[3:6])
         if not self.params.relative_drag:
-            return D[0:3, 0:3], D[3:6, 0:3], None, None
-        return D[0:3, 0:3], D[3:6, 0:3], D[0:3, 3:6], D[3:6, 3:6]
+            return JT, Jr, None, None
+        return JT, Jr, tuple(r[3:6] for r in rows[0:3]), tuple(r[3:6] for r in rows[3:6])
+
+    def _linearisation_seeds(self, L, flip):
+        """(seeds, their kernel array) of _linearisation for a cable of length L in orientation flip: dT(0) and,
+        with relative drag, the end velocity (the seeds of the first solve of each length and orientation are
+        kept)."""
+        key = (L, flip, self.params.relative_drag)
+        kept = self._seeds_kept.get(key)
+        if kept is None:
+            seeds = _TENSION_SEEDS
+            if key[2]:
+                if flip:
+                    seeds += tuple((0.0, 0.0, 0.0) + _scale(-1.0, e) + _scale(1.0 / L, e) for e in _UNIT_VECTORS)
+                else:
+                    seeds += tuple((0.0,) * 6 + _scale(-1.0 / L, e) for e in _UNIT_VECTORS)
+            kept = seeds, (_seed_array(seeds) if _kernel_tangent is not None else None)
+            if len(self._seeds_kept) >= LINEARISATION_SEEDS_KEPT:   # a winch paying out: a length per solve
+                self._seeds_kept.clear()
+            self._seeds_kept[key] = kept
+        return kept
 
     def _central_linearisation(self, prob, T0, flip, reproducer):
         """_linearisation by central differences (6 integrations, 12 with relative drag), for where the
@@ -3034,7 +3102,7 @@ class CableSolver:
         TL, R = self._evaluate(prob, T0, reproducer)
         Jr, JT = self._fd_jacobian(prob, T0, TL, R, reproducer, central=True, relative_step=STIFFNESS_FD_RELATIVE_STEP)
         if not self.params.relative_drag:
-            return np.array(JT), np.array(Jr), None, None
+            return JT, Jr, None, None
         dR, dTL = np.empty((3, 3)), np.empty((3, 3))
         delta = VELOCITY_FD_STEP
         for j in range(3):
@@ -3052,7 +3120,7 @@ class CableSolver:
             width = 2.0 * delta
             dTL[:, j] = [(a - b) / width for a, b in zip(TLp, TLm)]
             dR[:, j] = [(a - b) / width for a, b in zip(Rp, Rm)]
-        return np.array(JT), np.array(Jr), dTL, dR
+        return JT, Jr, tuple(map(tuple, dTL.tolist())), tuple(map(tuple, dR.tolist()))
 
     def _finish(self, prob, flip, top_v, end_v, T0, TL, R, iterations, Jinv, reproducer, cold):
         """Build the solution from the last evaluation and store the warm start.
@@ -3104,27 +3172,29 @@ class CableSolver:
         def end_velocity_derivative():
             # dT(0)/dv at fixed end position: T(0) follows through r(L) = D, -(dr(L)/dT(0))^-1 dR/dv|T(0)
             _, Jr_inv, _, dR = linearisation()
-            return -np.array(Jr_inv) @ dR
+            return _matmul(_negated(Jr_inv), dR)
 
         def predict_velocity(warm):
             # with relative drag the warm start also predicts the effect of a change of the end velocity alone
             # (_warm_guess; in the hover run 1.7 iterations per solve instead of 2.7, benchmarks/bench_master.py)
             if self.params.relative_drag:
-                warm["dT0_dv"] = tuple(map(tuple, end_velocity_derivative().tolist()))
+                warm["dT0_dv"] = end_velocity_derivative()
 
         def stiffness_from(JT, Jr_inv, *_):
             # From the top: end_force = -T(L), T(0) follows the end through r(L) = D,
             #   K = -(dT(L)/dT(0)) (dr(L)/dT(0))^-1.
             # From the vehicle end: end_force = T(0) and D = top - end, so K = -(dr(L)/dT(0))^-1.
-            Jr_inv = np.array(Jr_inv)
-            return -Jr_inv if flip else -(JT @ Jr_inv)
+            return _negated(Jr_inv if flip else _matmul(JT, Jr_inv))
 
         def damping():
             # The end force is -T(L) (from the top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0)
             # (C = dT(0)/dv).
             JT, _, dTL, _ = linearisation()
             dT0 = end_velocity_derivative()
-            return dT0 if flip else -(JT @ dT0 + dTL)
+            if flip:
+                return dT0
+            JdT0 = _matmul(JT, dT0)
+            return tuple((-(a[0] + b[0]), -(a[1] + b[1]), -(a[2] + b[2])) for a, b in zip(JdT0, dTL))
 
         previous, key = self._warm, self._key(prob)
         if cold:
