@@ -265,7 +265,8 @@ MULTIPLE_SHOOTING_HANDBACK = 100.0
 #: sensitivities) as the 3 sweeps of the forward differences it replaced, and a single-shooting tangent
 #: integration (the stiffness and damping) as 3 integrations. Its time: 79 us for up to 4 seeds against
 #: 28 us for the plain integration of the default cable (2026-12-23; 150 us before the kernel's dual
-#: numbers kept their broadcasts in registers); 6 seeds take one pass of 8 lanes since 2026-12-24.
+#: numbers kept their broadcasts in registers); 6 seeds take one pass (of 8 lanes since 2026-12-24, of 6 since
+#: later that day: 15 % less).
 TANGENT_SWEEP_COST = 3
 #: Ends together: multiple shooting starts with the ends this fraction of L apart.
 MULTIPLE_SHOOTING_WIDENING = 0.05
@@ -1264,8 +1265,9 @@ def _dvelocity(V0, G, s, graded):
 #: The seeds of the derivatives in T(0) (see _tangent_python).
 _UNIT_VECTORS = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 _TENSION_SEEDS = tuple(unit + (0.0,) * 6 for unit in _UNIT_VECTORS)
-#: Tangents per pass of the kernel (TANGENTS_MAX in cable_kernel.c: a pass of 4 lanes for up to 4, of 8 above); more
-#: are carried in several passes, whose values are the same bits (each tangent's arithmetic is its own).
+#: Tangents per pass of the kernel (TANGENTS_MAX in cable_kernel.c: a pass of 4 lanes for up to 4, of 6 for 5 or 6,
+#: of 8 above); more are carried in several passes, whose values are the same bits (each tangent's arithmetic is its
+#: own).
 TANGENTS_MAX = 8
 
 

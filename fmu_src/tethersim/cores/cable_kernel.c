@@ -440,13 +440,18 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
  * above _dual says why branches go by the value and where a square root's tangent is 0). */
 #define TANGENTS_MAX 8
 
-/* The tangent section is written once, at the end of this file (after #else), and compiled twice: this file
- * includes itself with TANGENT_PASS = 4 and = 8 lanes. GCC lowers a vector operation of 8 lanes to twice the
- * packed instructions of one of 4, so a pass costs about its lanes, plus the value part once: 6 seeds (the
- * stiffness and damping with relative drag) take one pass of 8 instead of two of 4, and up to 4 seeds (the
- * stiffness alone, multiple shooting's sweeps) keep a pass of 4. Both give the same bits per seed: each lane's
- * arithmetic is its own, and the value part is the same operations. */
+/* The tangent section is written once, at the end of this file (after #else), and compiled three times: this
+ * file includes itself with TANGENT_PASS = 4, 6 and 8 lanes. GCC lowers a vector operation of 8 lanes to twice
+ * the packed instructions of one of 4, so a pass costs about its lanes, plus the value part once: up to 4 seeds
+ * (the stiffness alone, multiple shooting's sweeps) take a pass of 4; 5 or 6 (the stiffness and damping with
+ * relative drag, the main job's every step) one of 6, a vector of 4 lanes and one of 2 (there are no vectors
+ * of 6: 3 packed instructions per operation on SSE2 instead of the 4 of a pass of 8, whose last 2 lanes were
+ * zeros); 7 or 8 one of 8. All give the same bits per seed: each lane's arithmetic is its own, and the value
+ * part is the same operations. */
 #define TANGENT_PASS 4
+#include "cable_kernel.c"
+#undef TANGENT_PASS
+#define TANGENT_PASS 6
 #include "cable_kernel.c"
 #undef TANGENT_PASS
 #define TANGENT_PASS 8
@@ -465,6 +470,8 @@ __attribute__((visibility("default"))) long long tethersim_cable_tangent(
         return -2;
     if (n_tangents <= 4)
         return tangent_pass_4(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
+    if (n_tangents <= 6)
+        return tangent_pass_6(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
     return tangent_pass_8(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
 }
 
@@ -649,6 +656,14 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
 #define Tangents TANGENT_NAME(Tangents, TANGENT_PASS)
 #define Dual TANGENT_NAME(Dual, TANGENT_PASS)
 #define splat TANGENT_NAME(splat, TANGENT_PASS)
+#define tzero TANGENT_NAME(tzero, TANGENT_PASS)
+#define tadd TANGENT_NAME(tadd, TANGENT_PASS)
+#define tsub TANGENT_NAME(tsub, TANGENT_PASS)
+#define tmul TANGENT_NAME(tmul, TANGENT_PASS)
+#define tdiv TANGENT_NAME(tdiv, TANGENT_PASS)
+#define tneg TANGENT_NAME(tneg, TANGENT_PASS)
+#define tlane TANGENT_NAME(tlane, TANGENT_PASS)
+#define tset TANGENT_NAME(tset, TANGENT_PASS)
 #define dconst TANGENT_NAME(dconst, TANGENT_PASS)
 #define dadd TANGENT_NAME(dadd, TANGENT_PASS)
 #define dsub TANGENT_NAME(dsub, TANGENT_PASS)
@@ -675,11 +690,44 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
  * (no contraction under -ffp-contract=off), so the bits are those of an element-by-element loop; the
  * vector only lets the compiler use packed instructions */
 #define TANGENT_LANES TANGENT_PASS
+#if TANGENT_LANES == 6
+/* 6 lanes: a vector of 4 and one of 2, each operation on both */
+typedef double TangentsLow __attribute__((vector_size(4 * sizeof(double))));
+typedef double TangentsHigh __attribute__((vector_size(2 * sizeof(double))));
+typedef struct {
+    TangentsLow lo;
+    TangentsHigh hi;
+} Tangents;
+#define TANGENTS_APPLY(a, b, op) ((Tangents){(a).lo op (b).lo, (a).hi op (b).hi})
+#else
 typedef double Tangents __attribute__((vector_size(TANGENT_LANES * sizeof(double))));
+#define TANGENTS_APPLY(a, b, op) ((a) op (b))
+#endif
 typedef struct {
     double v;
     Tangents d;
 } Dual;
+
+/* The lane operations: the IEEE operation on each lane. */
+static inline __attribute__((always_inline)) Tangents tadd(Tangents a, Tangents b)
+{
+    return TANGENTS_APPLY(a, b, +);
+}
+
+static inline __attribute__((always_inline)) Tangents tsub(Tangents a, Tangents b)
+{
+    return TANGENTS_APPLY(a, b, -);
+}
+
+static inline __attribute__((always_inline)) Tangents tmul(Tangents a, Tangents b)
+{
+    return TANGENTS_APPLY(a, b, *);
+}
+
+static inline __attribute__((always_inline)) Tangents tdiv(Tangents a, Tangents b)
+{
+    return TANGENTS_APPLY(a, b, /);
+}
 
 /* a scalar in every lane. Written out, a scalar-vector operation (c * a.d) made GCC 12 at -O2 broadcast the
  * scalar through the stack (a scalar store, then a vector load: a store-forwarding stall per operation);
@@ -687,14 +735,58 @@ typedef struct {
  * arithmetic, and so the bits, are the same: s - 0 is s for every double, -0 included. */
 static inline __attribute__((always_inline)) Tangents splat(double s)
 {
+#if TANGENT_LANES == 6
+    return (Tangents){s - (TangentsLow){0.0}, s - (TangentsHigh){0.0}};
+#else
     return s - (Tangents){0.0};
+#endif
+}
+
+static inline __attribute__((always_inline)) Tangents tzero(void)
+{
+#if TANGENT_LANES == 6
+    return (Tangents){(TangentsLow){0.0}, (TangentsHigh){0.0}};
+#else
+    return (Tangents){0.0};
+#endif
+}
+
+static inline __attribute__((always_inline)) Tangents tneg(Tangents a)
+{
+#if TANGENT_LANES == 6
+    return (Tangents){-a.lo, -a.hi};
+#else
+    return -a;
+#endif
+}
+
+/* lane k of t, and setting it */
+static inline __attribute__((always_inline)) double tlane(Tangents t, int k)
+{
+#if TANGENT_LANES == 6
+    return k < 4 ? t.lo[k] : t.hi[k - 4];
+#else
+    return t[k];
+#endif
+}
+
+static inline __attribute__((always_inline)) void tset(Tangents *t, int k, double value)
+{
+#if TANGENT_LANES == 6
+    if (k < 4)
+        t->lo[k] = value;
+    else
+        t->hi[k - 4] = value;
+#else
+    (*t)[k] = value;
+#endif
 }
 
 static inline __attribute__((always_inline)) Dual dconst(double v)
 {
     Dual r;
     r.v = v;
-    r.d = (Tangents){0.0};
+    r.d = tzero();
     return r;
 }
 
@@ -702,7 +794,7 @@ static inline __attribute__((always_inline)) Dual dadd(Dual a, Dual b)
 {
     Dual r;
     r.v = a.v + b.v;
-    r.d = a.d + b.d;
+    r.d = tadd(a.d, b.d);
     return r;
 }
 
@@ -710,7 +802,7 @@ static inline __attribute__((always_inline)) Dual dsub(Dual a, Dual b)
 {
     Dual r;
     r.v = a.v - b.v;
-    r.d = a.d - b.d;
+    r.d = tsub(a.d, b.d);
     return r;
 }
 
@@ -718,7 +810,7 @@ static inline __attribute__((always_inline)) Dual dmul(Dual a, Dual b)
 {
     Dual r;
     r.v = a.v * b.v;
-    r.d = a.d * splat(b.v) + splat(a.v) * b.d;
+    r.d = tadd(tmul(a.d, splat(b.v)), tmul(splat(a.v), b.d));
     return r;
 }
 
@@ -727,7 +819,7 @@ static inline __attribute__((always_inline)) Dual dscale(double c, Dual a)
 {
     Dual r;
     r.v = c * a.v;
-    r.d = splat(c) * a.d;
+    r.d = tmul(splat(c), a.d);
     return r;
 }
 
@@ -743,7 +835,7 @@ static inline __attribute__((always_inline)) Dual drsub(double c, Dual a)
 {
     Dual r;
     r.v = c - a.v;
-    r.d = -a.d;
+    r.d = tneg(a.d);
     return r;
 }
 
@@ -751,7 +843,7 @@ static inline __attribute__((always_inline)) Dual ddivc(Dual a, double c)
 {
     Dual r;
     r.v = a.v / c;
-    r.d = a.d / splat(c);
+    r.d = tdiv(a.d, splat(c));
     return r;
 }
 
@@ -759,7 +851,7 @@ static inline __attribute__((always_inline)) Dual ddiv(Dual a, Dual b)
 {
     Dual r;
     r.v = a.v / b.v;
-    r.d = (a.d - splat(r.v) * b.d) / splat(b.v);
+    r.d = tdiv(tsub(a.d, tmul(splat(r.v), b.d)), splat(b.v));
     return r;
 }
 
@@ -770,7 +862,7 @@ static inline __attribute__((always_inline)) Dual dinverse(Dual a)
         return dconst(0.0);
     Dual r;
     r.v = 1.0 / a.v;
-    r.d = -(splat(r.v) * a.d) / splat(a.v);
+    r.d = tdiv(tneg(tmul(splat(r.v), a.d)), splat(a.v));
     return r;
 }
 
@@ -779,7 +871,7 @@ static inline __attribute__((always_inline)) Dual dsqrt(Dual a)
     Dual r;
     r.v = sqrt(a.v);
     double c = r.v > 0.0 ? 0.5 / r.v : 0.0;
-    r.d = a.d * splat(c);
+    r.d = tmul(a.d, splat(c));
     return r;
 }
 
@@ -788,7 +880,7 @@ static inline __attribute__((always_inline)) Dual dlog1p(Dual a)
     Dual r;
     double c = 1.0 / (1.0 + a.v);
     r.v = log1p(a.v);
-    r.d = a.d * splat(c);
+    r.d = tmul(a.d, splat(c));
     return r;
 }
 
@@ -797,7 +889,7 @@ static inline __attribute__((always_inline)) Dual dasinh(Dual a)
     Dual r;
     double c = 1.0 / sqrt(1.0 + a.v * a.v);
     r.v = asinh(a.v);
-    r.d = a.d * splat(c);
+    r.d = tmul(a.d, splat(c));
     return r;
 }
 
@@ -805,7 +897,7 @@ static inline __attribute__((always_inline)) Dual dabs(Dual a)
 {
     Dual r;
     r.v = fabs(a.v);
-    r.d = a.v > 0.0 ? a.d : (a.v < 0.0 ? -a.d : (Tangents){0.0});
+    r.d = a.v > 0.0 ? a.d : (a.v < 0.0 ? tneg(a.d) : tzero());
     return r;
 }
 
@@ -967,9 +1059,9 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
         V0[i].v = prob[P_VX + i];
         G[i].v = prob[P_GX + i];
         for (int k = 0; k < TANGENT_LANES; k++) {   /* all lanes are carried, those beyond nt as 0 */
-            T[i].d[k] = k < nt ? seeds[9 * k + i] : 0.0;
-            V0[i].d[k] = k < nt ? seeds[9 * k + 3 + i] : 0.0;
-            G[i].d[k] = k < nt ? seeds[9 * k + 6 + i] : 0.0;
+            tset(&T[i].d, k, k < nt ? seeds[9 * k + i] : 0.0);
+            tset(&V0[i].d, k, k < nt ? seeds[9 * k + 3 + i] : 0.0);
+            tset(&G[i].d, k, k < nt ? seeds[9 * k + 6 + i] : 0.0);
         }
     }
     const Dual g2 = ddot(G, G);
@@ -1086,7 +1178,7 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
     for (int i = 0; i < 6; i++) {
         out[i] = outputs[i]->v;
         for (int k = 0; k < nt; k++)
-            out[6 + nt * i + k] = outputs[i]->d[k];
+            out[6 + nt * i + k] = tlane(outputs[i]->d, k);
     }
     out[6 + 6 * nt] = s.v;
     return steps;
@@ -1095,6 +1187,15 @@ static long long tangent_pass(const double *prob, long long max_steps, double T0
 #undef Tangents
 #undef Dual
 #undef splat
+#undef tzero
+#undef tadd
+#undef tsub
+#undef tmul
+#undef tdiv
+#undef tneg
+#undef tlane
+#undef tset
+#undef TANGENTS_APPLY
 #undef dconst
 #undef dadd
 #undef dsub
