@@ -176,6 +176,7 @@ class UnderwaterVehicle(support.TethersimSlave):
         self._tether_names = tuple(n for n, _, _ in TETHER)
         self._initial_names = tuple(initial_names)
         self._coupling_names = tuple(n for n, _, _ in COUPLING_INPUTS)
+        self._output_order = self._eta_nu_names + self._tether_names   # Vehicle.outputs()' order
 
     # -- hooks ---------------------------------------------------------------------------------------
     def _configure(self):
@@ -201,9 +202,7 @@ class UnderwaterVehicle(support.TethersimSlave):
         self._publish()
 
     def _publish(self):
-        vehicle = self._vehicle
-        self.publish(self._eta_nu_names, vehicle.x.tolist())
-        self.publish(self._tether_names, vehicle.tether_position().tolist() + vehicle.tether_velocity().tolist())
+        self.publish(self._output_order, self._vehicle.outputs())
 
     def _core_state(self):
         return self._vehicle.get_state()

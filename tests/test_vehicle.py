@@ -594,3 +594,13 @@ def test_rk4_integrate_time_grid_is_exact():
     V.rk4_integrate(lambda t, x: seen.append(t) or [0.0], t0, [0.0], h, sub)
     np.testing.assert_allclose(sorted({round(t, 12) for t in seen}), [0.3, 0.31, 0.32, 0.33, 0.34, 0.345, 0.35],
                                rtol=0, atol=1e-15)
+
+
+def test_outputs_are_the_state_and_the_tether_point_bit_for_bit():
+    """Vehicle.outputs() (the FMU's outputs after each step, R computed once) is x, tether_position() and
+    tether_velocity() to the bit, at a general attitude and rates after a step."""
+    veh = Vehicle(DEFAULT, [1.0, -2.0, 3.0, 0.3, -0.2, 2.5], [0.4, -0.1, 0.2, 0.05, -0.03, 0.1])
+    veh.step(0.0, 0.1, [5.0, 2.0, -3.0, 0.1, 0.2, -0.3], [1.0, -2.0, 3.0], [0.2, 0.1, 0.0])
+    expected = list(veh.x) + list(veh.tether_position()) + list(veh.tether_velocity())
+    assert veh.outputs() == expected
+    assert [math.copysign(1.0, v) for v in veh.outputs()] == [math.copysign(1.0, v) for v in expected]

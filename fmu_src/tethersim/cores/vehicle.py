@@ -945,28 +945,43 @@ class Vehicle:
         """(6,) copy of nu = [u, v, w, p, q, r] [m/s, rad/s]."""
         return np.array(self._x[NU])
 
-    def _rotate(self, v) -> np.ndarray:
-        """R(Theta) v for a body-frame 3-vector v, in float arithmetic: this runs after every FMU step, where
-        building R with numpy and multiplying costs as much as the RK4 step itself."""
+    def _rotation(self) -> tuple:
+        """R(Theta) (zyx, {b} to {n}) as 9 floats, row by row, in float arithmetic: this runs after every FMU
+        step, where building R with numpy and multiplying costs as much as the RK4 step itself."""
         cphi, sphi = math.cos(self._x[3]), math.sin(self._x[3])
         cth, sth = math.cos(self._x[4]), math.sin(self._x[4])
         cpsi, spsi = math.cos(self._x[5]), math.sin(self._x[5])
+        return (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth,
+                spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi,
+                -sth, cth * sphi, cth * cphi)
+
+    @staticmethod
+    def _rotated(R, v) -> tuple:
+        """R v for R from _rotation() and a 3-vector v (3 floats)."""
         a, b, c = v
-        return np.array((
-            cpsi * cth * a + (-spsi * cphi + cpsi * sth * sphi) * b + (spsi * sphi + cpsi * cphi * sth) * c,
-            spsi * cth * a + (cpsi * cphi + sphi * sth * spsi) * b + (-cpsi * sphi + sth * spsi * cphi) * c,
-            -sth * a + cth * sphi * b + cth * cphi * c,
-        ))
+        return (R[0] * a + R[1] * b + R[2] * c, R[3] * a + R[4] * b + R[5] * c, R[6] * a + R[7] * b + R[8] * c)
+
+    def _body_tether_velocity(self) -> tuple:
+        """nu1 + omega x r_t: the tether point's velocity in {b} (3 floats)."""
+        u, v, w, p, q, r = self._x[NU]
+        rx, ry, rz = self._params.r_t
+        return (u + q * rz - r * ry, v + r * rx - p * rz, w + p * ry - q * rx)
 
     def tether_position(self) -> np.ndarray:
         """(3,) tether point in NED [m]: p + R r_t."""
-        return self._rotate(self._params.r_t) + self._x[0:3]
+        return np.array(self._rotated(self._rotation(), self._params.r_t)) + self._x[0:3]
 
     def tether_velocity(self) -> np.ndarray:
         """(3,) tether point velocity in NED [m/s]: R (nu1 + omega x r_t)."""
-        u, v, w, p, q, r = self._x[NU]
-        rx, ry, rz = self._params.r_t
-        return self._rotate((u + q * rz - r * ry, v + r * rx - p * rz, w + p * ry - q * rx))
+        return np.array(self._rotated(self._rotation(), self._body_tether_velocity()))
+
+    def outputs(self) -> list:
+        """x, tether_position() and tether_velocity() as 18 floats in one pass (R computed once), the same bits:
+        the FMU's outputs after every step (27 us through the three numpy copies, 2026-12-24)."""
+        R = self._rotation()
+        x = self._x
+        px, py, pz = self._rotated(R, self._params.r_t)
+        return x + [px + x[0], py + x[1], pz + x[2]] + list(self._rotated(R, self._body_tether_velocity()))
 
     def get_state(self) -> dict:
         """Picklable deep copy of everything that affects later results (the state and the last two steps'
