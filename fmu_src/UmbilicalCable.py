@@ -237,7 +237,8 @@ class UmbilicalCable(support.TethersimSlave):
         self._check_top_lifted(sol, top)
         self._check_ends_together(sol, top, end)
         self.rate_tension(max(sol.end_tension, sol.top_tension), self._solver.params.EA,
-                          f" (top = {list(top)}, end = {list(end)}, length = {length!r} m)", ("end_x", "end_y", "end_z"))
+                          lambda: f" (top = {list(top)}, end = {list(end)}, length = {length!r} m)",
+                          ("end_x", "end_y", "end_z"))
         limit = self._solver.settings.max_iterations
         # (multiple shooting counts the iterations of its hybrid method from several starts; each start has
         # its own bound, so the count says nothing about being close to failing)

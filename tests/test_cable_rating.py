@@ -21,6 +21,7 @@ def test_a_run_beyond_the_breaking_load_stops_at_the_cable_naming_it(models, tmp
     line = next(line for line in err.splitlines() if line.startswith("tethersim: error:"))
     assert "FMU 'cable' returned Error" in line and "breaking load 1557 N" in line and "strain" in line
     assert "tension 199007 N (strain 199 %)" in line                 # 10 m of EA 1e5 N stretched to about 30 m
+    assert "the tether would part (top = [0.0, 0.0, 0.0], end = [" in line and "length = 10.0 m)" in line
     assert "PITCH_LIMIT" not in err
     # at the first solve, during initialisation: no row to keep, and the CLI does not claim one
     assert "no rows: the run failed before its first one" in err and not out.exists()

@@ -196,21 +196,28 @@ class TethersimSlave(Fmi2Slave):
                            "(0, 1]; default: design factor 5 (Cordage Institute, ropes)", WORKING_LOAD_FRACTION,
                            minimum=0.0, maximum=1.0)
 
-    def rate_tension(self, tension: float, EA: float, where: str = "", geometry: Sequence[str] = ()) -> None:
+    def rate_tension(self, tension: float, EA: float, where: str | Callable[[], str] = "",
+                     geometry: Sequence[str] = ()) -> None:
         """The largest tension of the cable [N] against its rating: one Warning each time it rises above the
         working load; LoadLimitError above the breaking load, or at a strain tension / EA above
-        MAX_PHYSICAL_STRAIN (EA [N]; 0 = inextensible; ``where``: the geometry, for the message).
+        MAX_PHYSICAL_STRAIN (EA [N]; 0 = inextensible; ``where``: the geometry, for the message, or a function
+        giving it, called only for the message: formatting the geometry took 4 us of every step).
         Before step mode, with one of the ``geometry`` inputs never set by the host, an overload is only a
         Warning: it comes from start values (a master such as fmpy.ssp sets its connections only after
         initialisation), not from the run."""
         breaking = float(self.value("breaking_load"))
         working = float(self.value("working_load_fraction")) * breaking
         strain = tension / EA if EA > 0.0 else 0.0
-        stretch = f"strain {100.0 * strain:.3g} %" if EA > 0.0 else "inextensible"
+
+        def stretch():
+            return f"strain {100.0 * strain:.3g} %" if EA > 0.0 else "inextensible"
+
         if tension > breaking or strain > MAX_PHYSICAL_STRAIN:
             why = (f"exceeds its breaking load {breaking:.6g} N" if tension > breaking else
                    f"is beyond any physical tether (strain above {100 * MAX_PHYSICAL_STRAIN:g} %)")
-            message = f"{self.instance_name}: tension {tension:.6g} N ({stretch}) {why}; the tether would part{where}"
+            if callable(where):
+                where = where()
+            message = f"{self.instance_name}: tension {tension:.6g} N ({stretch()}) {why}; the tether would part{where}"
             unset = [n for n in geometry if n not in self._inputs_set]
             if self._mode != _STEP and unset:
                 self.log_warning(f"{message}, at the start values of {', '.join(unset)} (never set by the host): "
@@ -219,7 +226,7 @@ class TethersimSlave(Fmi2Slave):
             raise LoadLimitError(message)
         if tension > working:
             if not self._over_working_load:
-                self.log_warning(f"{self.instance_name}: tension {tension:.6g} N ({stretch}) above the working load "
+                self.log_warning(f"{self.instance_name}: tension {tension:.6g} N ({stretch()}) above the working load "
                                  f"{working:.6g} N ({self.value('working_load_fraction'):g} of the breaking load "
                                  f"{breaking:.6g} N)")
             self._over_working_load = True
