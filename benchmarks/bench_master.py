@@ -7,6 +7,11 @@
                                                       outputs nobody reads are not computed (the cable's shape
                                                       and error estimate)
     python benchmarks/bench_master.py --system mock   the same on the mock mass-spring pair (labelled)
+    python benchmarks/bench_master.py --step 0.05 --record ... --against CHECKOUT
+                                                      only the loop time per step of the default system, this
+                                                      checkout's FMUs and those of another checkout (e.g. a git
+                                                      worktree of an older commit, built there in a subprocess)
+                                                      run alternately by this master in one process
     python benchmarks/bench_master.py --rss           also peak RSS for 1 h and 10 h simulated (subprocesses)
     python benchmarks/bench_master.py --rss --rss-system default   ... on the default system (slow: ~RTF x 11 h)
 
@@ -22,7 +27,11 @@ Figures:
   the bit-identical state (a check that the master adds no hidden calls). Its timing against
   separate master runs is printed too, but on a shared machine it is noise-dominated;
 - peak RSS (ru_maxrss) of a fresh process running 1 h and 10 h of simulated time;
-- the cable's Newton iterations per step (the mean of its solver_iterations output, when recorded).
+- the cable's Newton iterations per step (the mean of its solver_iterations output, when recorded);
+- --against: per-step loop times of this version's FMUs and another checkout's, runs alternating (so the
+  machine's drifts of speed, 1.5x within minutes on the development VM, fall on both), their ratio per pair
+  of runs, and the largest difference of the recorded columns (relative to each column's largest magnitude,
+  absolute where that is below 1).
 The default system is the main job, models/Hovering.ssd (station keeping on the tether, vehicle, cable
 and controller, step 0.1 s), with FMUs freshly built into a temporary folder (until 2026-12-17 it was the
 open-loop surge of TetheredVehicle.ssd, which with the product's buoyant tether pitches over at 27 s); the mock pair is tests/mock_fmus (TsMockMass + TsMockSpring), whose FMU calls are
@@ -35,6 +44,7 @@ import csv
 import json
 import os
 import resource
+import statistics
 import shutil
 import subprocess
 import sys
@@ -273,6 +283,42 @@ def mean_column(csv_path: Path, name: str) -> float | None:
     return float(np.mean([float(r[name]) for r in rows[1:]]))
 
 
+def prepare_other(checkout: Path, folder: Path) -> Path:
+    """The default system with the FMUs of another checkout (its models, built by its own package in a
+    subprocess: its fmu_src first on the path) in folder; the system file."""
+    checkout = checkout.resolve()
+    if not (checkout / "fmu_src" / "tethersim").is_dir():
+        raise SystemExit(f"bench_master: --against {checkout}: not a tethersim checkout (no fmu_src/tethersim)")
+    folder.mkdir(parents=True, exist_ok=True)
+    for f in list((checkout / "models").glob("*.ssd")) + list((checkout / "models").glob("*.ssv")):
+        shutil.copy(f, folder)
+    shutil.copytree(checkout / "models" / "manoeuvres", folder / "manoeuvres")
+    env = dict(os.environ, PYTHONPATH=str(checkout / "fmu_src"))
+    subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; from tethersim.fmus import build; "
+                    "build.build_all(Path(sys.argv[1]))", str(folder)], env=env, cwd=checkout, check=True,
+                   stdout=subprocess.DEVNULL)
+    return folder / "Hovering.ssd"
+
+
+def against(ours: Path, theirs: Path, out: Path, repeat: int) -> dict:
+    """Loop times per step [us] of the two systems run alternately (the order swapped every pair), their ratio
+    per pair, and the largest difference of the recorded columns over the whole run relative to each column's
+    largest magnitude (or absolute, where that is below 1: a column at round-off around 0 has no scale)."""
+    systems = {"this": read_system(ours), "other": read_system(theirs)}
+    times: dict = {"this": [], "other": []}
+    for i in range(repeat):
+        for key in (("other", "this") if i % 2 == 0 else ("this", "other")):
+            sim = Simulation(systems[key], RunSettings(step_size=STEP, record=RECORD, output=out / f"{key}.csv",
+                                                       progress=False))
+            times[key].append(1e6 * sim.run().loop_time / sim.n_steps)
+    names = (out / "this.csv").read_text().splitlines()[0].split(",")
+    this = np.genfromtxt(out / "this.csv", delimiter=",", skip_header=1, ndmin=2)
+    other = np.genfromtxt(out / "other.csv", delimiter=",", skip_header=1, ndmin=2)
+    worst = max((float(np.max(np.abs(this[:, j] - other[:, j])) / max(float(np.max(np.abs(other[:, j]))), 1.0)), c)
+                for j, c in enumerate(names))
+    return {"times": times, "ratios": [a / b for a, b in zip(times["this"], times["other"])], "worst": worst}
+
+
 def rss_child(ssd: str, stop: float, out: str) -> None:
     sim = Simulation(read_system(ssd), RunSettings(stop_time=stop, step_size=STEP, output=Path(out), progress=False))
     result = sim.run()
@@ -300,6 +346,8 @@ def main() -> None:
     parser.add_argument("--step", type=float, default=None, help="communication step [s] (default: the system's)")
     parser.add_argument("--record", default=None, help="comma-separated component.variable to record (default: all "
                         "outputs)")
+    parser.add_argument("--against", type=Path, default=None, metavar="CHECKOUT",
+                        help="another checkout: its FMUs and this one's, alternately (loop time only)")
     args = parser.parse_args()
     global STEP, RECORD
     STEP = args.step
@@ -310,6 +358,18 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_master_") as tmp:
         tmp = Path(tmp)
         ssd, label = prepare(args.system, tmp / "sys")
+        if args.against is not None:
+            other = prepare_other(args.against, tmp / "other")
+            r = against(ssd, other, tmp, 2 * args.repeat)
+            for key, name in (("this", "this checkout"), ("other", str(args.against))):
+                t = r["times"][key]
+                print(f"{name}: loop per step, {len(t)} runs alternating: min {min(t):.0f} us, median "
+                      f"{statistics.median(t):.0f} us (all: {', '.join(f'{x:.0f}' for x in t)})")
+            print(f"  this / other per pair of runs: median {statistics.median(r['ratios']):.3f}, "
+                  f"{min(r['ratios']):.3f} - {max(r['ratios']):.3f}")
+            print(f"  largest difference of a recorded column over the run: {r['worst'][0]:.2g} ({r['worst'][1]}; "
+                  f"relative to the column's largest magnitude, absolute below 1)")
+            return
         figures = speed(ssd, label, tmp, args.repeat)
         print(f"{figures['system']}: {figures['algorithm']}, step {figures['step']} s, {figures['steps']} steps, "
               f"{figures['recorded_columns']} recorded columns, best of {figures['repeat']}")
