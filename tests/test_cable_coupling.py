@@ -337,3 +337,25 @@ def test_the_3x3_inverse_is_within_its_condition_of_the_exact_inverse():
     swapped = ((0.0, 2.0, 0.0), (4.0, 0.0, 0.0), (0.0, 0.0, 0.5))
     assert cable._inverse3(swapped) == ((0.0, 0.25, 0.0), (0.5, 0.0, 0.0), (0.0, 0.0, 2.0))
     assert cable._inverse3(((1.0, 2.0, 3.0), (2.0, 4.0, 6.0), (0.0, 0.0, 1.0))) is None
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_the_central_difference_linearisation_is_the_tangents_fallback_in_the_same_form(flip):
+    """_central_linearisation (where the map has no derivative: a tension through exactly zero) gives the four
+    3x3 blocks in the form of _linearisation (row tuples: the inverse, the products and the warm start take
+    either), and where the map is smooth the same matrices within the differences' truncation, from the top
+    and from the vehicle end, with relative drag (the velocity blocks too)."""
+    solver = cable.CableSolver(cable.CableParams(relative_drag=1))
+    solver.solve(TOP, (30.0, 5.0, 35.0), CURRENT, 60.0, end_velocity=(0.05, -0.02, 0.01))
+    warm = solver._warm
+    prob = solver._oriented(cable._Problem(solver.params, solver.settings, (30.0, 5.0, 35.0), 60.0, CURRENT,
+                                           (-0.05 / 60.0, 0.02 / 60.0, -0.01 / 60.0)), flip)
+    T0 = warm["T0"] if flip == warm["flip"] else solver._newton(prob, solver._initial_guess(prob, None), None,
+                                                                  None, approach_iterations=20)[0]
+    tangent = solver._linearisation(prob, T0, flip, None)
+    central = solver._central_linearisation(prob, T0, flip, None)
+    for exact, differenced in zip(tangent, central):
+        assert isinstance(differenced, tuple) and all(isinstance(row, tuple) and len(row) == 3 for row in differenced)
+        exact, differenced = np.array(exact), np.array(differenced)
+        assert np.max(np.abs(differenced - exact)) <= 1e-8 * np.max(np.abs(exact))   # measured: 8e-11 - 5e-10
+    assert solver._invert(central[1], T0, None) == cable._inverse3(central[1])
