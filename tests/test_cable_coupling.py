@@ -250,10 +250,10 @@ def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian(monk
 
 @pytest.mark.parametrize("curved", [False, True])
 def test_the_extrapolated_warm_start_needs_fewer_iterations_for_the_same_answer(monkeypatch, curved):
-    """Along a smooth path the warm start extrapolates the last three solves (cable.WARM_HISTORY): fewer Newton
-    iterations than the first-order prediction (cable.WARM_HISTORY = 1) on the same path, the same forces to
-    round-off. Measured on 19 moves of 1.1 cm: straight 39 against 57, on a circle of 0.5 m radius 48 against 57 (there
-    the Broyden Jacobian's error in its correction for the path's curvature leaves a third of the solves at 3)."""
+    """Along a smooth path the warm start extrapolates the last four solves cubically (cable.WARM_HISTORY): fewer Newton
+    iterations than the quadratic extrapolation of three (cable.WARM_HISTORY = 3) and than the first-order prediction
+    (cable.WARM_HISTORY = 1) on the same path, the same forces to round-off. Measured on 19 moves of 1.1 cm: straight
+    23 / 39 / 56, on a circle of 0.5 m radius 41 / 49 / 57."""
     params = cable.CableParams()
     path = [np.array((20.0, 0.0, 30.0)) + (0.5 * np.array((math.cos(0.022 * k) - 1.0, math.sin(0.022 * k), 0.0))
                                              if curved else k * np.array((0.01, 0.002, -0.005))) for k in range(20)]
@@ -265,11 +265,15 @@ def test_the_extrapolated_warm_start_needs_fewer_iterations_for_the_same_answer(
         return [s.end_force for s in solved], sum(s.iterations for s in solved[1:])
 
     forces, iterations = run()
+    monkeypatch.setattr(cable, "WARM_HISTORY", 3)
+    forces_quadratic, iterations_quadratic = run()
     monkeypatch.setattr(cable, "WARM_HISTORY", 1)
     forces_first_order, iterations_first_order = run()
-    for a, b in zip(forces, forces_first_order):
-        assert np.abs(a - b).max() <= 1e-12 * np.linalg.norm(b)
-    assert iterations <= iterations_first_order - 5, (iterations, iterations_first_order)
+    for a, b, c in zip(forces, forces_quadratic, forces_first_order):
+        assert np.abs(a - c).max() <= 1e-12 * np.linalg.norm(c)
+        assert np.abs(b - c).max() <= 1e-12 * np.linalg.norm(c)
+    assert iterations <= iterations_quadratic - 5, (iterations, iterations_quadratic)
+    assert iterations_quadratic <= iterations_first_order - 5, (iterations_quadratic, iterations_first_order)
 
 
 @pytest.mark.parametrize("end0, current", [((30.0, 0.0, 30.0), (0.3, 0.0, 0.0)),    # solved from the vehicle end

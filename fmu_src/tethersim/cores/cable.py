@@ -352,8 +352,10 @@ KEY_MODEL = slice(3, None)
 #: of ends together answers instead of an error.
 BRANCH_END_TENSION_FRACTION = 1.0e-3
 #: The warm start keeps the last WARM_HISTORY single-shooting solves of a cable along its path (span, T(0), water
-#: gradient) to extrapolate the next one quadratically (CableSolver._warm_guess; below 3 it predicts to first order).
-WARM_HISTORY = 3
+#: gradient) to extrapolate the next one, cubically from 4, quadratically from 3 (CableSolver._warm_guess; below 3 it
+#: predicts to first order). On a 0.5 m circle of 1 cm moves the cubic prediction misses by 1-3e-8 m where the
+#: quadratic one missed by 7e-7 m: 3.46 integrations per warm solve instead of 3.82 (benchmarks/bench_cable.py).
+WARM_HISTORY = 4
 #: The stiffness and damping are taken at T(0) rounded to a power-of-two grid of about this fraction of
 #: |T(0)|: far below their own accuracy (7e-9 to 9e-8 against differences of whole solves), far above
 #: the last bits in which two warm-start histories differ (their T(0) 6e-14 apart), so such histories
@@ -1563,6 +1565,11 @@ def _extrapolated(a, b, c):
     return (3.0 * (a[0] - b[0]) + c[0], 3.0 * (a[1] - b[1]) + c[1], 3.0 * (a[2] - b[2]) + c[2])
 
 
+def _extrapolated_cubic(a, b, c, d):
+    """The cubic extrapolation 4 a - 6 b + 4 c - d of a sequence ..., d, c, b, a (3-vectors) to its next member."""
+    return tuple(4.0 * (a[i] + c[i]) - 6.0 * b[i] - d[i] for i in range(3))
+
+
 def _norm(a):
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
@@ -2045,17 +2052,23 @@ class CableSolver:
         (V, G), (V_last, G_last) = prob.top_water, warm.get("top_water", (None, None))
         T_ref, D_ref, G_ref = warm["T0"], warm["D"], G_last
         history = warm.get("history", ())
-        if len(history) == 3 and prob.L == warm["key"][0] and V == V_last:
-            # the last three solves of this cable (the same length and water velocity at the top) extrapolated
-            # quadratically, as a sequence, to this one: on a smooth path the prediction is then off by third
-            # differences instead of second ones, and the Jacobian only corrects for where this span and gradient lie
-            # off the extrapolated ones (1.1 cm moves of a 60 m cable: 2 Newton iterations instead of 3 on a straight
-            # path, 2.5 on a circle of 0.5 m radius, tests/test_cable_coupling.py). Used where the extrapolation comes
-            # at least as close to this solve's span and gradient as the last solve
-            (D1, T1, G1), (D2, T2, G2), (D3, T3, G3) = history
-            Dx, Gx = _extrapolated(D1, D2, D3), _extrapolated(G1, G2, G3)
+        if len(history) >= 3 and prob.L == warm["key"][0] and V == V_last:
+            # the last four (or three) solves of this cable (the same length and water velocity at the top)
+            # extrapolated cubically (quadratically), as a sequence, to this one: on a smooth path the prediction is
+            # then off by fourth (third) differences instead of second ones, and the Jacobian only corrects for where
+            # this span and gradient lie off the extrapolated ones (19 moves of 1.1 cm of a 60 m cable: 23 / 39 / 56
+            # Newton iterations cubic / quadratic / first order on a straight path, 41 / 49 / 57 on a circle of 0.5 m
+            # radius, tests/test_cable_coupling.py). Used where the extrapolation comes at least as close to this
+            # solve's span and gradient as the last solve
+            (D1, T1, G1), (D2, T2, G2), (D3, T3, G3) = history[:3]
+            if len(history) == 4:
+                D4, T4, G4 = history[3]
+                Dx, Gx = _extrapolated_cubic(D1, D2, D3, D4), _extrapolated_cubic(G1, G2, G3, G4)
+                Tx = _extrapolated_cubic(T1, T2, T3, T4)
+            else:
+                Dx, Gx, Tx = _extrapolated(D1, D2, D3), _extrapolated(G1, G2, G3), _extrapolated(T1, T2, T3)
             if _norm(_sub(prob.D, Dx)) <= _norm(_sub(prob.D, D1)) and _norm(_sub(G, Gx)) <= _norm(_sub(G, G1)):
-                T_ref, D_ref, G_ref = _extrapolated(T1, T2, T3), Dx, Gx
+                T_ref, D_ref, G_ref = Tx, Dx, Gx
         T0 = _add(T_ref, _matvec(warm["Jinv"], _sub(prob.D, D_ref)))
         dT0_dv = warm.get("dT0_dv")
         if dT0_dv is not None and prob.L == warm["key"][0]:
