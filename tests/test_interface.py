@@ -12,6 +12,7 @@ from xml.etree import ElementTree as ET
 import pytest
 
 from tethersim.interop.interface import check_interface, main
+from test_master_system import built_fmus
 
 fmubuild = pytest.importorskip("tethersim.fmus.build")
 pytestmark = pytest.mark.integration
@@ -19,9 +20,7 @@ pytestmark = pytest.mark.integration
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("fmus")
-    fmubuild.build_all(folder)
-    return folder
+    return built_fmus(tmp_path_factory.mktemp("fmus"))
 
 
 def mutated(source: Path, target: Path, change) -> Path:

@@ -61,11 +61,10 @@ COUPLING_LINKS = 24
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> tuple[Path, object]:
     """(OspSystemStructure.xml path, master SystemDescription) in one folder with the FMUs."""
-    from tethersim.fmus.build import build_all
     from tethersim.master import read_system
+    from test_master_system import built_fmus
 
-    folder = tmp_path_factory.mktemp("tether_osp")
-    build_all(folder)
+    folder = built_fmus(tmp_path_factory.mktemp("tether_osp"))
     for path in [MODELS / "TetheredVehicle.ssd", *MODELS.glob("*.ssv")]:
         shutil.copy(path, folder / path.name)
     pin_sinking_tether(folder / "Cable.ssv")

@@ -1,9 +1,11 @@
 """The project's systems (models/*.ssd) with the real FMUs, built into a temporary folder."""
 from __future__ import annotations
 
+import atexit
 import json
 import logging
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -16,14 +18,44 @@ MODELS = Path(__file__).resolve().parents[1] / "models"
 pytestmark = pytest.mark.integration
 
 
+#: The folder systems_with_built_fmus copies from: built once per test process (None until then).
+_BUILT: Path | None = None
+
+
+def _built_systems() -> Path:
+    """The project's system files, parameter sets and manoeuvre tables with our FMUs built beside them, once per
+    test process, in a temporary folder removed at exit. Until 2026-12-24 each test module built its own: about
+    28 s each, 20 modules, 60 % of the default run."""
+    global _BUILT
+    if _BUILT is None:
+        fmubuild = pytest.importorskip("tethersim.fmus.build")
+        folder = Path(tempfile.mkdtemp(prefix="tethersim_test_models_"))
+        atexit.register(shutil.rmtree, folder, True)
+        for f in list(MODELS.glob("*.ssd")) + list(MODELS.glob("*.ssv")):
+            shutil.copy(f, folder)
+        shutil.copytree(MODELS / "manoeuvres", folder / "manoeuvres")
+        fmubuild.build_all(folder)
+        _BUILT = folder
+    return _BUILT
+
+
 def systems_with_built_fmus(folder: Path) -> Path:
     """The project's system files, parameter sets and manoeuvre tables copied into folder, with our two
-    FMUs built there (never into models/)."""
-    fmubuild = pytest.importorskip("tethersim.fmus.build")
-    for f in list(MODELS.glob("*.ssd")) + list(MODELS.glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(MODELS / "manoeuvres", folder / "manoeuvres")
-    fmubuild.build_all(folder)
+    FMUs (never built into models/): a fresh copy of _built_systems() for each caller, so what one test
+    module writes there no other sees."""
+    built = _built_systems()
+    for item in built.iterdir():
+        if item.is_dir():
+            shutil.copytree(item, folder / item.name)
+        else:
+            shutil.copy2(item, folder)
+    return folder
+
+
+def built_fmus(folder: Path) -> Path:
+    """Our FMUs alone (as build_all makes them) copied into folder from _built_systems()."""
+    for fmu in _built_systems().glob("*.fmu"):
+        shutil.copy2(fmu, folder)
     return folder
 
 
