@@ -1291,7 +1291,7 @@ def _tangent(prob, T0x, T0y, T0z, seeds, packed=None):
         chunk = seeds[first:first + TANGENTS_MAX]
         nt = len(chunk)
         out = (ctypes.c_double * (7 + 6 * nt))()
-        flat = packed if packed is not None else _seed_array(chunk)
+        flat = packed if packed is not None and nt == len(seeds) else _seed_array(chunk)
         steps = _kernel_tangent(problem, prob.max_steps, T0x, T0y, T0z, nt, flat, out)
         if steps < 0:
             raise _StepLimit(prob.max_steps, out[6 + 6 * nt])
@@ -1538,7 +1538,8 @@ KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_function
 # The Newton/Broyden iteration works on 3-vectors as tuples of 3 floats and on 3x3 matrices as
 # tuples of 3 row tuples: a numpy operation on such small arrays costs about 1 us of call
 # overhead, plain float arithmetic a tenth of that, and a warm solve does a few hundred of them.
-# numpy is kept where it is not on that path (stiffness products, closed form, shape; the 3x3 inverse is _inverse3).
+# numpy is kept where it is not on that path (closed form, shape, multiple shooting's systems); the 3x3 inverse
+# (_inverse3) and the stiffness's and damping's products (_matmul) are plain floats too.
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
@@ -1567,7 +1568,8 @@ def _extrapolated(a, b, c):
 
 def _extrapolated_cubic(a, b, c, d):
     """The cubic extrapolation 4 a - 6 b + 4 c - d of a sequence ..., d, c, b, a (3-vectors) to its next member."""
-    return tuple(4.0 * (a[i] + c[i]) - 6.0 * b[i] - d[i] for i in range(3))
+    return (4.0 * (a[0] + c[0]) - 6.0 * b[0] - d[0], 4.0 * (a[1] + c[1]) - 6.0 * b[1] - d[1],
+            4.0 * (a[2] + c[2]) - 6.0 * b[2] - d[2])
 
 
 def _norm(a):
@@ -3208,8 +3210,7 @@ class CableSolver:
             dT0 = end_velocity_derivative()
             if flip:
                 return dT0
-            JdT0 = _matmul(JT, dT0)
-            return tuple((-(a[0] + b[0]), -(a[1] + b[1]), -(a[2] + b[2])) for a, b in zip(JdT0, dTL))
+            return _negated(tuple(_add(a, b) for a, b in zip(_matmul(JT, dT0), dTL)))
 
         previous, key = self._warm, self._key(prob)
         if cold:
