@@ -12,6 +12,11 @@
                                                       checkout's FMUs and those of another checkout (e.g. a git
                                                       worktree of an older commit, built there in a subprocess)
                                                       run alternately by this master in one process
+    python benchmarks/bench_master.py --step 0.05 --record ... --floor
+                                                      the default system beside its floor: the same three FMUs
+                                                      with their model hooks emptied (no physics, no outputs
+                                                      computed), run alternately: what the coupling's FMI calls
+                                                      cost with nothing to compute, per call
     python benchmarks/bench_master.py --rss           also peak RSS for 1 h and 10 h simulated (subprocesses)
     python benchmarks/bench_master.py --rss --rss-system default   ... on the default system (slow: ~RTF x 11 h)
 
@@ -32,6 +37,12 @@ Figures:
   machine's drifts of speed, 1.5x within minutes on the development VM, fall on both), their ratio per pair
   of runs, and the largest difference of the recorded columns (relative to each column's largest magnitude,
   absolute where that is below 1).
+- --floor: the FMI floor of this coupling. Each FMU is built from its own slave script with the model hooks
+  (_advance, _refresh_outputs, _fill_lazy_outputs) replaced by ones that do nothing (but set every output
+  to 0 once), so the same variables
+  go through the same calls (pythonfmu, the status shim, TethersimSlave's checks, fmpy's ctypes, this master)
+  and no model runs. Printed: the loop time per step of both, run alternately, and the floor's time per
+  call; the difference is what the models cost (their physics and the hooks' own Python).
 The default system is the main job, models/Hovering.ssd (station keeping on the tether, vehicle, cable
 and controller, step 0.1 s), with FMUs freshly built into a temporary folder (until 2026-12-17 it was the
 open-loop surge of TetheredVehicle.ssd, which with the product's buoyant tether pitches over at 27 s); the mock pair is tests/mock_fmus (TsMockMass + TsMockSpring), whose FMU calls are
@@ -300,6 +311,41 @@ def prepare_other(checkout: Path, folder: Path) -> Path:
     return folder / "Hovering.ssd"
 
 
+#: appended to each slave script for --floor: the model hooks emptied (see the module docstring)
+FLOOR_PATCH = """
+
+# bench_master.py --floor: the FMU's plumbing with its model hooks emptied (the coupling's FMI floor)
+def _floor_refresh(self):
+    if not getattr(self, "_floor_outputs_set", False):   # every output 0 once (their start values are NaN)
+        self._v.update(dict.fromkeys(self.output_names, 0))
+        self._floor_outputs_set = True
+
+
+{cls}._advance = lambda self, t, h: None
+{cls}._refresh_outputs = _floor_refresh
+{cls}._fill_lazy_outputs = lambda self, group: None
+"""
+
+
+def prepare_floor(folder: Path) -> Path:
+    """The default system with the floor FMUs (FLOOR_PATCH) in folder; the system file."""
+    import dataclasses
+
+    from tethersim.fmus import build as fmubuild
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
+        shutil.copy(f, folder)
+    shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
+    scripts = folder / "floor_scripts"
+    scripts.mkdir()
+    for spec in fmubuild.SPECS:
+        script = scripts / spec.script.name
+        script.write_text(spec.script.read_text() + FLOOR_PATCH.format(cls=spec.model_identifier))
+        fmubuild.build_fmu(dataclasses.replace(spec, script=script), folder)
+    return folder / "Hovering.ssd"
+
+
 def against(ours: Path, theirs: Path, out: Path, repeat: int) -> dict:
     """Loop times per step [us] of the two systems run alternately (the order swapped every pair), their ratio
     per pair, and the largest difference of the recorded columns over the whole run relative to each column's
@@ -348,6 +394,8 @@ def main() -> None:
                         "outputs)")
     parser.add_argument("--against", type=Path, default=None, metavar="CHECKOUT",
                         help="another checkout: its FMUs and this one's, alternately (loop time only)")
+    parser.add_argument("--floor", action="store_true",
+                        help="the default system beside the same FMUs with their model hooks emptied, alternately")
     args = parser.parse_args()
     global STEP, RECORD
     STEP = args.step
@@ -358,6 +406,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_master_") as tmp:
         tmp = Path(tmp)
         ssd, label = prepare(args.system, tmp / "sys")
+        if args.floor:
+            floor = prepare_floor(tmp / "floor")
+            r = against(ssd, floor, tmp, 2 * args.repeat)
+            for key, name in (("this", "the default system"), ("other", "its floor (model hooks emptied)")):
+                t = r["times"][key]
+                print(f"{name}: loop per step, {len(t)} runs alternating: min {min(t):.0f} us, median "
+                      f"{statistics.median(t):.0f} us (all: {', '.join(f'{x:.0f}' for x in t)})")
+            print(f"  floor / system per pair of runs: median {1.0 / statistics.median(r['ratios']):.3f}")
+            loop, inside, calls, steps, by_call = min((instrumented_run(read_system(floor), tmp)
+                                                      for _ in range(args.repeat)), key=lambda x: x[0])
+            print(f"  the floor, every FMU call timed: loop {1e6 * loop / steps:.1f} us/step, inside the "
+                  f"{calls / steps:.0f} FMU calls {1e6 * inside / steps:.1f} us, master {1e6 * (loop - inside) / steps:.1f} us")
+            print("  per step: " + ", ".join(f"{c}.{f} {1e6 * v / steps:.1f} us" for (c, f), v in sorted(by_call.items())))
+            return
         if args.against is not None:
             other = prepare_other(args.against, tmp / "other")
             r = against(ssd, other, tmp, 2 * args.repeat)
