@@ -6,7 +6,7 @@
  * operation in the order of the Python code, so that its results are BITWISE equal to the
  * pure-Python path (which stays the reference and the fallback; tests/test_cable_kernel.py
  * compares the two with ==). Rules that keep it so:
- *   - compile with -O2 -ffp-contract=off -fno-fast-math (no FMA contraction, no reassociation) on a
+ *   - compile with -O3 -ffp-contract=off -fno-fast-math (no FMA contraction, no reassociation) on a
  *     platform with IEEE double arithmetic without excess precision (x86-64 SSE2, aarch64);
  *   - sqrt, log1p, asinh, fabs from the libm the Python process uses, exactly where cable.py calls
  *     math.sqrt, math.log1p, math.asinh and abs;

@@ -5,7 +5,7 @@
  * written operation for operation in the order of the Python code, so that its results are BITWISE
  * equal to the pure-Python path, which stays the reference and the fallback
  * (tests/test_vehicle_kernel.py compares the two with ==). Rules that keep it so, as for the cable
- * kernel: compile with -O2 -ffp-contract=off -fno-fast-math on a platform with IEEE double arithmetic
+ * kernel: compile with -O3 -ffp-contract=off -fno-fast-math on a platform with IEEE double arithmetic
  * without excess precision; cos, sin and fabs from the libm the Python process uses, where vehicle.py
  * calls math.cos, math.sin and abs; a + b + c is (a + b) + c in both languages.
  * Any change to _xdot() or rk4_integrate() must be mirrored here and VEHICLE_KERNEL_ABI bumped in both

@@ -37,7 +37,13 @@ KERNEL_SOURCE = _CORES / "cable_kernel.c"
 IN_TREE_KERNEL = _CORES / KERNEL_FILENAME
 VEHICLE_KERNEL_SOURCE = _CORES / "vehicle_kernel.c"
 IN_TREE_VEHICLE_KERNEL = _CORES / VEHICLE_KERNEL_FILENAME
-COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off", "-fno-fast-math",
+#: -O3 rather than -O2 (2026-12-24): its complete unrolling of the tangent section's short loops (over the 3
+#: components, the stages' coefficients) lets GCC replace more of the duals' arrays by scalars (-O2 with
+#: -funroll-loops, or with unroll pragmas on those loops, measured the same; without scalar replacement of aggregates
+#: the pass takes 3.5x as long): the cable's tangent integration takes 16 % less time (6 tangents 119 -> 100 us)
+#: with the same bits (the kernel tests compare with ==); the plain integration and the vehicle's step are
+#: unchanged. -O3 adds no FP reassociation or contraction.
+COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off", "-fno-fast-math",
                  "-fvisibility=hidden")
 #: [s] a compilation taking longer than this counts as failed
 COMPILE_TIMEOUT = 120.0
