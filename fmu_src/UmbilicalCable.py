@@ -229,8 +229,7 @@ class UmbilicalCable(support.TethersimSlave):
         self._solved_key = key
         self._failure = None
         self._solution = sol
-        self.publish(self._output_names, sol.end_force.tolist() + sol.top_force.tolist()
-                     + [sol.end_tension, sol.top_tension, sol.residual, sol.iterations])
+        self.publish(self._output_names, (*sol.forces(), sol.residual, sol.iterations))
         self.publish(self._reference_names, end + velocities[3:6])
         self.lazy_outputs_stale()
         self._check_validity(velocities)
@@ -254,13 +253,14 @@ class UmbilicalCable(support.TethersimSlave):
         the top): part of it is then above the top, which for a top at the water surface means a buoyant
         tether floating there, out of the water, and this model has no surface. With the default,
         slightly buoyant tether this happens where the current is too weak to hold the cable down."""
-        if self._top_lift_warned or sol.top_force[2] >= 0.0:
+        lift = -self._v["top_force_z"]   # as published (sol.top_force would build an array every step)
+        if self._top_lift_warned or lift <= 0.0:
             return
         if not {"end_x", "end_y", "end_z"} <= self._inputs_set:
             return  # start values, not the run's geometry
         self._top_lift_warned = True
         self.log_warning(
-            f"the cable rises above its top end (it pulls the top up with {-sol.top_force[2]:.3g} N; top at "
+            f"the cable rises above its top end (it pulls the top up with {lift:.3g} N; top at "
             f"z = {top[2]:g} m): with the top at the water surface the solution lies partly above it, where "
             f"a buoyant tether (wet_weight = {self._solver.params.wet_weight:g} N/m) would float on the "
             f"surface instead; this cable model has no surface (warned once per run)")
@@ -325,7 +325,7 @@ class UmbilicalCable(support.TethersimSlave):
             values = [math.nan] * len(self._coupling_names)
         else:
             try:
-                values = sol.stiffness.ravel().tolist() + sol.damping.ravel().tolist()
+                values = sol.stiffness_and_damping()
             except core.CableError as exc:
                 values = [0.0] * len(self._coupling_names)
                 self.log_warning(f"end stiffness and damping not available ({exc}); published as 0: the force "

@@ -628,3 +628,35 @@ def test_property_converges_or_infeasible_exactly_when_no_solution(length, frac,
     if bend >= RESOLVED_BEND_LENGTH:
         assert max(quadrature.values()) <= 0.1 * PROPERTY_EQUILIBRIUM_TOLERANCE, (quadrature, bend)
         assert max(residuals.values()) <= PROPERTY_EQUILIBRIUM_TOLERANCE, (residuals, quadrature, bend)
+
+
+@pytest.mark.parametrize("case", ["closed form", "shooting from the top", "shooting with relative drag",
+                                  "multiple shooting"])
+def test_the_float_forms_of_a_solution_are_its_arrays_numbers(case):
+    """forces() and stiffness_and_damping() (what the FMU publishes, without building arrays) hold the same numbers
+    as end_force, top_force, the tensions, stiffness and damping, to the bit and as Python floats, whichever is read
+    first."""
+    params, current, end, end_velocity = CableParams(relative_drag=0), (0.3, 0.0, 0.0), (20.0, 0.0, 40.0), (0.0,) * 3
+    if case == "closed form":
+        current = (0.0, 0.0, 0.0)
+    elif case == "shooting with relative drag":
+        params, end_velocity = CableParams(), (0.05, -0.02, 0.01)
+    elif case == "multiple shooting":   # tests/test_cable_domain.py's case along the current in 3-D
+        end = (-14.555378813402886, -1.1041441013953757, -0.12677092846031762)
+        current = (-0.33544726718589674, -0.014934811169765383, 0.0022552742920516978)
+    expected_method = {"closed form": "catenary", "multiple shooting": "multiple shooting"}.get(case, "shooting")
+    for floats_first in (True, False):
+        sol = CableSolver(params).solve(TOP, end, current, end_velocity=end_velocity)
+        assert sol.method == expected_method
+        if floats_first:
+            forces, coupling = sol.forces(), sol.stiffness_and_damping()
+        arrays = (tuple(sol.end_force.tolist() + sol.top_force.tolist() + [sol.end_tension, sol.top_tension]),
+                  tuple(sol.stiffness.ravel().tolist() + sol.damping.ravel().tolist()))
+        if not floats_first:
+            forces, coupling = sol.forces(), sol.stiffness_and_damping()
+        assert (forces, coupling) == arrays
+        assert all(type(x) is float for x in forces + coupling)
+        assert [math.copysign(1.0, x) for x in forces + coupling] == \
+            [math.copysign(1.0, x) for x in arrays[0] + arrays[1]]
+    if case == "shooting with relative drag":
+        assert any(coupling[9:])          # the damping is there to compare

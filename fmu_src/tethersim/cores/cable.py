@@ -1653,6 +1653,17 @@ def _read_only_array(v):
     return a
 
 
+_ZERO_ROWS = ((0.0, 0.0, 0.0),) * 3
+
+
+def _float_rows(M):
+    """A 3x3 matrix as 3 row tuples of floats: the shooting's linearisation already is one (kept as it is), any
+    other form (an array, lists) is converted."""
+    if type(M) is tuple:
+        return M
+    return tuple(map(tuple, np.asarray(M, dtype=float).reshape(3, 3).tolist()))
+
+
 class CableSolution:
     """Immutable result of one solve (all vectors NED).
 
@@ -1677,15 +1688,20 @@ class CableSolution:
     shape(n_points)          (n, 3) [m] positions from top to end, equally spaced in s
     tension_profile(n_points) (n, 3) [N] T(s) at the same points
     profile(n_points)        both at once
-    The force vectors are read-only numpy arrays; no attribute can be rebound.
+    forces()                 (end_force, top_force, end_tension, top_tension) as 8 floats
+    stiffness_and_damping()  the two matrices row by row as 18 floats (computed as the properties are)
+    The force vectors are read-only numpy arrays; no attribute can be rebound. The two float forms are the
+    same numbers without the arrays (which cost about as much as the rest of a warm solve's Python; a host
+    that passes them on as floats, the FMU, uses these).
     """
 
-    __slots__ = ("_end_force", "_top_force", "end_tension", "top_tension", "residual", "iterations",
-                 "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_stiffness", "_stiffness_fn",
-                 "_damping", "_damping_fn", "_error_estimate", "_error_fn", "_profile_fn")
+    __slots__ = ("_end", "_top", "_drag", "_end_force", "_top_force", "end_tension", "top_tension", "residual",
+                 "iterations", "method", "_total_drag", "_start", "_flipped", "_nodes", "_prob", "_K", "_stiffness",
+                 "_stiffness_fn", "_C", "_damping", "_damping_fn", "_error_estimate", "_error_fn", "_profile_fn")
 
     #: the lazily computed attributes, the only ones that may be filled in after construction
-    _LAZY = frozenset(("_stiffness", "_damping", "_nodes", "_error_estimate"))
+    _LAZY = frozenset(("_end_force", "_top_force", "_total_drag", "_K", "_stiffness", "_C", "_damping", "_nodes",
+                       "_error_estimate"))
 
     def __init__(self, start, T0, TL, total_drag, residual, iterations, method, prob, nodes, stiffness_fn,
                  flipped=False, damping_fn=None, error_fn=None, profile_fn=None):
@@ -1702,9 +1718,12 @@ class CableSolution:
             top, end = T0, _scale(-1.0, TL)
         init(self, "_start", start)
         init(self, "_flipped", bool(flipped))
-        init(self, "_top_force", _read_only_array(top))
-        init(self, "_end_force", _read_only_array(end))
-        init(self, "_total_drag", _read_only_array(total_drag))
+        init(self, "_top", tuple(map(float, top)))
+        init(self, "_end", tuple(map(float, end)))
+        init(self, "_drag", tuple(map(float, total_drag)))
+        init(self, "_top_force", None)
+        init(self, "_end_force", None)
+        init(self, "_total_drag", None)
         init(self, "top_tension", math.hypot(*top))   # hypot: no overflow of the squares (a 1e230 N tension)
         init(self, "end_tension", math.hypot(*end))
         init(self, "residual", float(residual))
@@ -1712,8 +1731,10 @@ class CableSolution:
         init(self, "method", method)
         init(self, "_prob", prob)
         init(self, "_nodes", nodes)
+        init(self, "_K", None)
         init(self, "_stiffness", None)
         init(self, "_stiffness_fn", stiffness_fn)
+        init(self, "_C", None)
         init(self, "_damping", None)
         init(self, "_damping_fn", damping_fn)
         init(self, "_error_estimate", None)
@@ -1726,14 +1747,47 @@ class CableSolution:
             raise AttributeError(f"CableSolution is immutable (tried to set {name!r})")
         object.__setattr__(self, name, value)
 
-    end_force = property(lambda self: self._end_force)
-    top_force = property(lambda self: self._top_force)
-    total_drag = property(lambda self: self._total_drag)
+    @property
+    def end_force(self):
+        if self._end_force is None:
+            self._end_force = _read_only_array(self._end)
+        return self._end_force
+
+    @property
+    def top_force(self):
+        if self._top_force is None:
+            self._top_force = _read_only_array(self._top)
+        return self._top_force
+
+    @property
+    def total_drag(self):
+        if self._total_drag is None:
+            self._total_drag = _read_only_array(self._drag)
+        return self._total_drag
+
+    def forces(self):
+        """(end_force x, y, z, top_force x, y, z, end_tension, top_tension) as floats [N]."""
+        return (*self._end, *self._top, self.end_tension, self.top_tension)
+
+    def _stiffness_rows(self):
+        if self._K is None:
+            self._K = _float_rows(self._stiffness_fn())
+        return self._K
+
+    def _damping_rows(self):
+        if self._C is None:
+            self._C = _ZERO_ROWS if self._damping_fn is None else _float_rows(self._damping_fn())
+        return self._C
+
+    def stiffness_and_damping(self):
+        """stiffness [N/m] then damping [N s/m], each row by row, as 18 floats: the numbers of the two properties."""
+        K, C = self._stiffness_rows(), self._damping_rows()
+        return (*K[0], *K[1], *K[2], *C[0], *C[1], *C[2])
 
     @property
     def stiffness(self):
         if self._stiffness is None:
-            self._stiffness = _read_only_array(self._stiffness_fn())
+            self._stiffness = _read_only_array(self._stiffness_rows())
         return self._stiffness
 
     @property
@@ -1749,7 +1803,7 @@ class CableSolution:
     @property
     def damping(self):
         if self._damping is None:
-            self._damping = _read_only_array(np.zeros((3, 3)) if self._damping_fn is None else self._damping_fn())
+            self._damping = _read_only_array(self._damping_rows())
         return self._damping
 
     def _profile(self, n_points):
