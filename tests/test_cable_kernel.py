@@ -191,13 +191,51 @@ gradient = st.one_of(st.just((0.0, 0.0, 0.0)), st.tuples(*[st.floats(-0.02, 0.02
        seeds=st.lists(st.tuples(*[seed_entry] * 9), min_size=1, max_size=11))
 def test_tangent_kernel_equals_python_bitwise(fast, EA, wet_weight, speed, azimuth, elevation, G, length, T0,
                                               max_steps, seeds):
-    """Values and derivatives, uniform and graded water velocity, 1-11 seeds (one or two kernel passes, of 4 or 8
-    lanes)."""
+    """Values and derivatives, uniform and graded water velocity, 1-11 seeds (one or two kernel passes, of 4, 6 or
+    8 lanes), with each instruction set of the passes this processor runs (baseline, and AVX2 where it has it)."""
     params = fast.CableParams(length=length, wet_weight=wet_weight, EA=EA)
     prob = fast._Problem(params, fast.SolverSettings(max_steps=max_steps), (1.0, 2.0, 3.0), length,
                          _current(speed, azimuth, elevation), G)
-    assert _run(lambda *a: fast._tangent(*a, seeds), fast, prob, T0) == \
-        _run(lambda *a: fast._tangent_python(*a, seeds), fast, prob, T0)
+    expected = _run(lambda *a: fast._tangent_python(*a, seeds), fast, prob, T0)
+    chosen = fast.kernel_tangent_instructions()
+    try:
+        for instructions in _tangent_instruction_sets(fast):
+            assert fast.kernel_tangent_instructions(instructions) == instructions
+            assert _run(lambda *a: fast._tangent(*a, seeds), fast, prob, T0) == expected, instructions
+    finally:
+        fast.kernel_tangent_instructions(chosen)
+
+
+def _tangent_instruction_sets(module):
+    """The instruction sets of the kernel's tangent passes this processor runs."""
+    return ["baseline"] + (["avx2"] if module.kernel_tangent_instructions("avx2") == "avx2" else [])
+
+
+def _processor_has_avx2():
+    """From the kernel's own view of the processor, independently: /proc/cpuinfo's flags (None off Linux x86-64)."""
+    import platform
+    if sys.platform != "linux" or platform.machine() != "x86_64":
+        return None
+    flags = next((line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags")), "")
+    return "avx2" in flags.split()
+
+
+def test_the_tangent_passes_use_avx2_exactly_where_the_processor_has_it(fast):
+    """Chosen on first use: AVX2 where /proc/cpuinfo lists it (a dispatch that never took it would leave that
+    variant untested by the bitwise test above, and the main job 30 % slower in its tangent), else the baseline;
+    asking for AVX2 where it is missing gives the baseline. The choice is named in KERNEL_STATUS."""
+    has = _processor_has_avx2()
+    if has is None:
+        pytest.skip("the instruction-set check reads /proc/cpuinfo (Linux x86-64)")
+    chosen = fast.kernel_tangent_instructions()
+    try:
+        assert f"(tangent passes: {'avx2' if has else 'baseline'})" in fast.KERNEL_STATUS
+        assert fast.kernel_tangent_instructions("avx2") == ("avx2" if has else "baseline")
+        assert fast.kernel_tangent_instructions("baseline") == "baseline"
+        with pytest.raises(ValueError, match="sse"):
+            fast.kernel_tangent_instructions("sse")
+    finally:
+        fast.kernel_tangent_instructions(chosen)
 
 
 def test_tangent_values_are_the_integration_and_its_derivatives_the_differences():

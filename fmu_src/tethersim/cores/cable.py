@@ -443,7 +443,7 @@ KINK_MIN_FRACTION = 1.0e-6
 #: _tangent_python, CableSolver._newton's Broyden iterations; in cable_kernel.c too), and the environment
 #: variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 11
+KERNEL_ABI = 12
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -1501,7 +1501,7 @@ def _load_kernel(path):
         library = ctypes.CDLL(str(path))  # by path: a library elsewhere can never stand in for it
         abi, integrate = library.tethersim_cable_kernel_abi, library.tethersim_cable_integrate
         profile, tangent = library.tethersim_cable_profile, library.tethersim_cable_tangent
-        broyden = library.tethersim_cable_broyden
+        broyden, isa = library.tethersim_cable_broyden, library.tethersim_cable_tangent_isa
     except (OSError, AttributeError) as exc:
         return None, f"unloadable ({path}): {exc}"
     abi.argtypes, abi.restype = (), ctypes.c_int
@@ -1522,12 +1522,29 @@ def _load_kernel(path):
                         ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.c_longlong,
                         ctypes.POINTER(ctypes.c_longlong), ctypes.c_longlong, ctypes.POINTER(ctypes.c_double))
     broyden.restype = ctypes.c_longlong
-    return (integrate, profile, tangent, broyden), f"loaded from {path}"
+    isa.argtypes, isa.restype = (ctypes.c_int,), ctypes.c_int
+    return (integrate, profile, tangent, broyden, isa), \
+        f"loaded from {path} (tangent passes: {TANGENT_INSTRUCTION_SETS[isa(-1)]})"
 
 
+#: the instruction sets of the kernel's tangent passes (cable_kernel.c tethersim_cable_tangent_isa): "avx2" where
+#: the processor has it (x86-64), else "baseline"; both give the same bits
+TANGENT_INSTRUCTION_SETS = ("baseline", "avx2")
 _kernel_functions, KERNEL_STATUS = _load_kernel(Path(__file__).resolve().with_name(KERNEL_FILENAME))
-_kernel_integrate, _kernel_profile, _kernel_tangent, _kernel_broyden = (
-    _kernel_functions if _kernel_functions is not None else (None, None, None, None))
+_kernel_integrate, _kernel_profile, _kernel_tangent, _kernel_broyden, _kernel_tangent_isa = (
+    _kernel_functions if _kernel_functions is not None else (None,) * 5)
+
+
+def kernel_tangent_instructions(request: str | None = None) -> str | None:
+    """The instruction set the kernel's tangent passes use ("baseline" or "avx2"), after choosing ``request``
+    (one of TANGENT_INSTRUCTION_SETS; "avx2" falls back to "baseline" where the processor lacks it); None without
+    the kernel. The results are the same bits either way: this is for tests and benchmarks."""
+    if _kernel_tangent_isa is None:
+        return None
+    if request is not None and request not in TANGENT_INSTRUCTION_SETS:
+        raise ValueError(f"request = {request!r}: one of {TANGENT_INSTRUCTION_SETS}")
+    return TANGENT_INSTRUCTION_SETS[_kernel_tangent_isa(-1 if request is None else
+                                                        TANGENT_INSTRUCTION_SETS.index(request))]
 #: Path of the loaded kernel library, or None when the pure-Python integrator runs (KERNEL_STATUS: why).
 KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_functions is not None else None
 

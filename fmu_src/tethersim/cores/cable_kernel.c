@@ -24,7 +24,7 @@
 #ifndef TANGENT_PASS   /* the kernel; the #else branch at the end is its tangent section */
 #include <math.h>
 
-#define KERNEL_ABI 11
+#define KERNEL_ABI 12
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -448,15 +448,66 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
  * of 6: 3 packed instructions per operation on SSE2 instead of the 4 of a pass of 8, whose last 2 lanes were
  * zeros); 7 or 8 one of 8. All give the same bits per seed: each lane's arithmetic is its own, and the value
  * part is the same operations. */
+#define TANGENT_TARGET
 #define TANGENT_PASS 4
+#define TANGENT_SUFFIX 4
 #include "cable_kernel.c"
 #undef TANGENT_PASS
+#undef TANGENT_SUFFIX
 #define TANGENT_PASS 6
+#define TANGENT_SUFFIX 6
 #include "cable_kernel.c"
 #undef TANGENT_PASS
+#undef TANGENT_SUFFIX
 #define TANGENT_PASS 8
+#define TANGENT_SUFFIX 8
 #include "cable_kernel.c"
 #undef TANGENT_PASS
+#undef TANGENT_SUFFIX
+#undef TANGENT_TARGET
+
+/* On x86-64 the passes of 4 and 6 lanes are compiled a second time for AVX2 (a vector of 4 lanes in one register
+ * instead of two), chosen at run time where the processor has it: measured on the 6 lanes of the main job's
+ * stiffness and damping, 100 -> 63 us per tangent integration (benchmarks/bench_cable.py; the pass of 8 gained
+ * nothing and is compiled once). The lanes' IEEE operations are the same (no FMA: AVX2 does not enable it, and
+ * -ffp-contract=off forbids contraction anyway), so the bits are the same; tests/test_cable_kernel.py compares
+ * both variants with the Python reference (tethersim_cable_tangent_isa chooses one). */
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define TANGENT_HAS_AVX2 1
+#define TANGENT_TARGET __attribute__((target("avx2")))
+#define TANGENT_PASS 4
+#define TANGENT_SUFFIX 4_avx2
+#include "cable_kernel.c"
+#undef TANGENT_PASS
+#undef TANGENT_SUFFIX
+#define TANGENT_PASS 6
+#define TANGENT_SUFFIX 6_avx2
+#include "cable_kernel.c"
+#undef TANGENT_PASS
+#undef TANGENT_SUFFIX
+#undef TANGENT_TARGET
+#else
+#define TANGENT_HAS_AVX2 0
+#endif
+
+/* the tangent passes in use: -1 not chosen yet, 0 the baseline instructions, 1 AVX2 */
+static int tangent_isa = -1;
+
+/* Choose the tangent passes' instructions: request 0 the baseline, 1 AVX2 where the processor has it (else the
+ * baseline), -1 keep the choice (made on first use: AVX2 where available). Returns the one in use (0 or 1). */
+__attribute__((visibility("default"))) int tethersim_cable_tangent_isa(int request)
+{
+    int available = 0;
+#if TANGENT_HAS_AVX2
+    __builtin_cpu_init();
+    available = __builtin_cpu_supports("avx2") ? 1 : 0;
+#endif
+    if (request == 0 || request == 1)
+        tangent_isa = request && available;
+    else if (tangent_isa < 0)
+        tangent_isa = available;
+    return tangent_isa;
+}
 
 /* tethersim_cable_integrate with forward sensitivities (cable.py _tangent_python). seeds: nt <= TANGENTS_MAX
  * directions of 9 doubles (dT(0) x y z, dV x y z, dG x y z). out: T(L) x y z, r(L) x y z, then the 6 x nt
@@ -468,6 +519,16 @@ __attribute__((visibility("default"))) long long tethersim_cable_tangent(
 {
     if (n_tangents < 1 || n_tangents > TANGENTS_MAX)
         return -2;
+    if (tangent_isa < 0)
+        tethersim_cable_tangent_isa(-1);
+#if TANGENT_HAS_AVX2
+    if (tangent_isa == 1) {
+        if (n_tangents <= 4)
+            return tangent_pass_4_avx2(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
+        if (n_tangents <= 6)
+            return tangent_pass_6_avx2(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
+    }
+#endif
     if (n_tangents <= 4)
         return tangent_pass_4(prob, max_steps, T0x, T0y, T0z, n_tangents, seeds, out);
     if (n_tangents <= 6)
@@ -649,42 +710,44 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
 #else   /* TANGENT_PASS: the tangent section */
 
 /* ---------------------------------------------------------------------------------------------
- * The tangent section (see "Forward sensitivities" above), once per TANGENT_PASS lanes: every name it
- * defines gets the suffix _<lanes> through these macros, so the two passes are two sets of functions. */
-#define TANGENT_PASTE(name, lanes) name##_##lanes
-#define TANGENT_NAME(name, lanes) TANGENT_PASTE(name, lanes)
-#define Tangents TANGENT_NAME(Tangents, TANGENT_PASS)
-#define Dual TANGENT_NAME(Dual, TANGENT_PASS)
-#define splat TANGENT_NAME(splat, TANGENT_PASS)
-#define tzero TANGENT_NAME(tzero, TANGENT_PASS)
-#define tadd TANGENT_NAME(tadd, TANGENT_PASS)
-#define tsub TANGENT_NAME(tsub, TANGENT_PASS)
-#define tmul TANGENT_NAME(tmul, TANGENT_PASS)
-#define tdiv TANGENT_NAME(tdiv, TANGENT_PASS)
-#define tneg TANGENT_NAME(tneg, TANGENT_PASS)
-#define tlane TANGENT_NAME(tlane, TANGENT_PASS)
-#define tset TANGENT_NAME(tset, TANGENT_PASS)
-#define dconst TANGENT_NAME(dconst, TANGENT_PASS)
-#define dadd TANGENT_NAME(dadd, TANGENT_PASS)
-#define dsub TANGENT_NAME(dsub, TANGENT_PASS)
-#define dmul TANGENT_NAME(dmul, TANGENT_PASS)
-#define dscale TANGENT_NAME(dscale, TANGENT_PASS)
-#define dshift TANGENT_NAME(dshift, TANGENT_PASS)
-#define drsub TANGENT_NAME(drsub, TANGENT_PASS)
-#define ddivc TANGENT_NAME(ddivc, TANGENT_PASS)
-#define ddiv TANGENT_NAME(ddiv, TANGENT_PASS)
-#define dinverse TANGENT_NAME(dinverse, TANGENT_PASS)
-#define dsqrt TANGENT_NAME(dsqrt, TANGENT_PASS)
-#define dlog1p TANGENT_NAME(dlog1p, TANGENT_PASS)
-#define dasinh TANGENT_NAME(dasinh, TANGENT_PASS)
-#define dabs TANGENT_NAME(dabs, TANGENT_PASS)
-#define ddot TANGENT_NAME(ddot, TANGENT_PASS)
-#define dload TANGENT_NAME(dload, TANGENT_PASS)
-#define dconstant_load_position TANGENT_NAME(dconstant_load_position, TANGENT_PASS)
-#define dvelocity TANGENT_NAME(dvelocity, TANGENT_PASS)
-#define dcombine TANGENT_NAME(dcombine, TANGENT_PASS)
-#define dadvance TANGENT_NAME(dadvance, TANGENT_PASS)
-#define tangent_pass TANGENT_NAME(tangent_pass, TANGENT_PASS)
+ * The tangent section (see "Forward sensitivities" above), once per TANGENT_PASS lanes and instruction set: every
+ * name it defines gets the suffix _<TANGENT_SUFFIX> (4, 6, 8, 4_avx2, 6_avx2) through these macros, so the passes
+ * are separate sets of functions; the pass itself carries TANGENT_TARGET (its instruction set, empty for the
+ * baseline), and the helpers, always inlined, are compiled for the pass they are inlined into. */
+#define TANGENT_PASTE(name, suffix) name##_##suffix
+#define TANGENT_NAME(name, suffix) TANGENT_PASTE(name, suffix)
+#define Tangents TANGENT_NAME(Tangents, TANGENT_SUFFIX)
+#define Dual TANGENT_NAME(Dual, TANGENT_SUFFIX)
+#define splat TANGENT_NAME(splat, TANGENT_SUFFIX)
+#define tzero TANGENT_NAME(tzero, TANGENT_SUFFIX)
+#define tadd TANGENT_NAME(tadd, TANGENT_SUFFIX)
+#define tsub TANGENT_NAME(tsub, TANGENT_SUFFIX)
+#define tmul TANGENT_NAME(tmul, TANGENT_SUFFIX)
+#define tdiv TANGENT_NAME(tdiv, TANGENT_SUFFIX)
+#define tneg TANGENT_NAME(tneg, TANGENT_SUFFIX)
+#define tlane TANGENT_NAME(tlane, TANGENT_SUFFIX)
+#define tset TANGENT_NAME(tset, TANGENT_SUFFIX)
+#define dconst TANGENT_NAME(dconst, TANGENT_SUFFIX)
+#define dadd TANGENT_NAME(dadd, TANGENT_SUFFIX)
+#define dsub TANGENT_NAME(dsub, TANGENT_SUFFIX)
+#define dmul TANGENT_NAME(dmul, TANGENT_SUFFIX)
+#define dscale TANGENT_NAME(dscale, TANGENT_SUFFIX)
+#define dshift TANGENT_NAME(dshift, TANGENT_SUFFIX)
+#define drsub TANGENT_NAME(drsub, TANGENT_SUFFIX)
+#define ddivc TANGENT_NAME(ddivc, TANGENT_SUFFIX)
+#define ddiv TANGENT_NAME(ddiv, TANGENT_SUFFIX)
+#define dinverse TANGENT_NAME(dinverse, TANGENT_SUFFIX)
+#define dsqrt TANGENT_NAME(dsqrt, TANGENT_SUFFIX)
+#define dlog1p TANGENT_NAME(dlog1p, TANGENT_SUFFIX)
+#define dasinh TANGENT_NAME(dasinh, TANGENT_SUFFIX)
+#define dabs TANGENT_NAME(dabs, TANGENT_SUFFIX)
+#define ddot TANGENT_NAME(ddot, TANGENT_SUFFIX)
+#define dload TANGENT_NAME(dload, TANGENT_SUFFIX)
+#define dconstant_load_position TANGENT_NAME(dconstant_load_position, TANGENT_SUFFIX)
+#define dvelocity TANGENT_NAME(dvelocity, TANGENT_SUFFIX)
+#define dcombine TANGENT_NAME(dcombine, TANGENT_SUFFIX)
+#define dadvance TANGENT_NAME(dadvance, TANGENT_SUFFIX)
+#define tangent_pass TANGENT_NAME(tangent_pass, TANGENT_SUFFIX)
 
 /* the tangents as one GCC/Clang vector: each element's arithmetic is the IEEE operation on that element
  * (no contraction under -ffp-contract=off), so the bits are those of an element-by-element loop; the
@@ -1047,7 +1110,7 @@ static inline __attribute__((always_inline)) void dadvance(const Dual *V0, const
 }
 
 /* tethersim_cable_tangent's pass of TANGENT_LANES lanes, for 1 <= n_tangents <= TANGENT_LANES */
-static long long tangent_pass(const double *prob, long long max_steps, double T0x, double T0y, double T0z,
+static TANGENT_TARGET long long tangent_pass(const double *prob, long long max_steps, double T0x, double T0y, double T0z,
                               long long n_tangents, const double *seeds, double *out)
 {
     const int nt = (int)n_tangents;
