@@ -3258,9 +3258,12 @@ class CableSolver:
             return cache["J"]
 
         def end_velocity_derivative():
-            # dT(0)/dv at fixed end position: T(0) follows through r(L) = D, -(dr(L)/dT(0))^-1 dR/dv|T(0)
-            _, Jr_inv, _, dR = linearisation()
-            return _matmul(_negated(Jr_inv), dR)
+            # dT(0)/dv at fixed end position: T(0) follows through r(L) = D, -(dr(L)/dT(0))^-1 dR/dv|T(0) (computed
+            # once: the warm start's prediction and the damping both read it)
+            if "dT0_dv" not in cache:
+                _, Jr_inv, _, dR = linearisation()
+                cache["dT0_dv"] = _matmul(_negated(Jr_inv), dR)
+            return cache["dT0_dv"]
 
         def predict_velocity(warm):
             # with relative drag the warm start also predicts the effect of a change of the end velocity alone

@@ -914,6 +914,8 @@ class Vehicle:
         self._params = params
         self._model = _model(params)
         self._sub_step = float(sub_step)
+        # the tether point in {b} as floats (params.r_t builds an array at every call: twice a step)
+        self._r_t = (float(params.tether_point_x), float(params.tether_point_y), float(params.tether_point_z))
         eta = (0.0,) * 6 if eta0 is None else _floats("eta0", eta0, 6)
         nu = (0.0,) * 6 if nu0 is None else _floats("nu0", nu0, 6)
         _check_pitch(eta[4])
@@ -964,12 +966,12 @@ class Vehicle:
     def _body_tether_velocity(self) -> tuple:
         """nu1 + omega x r_t: the tether point's velocity in {b} (3 floats)."""
         u, v, w, p, q, r = self._x[NU]
-        rx, ry, rz = self._params.r_t
+        rx, ry, rz = self._r_t
         return (u + q * rz - r * ry, v + r * rx - p * rz, w + p * ry - q * rx)
 
     def tether_position(self) -> np.ndarray:
         """(3,) tether point in NED [m]: p + R r_t."""
-        return np.array(self._rotated(self._rotation(), self._params.r_t)) + self._x[0:3]
+        return np.array(self._rotated(self._rotation(), self._r_t)) + self._x[0:3]
 
     def tether_velocity(self) -> np.ndarray:
         """(3,) tether point velocity in NED [m/s]: R (nu1 + omega x r_t)."""
@@ -980,7 +982,7 @@ class Vehicle:
         the FMU's outputs after every step (27 us through the three numpy copies, 2026-12-24)."""
         R = self._rotation()
         x = self._x
-        px, py, pz = self._rotated(R, self._params.r_t)
+        px, py, pz = self._rotated(R, self._r_t)
         return x + [px + x[0], py + x[1], pz + x[2]] + list(self._rotated(R, self._body_tether_velocity()))
 
     def get_state(self) -> dict:
