@@ -32,7 +32,8 @@ Figures:
   the bit-identical state (a check that the master adds no hidden calls). Its timing against
   separate master runs is printed too, but on a shared machine it is noise-dominated;
 - peak RSS (ru_maxrss) of a fresh process running 1 h and 10 h of simulated time;
-- the cable's Newton iterations per step (the mean of its solver_iterations output, when recorded);
+- the cable's Newton iterations per step (the mean and the distribution of its solver_iterations output, when
+  recorded; a warm solve takes one shooting integration more than its iterations);
 - --against: per-step loop times of this version's FMUs and another checkout's, runs alternating (so the
   machine's drifts of speed, 1.5x within minutes on the development VM, fall on both), their ratio per pair
   of runs, and the largest difference of the recorded columns (relative to each column's largest magnitude,
@@ -51,6 +52,7 @@ nearly free, so its overhead ratio is the worst case.
 from __future__ import annotations
 
 import argparse
+import collections
 import csv
 import json
 import os
@@ -281,17 +283,17 @@ def speed(ssd: Path, label: str, out: Path, repeat: int) -> dict:
         "fmu_calls_per_step": calls / steps, "instrumented_overhead_ratio": (loop - inside) / inside,
         "us_per_step_by_call": {f"{c}.{f}": 1e6 * s / steps for (c, f), s in sorted(by_call.items())},
         "wrapper_cost_us_per_call": wrapper_cost_us(),
-        "cable_iterations_per_step": mean_column(out / "master.csv", "cable.solver_iterations"),
+        "cable_iterations": column_after_start(out / "master.csv", "cable.solver_iterations"),
     }
 
 
-def mean_column(csv_path: Path, name: str) -> float | None:
-    """The mean of one column of a result CSV over its rows after t = 0 (None if it was not recorded)."""
+def column_after_start(csv_path: Path, name: str) -> list[float] | None:
+    """One column of a result CSV over its rows after t = 0 (None if it was not recorded)."""
     with open(csv_path, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows or name not in rows[0]:
         return None
-    return float(np.mean([float(r[name]) for r in rows[1:]]))
+    return [float(r[name]) for r in rows[1:]]
 
 
 def prepare_other(checkout: Path, folder: Path) -> Path:
@@ -449,8 +451,12 @@ def main() -> None:
         print("  per step, same run: " + ", ".join(f"{k} {v:.0f} us" for k, v in f["us_per_step_by_call"].items()))
         print("  median doStep per FMU: " + ", ".join(f"{k} {v:.1f} us" for k, v in figures["median_do_step_us"].items()))
         print(f"  bare loop reproduces the master's final state bit for bit: {figures['bare_loop_reproduces_master_state']}")
-        if figures["cable_iterations_per_step"] is not None:
-            print(f"  cable Newton iterations per step (solver_iterations, mean): {figures['cable_iterations_per_step']:.2f}")
+        iterations = figures["cable_iterations"]
+        if iterations is not None:
+            # a warm solve that converges in its kernel takes one shooting integration more than its iterations
+            counts = sorted(collections.Counter(int(i) for i in iterations).items())
+            print(f"  cable Newton iterations per step (solver_iterations): mean {statistics.fmean(iterations):.2f}; "
+                  f"steps with 0, 1, ... iterations: " + ", ".join(f"{k}: {n}" for k, n in counts))
         if args.rss:
             rss_ssd, rss_label = (ssd, label) if args.rss_system == args.system else prepare(args.rss_system, tmp / "rss")
             rows = rss(rss_ssd, tmp)
