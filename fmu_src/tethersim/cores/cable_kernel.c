@@ -468,12 +468,20 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
 
 /* On x86-64 the passes of 4 and 6 lanes are compiled a second time for AVX2 (a vector of 4 lanes in one register
  * instead of two), chosen at run time where the processor has it: measured on the 6 lanes of the main job's
- * stiffness and damping, 100 -> 63 us per tangent integration (benchmarks/bench_cable.py; the pass of 8 gained
- * nothing and is compiled once). The lanes' IEEE operations are the same (no FMA: AVX2 does not enable it, and
- * -ffp-contract=off forbids contraction anyway), so the bits are the same; tests/test_cable_kernel.py compares
- * both variants with the Python reference (tethersim_cable_tangent_isa chooses one). */
+ * stiffness and damping, 101 -> 63 us per tangent integration of the default cable (the pass of 8 gained nothing
+ * and is compiled once). The whole section is compiled for AVX2 (the pragmas), not only the pass: with the
+ * attribute on the pass alone, its always-inlined helpers kept the baseline's code, 71 us. The lanes' IEEE
+ * operations are the same (no FMA: AVX2 does not enable it, and -ffp-contract=off forbids contraction anyway), so
+ * the bits are the same; tests/test_cable_kernel.py compares both variants with the Python reference
+ * (tethersim_cable_tangent_isa chooses one). */
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define TANGENT_HAS_AVX2 1
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx2")
+#endif
 #define TANGENT_TARGET __attribute__((target("avx2")))
 #define TANGENT_PASS 4
 #define TANGENT_SUFFIX 4_avx2
@@ -486,6 +494,11 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
 #undef TANGENT_PASS
 #undef TANGENT_SUFFIX
 #undef TANGENT_TARGET
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
 #else
 #define TANGENT_HAS_AVX2 0
 #endif
