@@ -24,6 +24,8 @@ ENDS_TOGETHER_ERROR_FACTOR (8) must bound; and a launch from the cage (the vehic
 down per solve, on both tethers in three strong currents): the solves by method, failures and the worst.
 ``--near N``: N configurations of the property test's distribution (tests/test_cable.py) with span/L below 0.02 in a
 current, the part it excluded until the limit of ends together reached 3e-2 L: solved, by method, failures.
+``--vertical N``: the default buoyant tether in currents with a vertical component, N configurations for each of
+three ratios of vertical to horizontal speed (up to 0.2, 1 and 2; downwards in 4 of 5): solved, failures, worst.
 ``--estimate N``: per regime, N warm single-shooting solves (the stiffness read first, as a host does), their error
 estimate against the Richardson estimate of the converged refined solution (16/15 |F_fine - F|, from a fresh solve at
 halved steps) and the refined integrations each estimate took.
@@ -207,6 +209,36 @@ def run_near(n, seed):
     return methods, failures, worst
 
 
+def run_vertical(n, seed, ratios=(0.2, 1.0, 2.0)):
+    """The default buoyant tether (relative drag off) in currents with a vertical component: for each ratio, n
+    configurations (length 20-150 m, span/L 0.05-0.95 in any direction, horizontal speed 0.05-1 m/s, the vertical
+    component up to that ratio of it, downwards in 4 of 5), solved cold: {ratio: (solved, failures, worst time [s])}.
+    Downward water against a rising tether is where the README's known gap lies (the current pushes the cable down
+    against its buoyancy); a vehicle ascending faster than the current with relative drag sees it near its end."""
+    import math
+    results = {}
+    for k, ratio in enumerate(ratios):
+        rng = np.random.default_rng([len(REGIMES) + 5, seed, k])
+        solved, failures, worst = 0, [], 0.0
+        for _ in range(n):
+            length = rng.uniform(20.0, 150.0)
+            direction = rng.normal(size=3)
+            end = rng.uniform(0.05, 0.95) * length * direction / np.linalg.norm(direction)
+            horizontal, azimuth = rng.uniform(0.05, 1.0), rng.uniform(0.0, 2.0 * math.pi)
+            down = 1.0 if rng.random() < 0.8 else -1.0
+            current = (horizontal * math.cos(azimuth), horizontal * math.sin(azimuth),
+                       down * rng.uniform(0.0, ratio) * horizontal)
+            t = time.perf_counter()
+            try:
+                CableSolver(cable.CableParams(length=length, relative_drag=0)).solve(TOP, end, current)
+                solved += 1
+            except CableError as exc:
+                failures.append((length, end, current, str(exc)[:70]))
+            worst = max(worst, time.perf_counter() - t)
+        results[ratio] = (solved, failures, worst)
+    return results
+
+
 def run_estimate(n, seed):
     """The error estimate of warm single-shooting solves (after a 1 cm move, the stiffness read first, as a host
     does) against the Richardson estimate of the converged refined solution: 16/15 |F_fine - F|, F_fine from a fresh
@@ -310,6 +342,8 @@ def main(argv=None):
     parser.add_argument("--together", type=int, default=200, help="configurations with the ends together (0: none)")
     parser.add_argument("--near", type=int, default=0,
                         help="configurations of the property test's distribution with span/L < 0.02 (0: none)")
+    parser.add_argument("--vertical", type=int, default=0,
+                        help="configurations per ratio of vertical to horizontal current, buoyant tether (0: none)")
     parser.add_argument("--estimate", type=int, default=0,
                         help="configurations per regime for the error estimate against the refined solution (0: none)")
     args = parser.parse_args(argv)
@@ -332,7 +366,8 @@ def main(argv=None):
               f"{ms(r['cold'], max)} {ms(r['warm'], statistics.median)} {ms(r['warm'], max)} "
               f"{len(r['errors']):5d} {err} {ratio:>11s}"
               + (f"  ({r['reference_failures']} reference failures)" if r["reference_failures"] else ""))
-    print(f"all: {converged}/{total} converged ({100.0 * converged / total:.1f} %)")
+    if total:
+        print(f"all: {converged}/{total} converged ({100.0 * converged / total:.1f} %)")
     for regime, end, current, text in all_failures:
         print(f"  failed [{regime}] end {np.round(end, 4).tolist()} current {np.round(current, 3).tolist()}: {text}")
     if args.near:
@@ -341,6 +376,13 @@ def main(argv=None):
               f"solved (" + ", ".join(f"{m}: {k}" for m, k in sorted(methods.items())) + f"); worst {worst:.2f} s")
         for frac, speed, w, text in failures:
             print(f"  failed span/L {frac:.2e}, current {speed:.2f} m/s, w {w:.3g} N/m: {text}")
+    if args.vertical:
+        for ratio, (solved, failures, worst) in run_vertical(args.vertical, args.seed).items():
+            print(f"buoyant tether, vertical current up to {ratio:g} of the horizontal (down in 4 of 5): "
+                  f"{solved}/{args.vertical} solved; worst {worst:.2f} s")
+            for length, end, current, text in failures:
+                print(f"  failed L {length:.1f} m, end {np.round(end, 2).tolist()}, current "
+                      f"{np.round(current, 3).tolist()}: {text}")
     if args.estimate:
         print(f"error estimate of warm single-shooting solves / the converged refined solution's Richardson estimate "
               f"({args.estimate} configurations per regime):")
