@@ -25,7 +25,9 @@ down per solve, on both tethers in three strong currents): the solves by method,
 ``--near N``: N configurations of the property test's distribution (tests/test_cable.py) with span/L below 0.02 in a
 current, the part it excluded until the limit of ends together reached 3e-2 L: solved, by method, failures.
 ``--vertical N``: the default buoyant tether in currents with a vertical component, N configurations for each of
-three ratios of vertical to horizontal speed (up to 0.2, 1 and 2; downwards in 4 of 5): solved, failures, worst.
+three ratios of vertical to horizontal speed (up to 0.2, 1 and 2; downwards in 4 of 5): solved, failures, worst;
+each failure also followed from the horizontal current (warm solves with its vertical part raised in 40 steps):
+how far that got, and the top tension there.
 ``--estimate N``: per regime, N warm single-shooting solves (the stiffness read first, as a host does), their error
 estimate against the Richardson estimate of the converged refined solution (16/15 |F_fine - F|, from a fresh solve at
 halved steps) and the refined integrations each estimate took.
@@ -233,10 +235,24 @@ def run_vertical(n, seed, ratios=(0.2, 1.0, 2.0)):
                 CableSolver(cable.CableParams(length=length, relative_drag=0)).solve(TOP, end, current)
                 solved += 1
             except CableError as exc:
-                failures.append((length, end, current, str(exc)[:70]))
+                failures.append((length, end, current, str(exc)[:70]) + _followed_down(length, end, current))
             worst = max(worst, time.perf_counter() - t)
         results[ratio] = (solved, failures, worst)
     return results
+
+
+def _followed_down(length, end, current, steps=40):
+    """The failed configuration approached from the horizontal current, its vertical part raised in `steps` warm
+    solves: (the last fraction of it solved, that solution's top tension [N]) (0 and nan if none)."""
+    solver = CableSolver(cable.CableParams(length=length, relative_drag=0))
+    reached, tension = 0.0, float("nan")
+    for mu in np.linspace(0.0, 1.0, steps + 1):
+        try:
+            sol = solver.solve(TOP, end, (current[0], current[1], float(mu) * current[2]))
+        except CableError:
+            break
+        reached, tension = float(mu), sol.top_tension
+    return reached, tension
 
 
 def run_estimate(n, seed):
@@ -380,9 +396,10 @@ def main(argv=None):
         for ratio, (solved, failures, worst) in run_vertical(args.vertical, args.seed).items():
             print(f"buoyant tether, vertical current up to {ratio:g} of the horizontal (down in 4 of 5): "
                   f"{solved}/{args.vertical} solved; worst {worst:.2f} s")
-            for length, end, current, text in failures:
+            for length, end, current, text, reached, tension in failures:
                 print(f"  failed L {length:.1f} m, end {np.round(end, 2).tolist()}, current "
-                      f"{np.round(current, 3).tolist()}: {text}")
+                      f"{np.round(current, 3).tolist()}: {text}; followed from the horizontal current to "
+                      f"{reached:.3f} of its vertical part, top tension there {tension:.3g} N")
     if args.estimate:
         print(f"error estimate of warm single-shooting solves / the converged refined solution's Richardson estimate "
               f"({args.estimate} configurations per regime):")
