@@ -27,7 +27,8 @@ current, the part it excluded until the limit of ends together reached 3e-2 L: s
 ``--vertical N``: the default buoyant tether in currents with a vertical component, N configurations for each of
 three ratios of vertical to horizontal speed (up to 0.2, 1 and 2; downwards in 4 of 5): solved, failures, worst;
 each failure also followed from the horizontal current (warm solves with its vertical part raised in 40 steps):
-how far that got, and the top tension there.
+how far that got, and the top tension there; ``--settle K`` lets the first K failures of each ratio settle as a
+MoorDyn lumped-mass line (tests/folded_reference.py), an independent check whether a static equilibrium is there.
 ``--estimate N``: per regime, N warm single-shooting solves (the stiffness read first, as a host does), their error
 estimate against the Richardson estimate of the converged refined solution (16/15 |F_fine - F|, from a fresh solve at
 halved steps) and the refined integrations each estimate took.
@@ -241,6 +242,44 @@ def run_vertical(n, seed, ratios=(0.2, 1.0, 2.0)):
     return results
 
 
+def _settled(length, end, current):
+    """The configuration as a MoorDyn lumped-mass line let settle (tests/folded_reference.py, 40 segments, up to
+    3000 s), or that it is still moving. Where it rests, solve_bvp's collocation of the continuum problem started
+    from its shape (the independent reference), and the solver's multiple shooting started from the collocation's
+    shape: whether the solver can hold that equilibrium once near it (its failure is then one of finding it)."""
+    from folded_reference import FoldedReferenceError, collocation, moordyn_equilibrium
+    params = cable.CableParams(length=length, relative_drag=0)
+    try:
+        md = moordyn_equilibrium(params, TOP, end, current)
+    except FoldedReferenceError as exc:
+        return str(exc)
+    text = f"at rest after {md['t_sim']:g} s, end force {np.round(md['end_force'], 4).tolist()} N"
+    try:
+        fine = collocation(params, TOP, end, current, md["s"], np.vstack([md["T"].T, md["r"].T]))[-1]
+    except FoldedReferenceError as exc:
+        return f"{text}; collocation from its shape failed: {exc}"
+    text += (f"; collocation from its shape (tol {fine.tol:g}, {fine.nodes} nodes): top force "
+             f"{tuple(float(v) for v in fine.top_tension)!r}, end force {tuple(float(v) for v in -fine.end_tension)!r} N, "
+             f"smallest tension {fine.min_tension:.3g} N")
+    s = np.linspace(0.0, length, 400)
+    T = fine.state(s)[:3]
+
+    def profile(M):
+        nodes = np.arange(M) * length / M
+        return np.array([np.interp(nodes, s, T[i]) for i in range(3)]).T
+
+    solver = CableSolver(params)
+    prob = cable._Problem(params, solver.settings, tuple(np.asarray(end, float)), float(length), tuple(current))
+    solver._budget = int(solver.settings.max_integrations)
+    try:
+        sol = solver._multiple_shooting(prob, TOP, tuple(end), "bench_cable_domain --settle", profiles=[profile])
+    except CableError as exc:
+        return f"{text}; multiple shooting from the collocation's shape failed: {str(exc)[:70]}"
+    scale = max(float(np.linalg.norm(fine.top_tension)), abs(params.wet_weight) * length)
+    error = float(np.linalg.norm(sol.top_force - fine.top_tension)) / scale
+    return f"{text}; multiple shooting from the collocation's shape converges {error:.1e} of the force off it"
+
+
 def _followed_down(length, end, current, steps=40):
     """The failed configuration approached from the horizontal current, its vertical part raised in `steps` warm
     solves: (the last fraction of it solved, that solution's top tension [N]) (0 and nan if none)."""
@@ -360,6 +399,9 @@ def main(argv=None):
                         help="configurations of the property test's distribution with span/L < 0.02 (0: none)")
     parser.add_argument("--vertical", type=int, default=0,
                         help="configurations per ratio of vertical to horizontal current, buoyant tether (0: none)")
+    parser.add_argument("--settle", type=int, default=0,
+                        help="with --vertical: the first K failures of each ratio let settle in MoorDyn (about 80 s "
+                             "each; needs the moordyn package)")
     parser.add_argument("--estimate", type=int, default=0,
                         help="configurations per regime for the error estimate against the refined solution (0: none)")
     args = parser.parse_args(argv)
@@ -400,6 +442,8 @@ def main(argv=None):
                 print(f"  failed L {length:.1f} m, end {np.round(end, 2).tolist()}, current "
                       f"{np.round(current, 3).tolist()}: {text}; followed from the horizontal current to "
                       f"{reached:.3f} of its vertical part, top tension there {tension:.3g} N")
+            for length, end, current, *_ in failures[:args.settle]:
+                print(f"  L {length:.1f} m in MoorDyn: {_settled(length, end, current)}")
     if args.estimate:
         print(f"error estimate of warm single-shooting solves / the converged refined solution's Richardson estimate "
               f"({args.estimate} configurations per regime):")

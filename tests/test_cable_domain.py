@@ -639,3 +639,53 @@ def test_a_vehicle_jittering_in_its_cage_with_relative_drag_is_solved_every_time
         sol = solver.solve(TOP, tuple((np.array([0.0, 0.0, 0.03]) + velocity).tolist()), current,
                            end_velocity=tuple(velocity.tolist()))
         assert np.all(np.isfinite(sol.end_force)) and math.isfinite(sol.error_estimate)
+
+
+#: A rising tether (the default, buoyant) in water running down faster than across, its ends 10.8 m apart on 123 m:
+#: bench_cable_domain.py --vertical's third failure of seed 1 at the ratio 2, its inputs rounded as the benchmark
+#: prints them. MoorDyn's lumped-mass line settles there (at rest after 1,700 s), solve_bvp's collocation started from
+#: its shape converges (tol 1e-10, 16,070 nodes, smallest tension 0.037 N) to these forces, and the solver's multiple
+#: shooting started from the collocation's shape converges to them (4e-10 of the force): the equilibrium exists and
+#: the solver can hold it, but from its own starts (and continuation in the vertical part of the current) it does not
+#: find it. Of the failures of that benchmark checked so far this is the one with an equilibrium; in two others
+#: MoorDyn's line is still moving after 3,000 s.
+VERTICAL_GAP = dict(length=123.0, end=(0.78, 6.38, -8.66), current=(-0.023, -0.201, 0.363),
+                    top_force=(-0.019607223720891995, -0.17135008556083875, 0.21724527147262274),
+                    end_force=(-0.02246738325413841, -0.19634539278616614, 0.24893543541934493))
+
+
+def _vertical_gap_scale(params):
+    return max(float(np.linalg.norm(VERTICAL_GAP["top_force"])), abs(params.wet_weight) * VERTICAL_GAP["length"])
+
+
+@pytest.mark.xfail(strict=True, raises=cable.CableConvergenceError,
+                   reason="issue 13: an equilibrium that exists (MoorDyn settles, collocation converges) which the "
+                          "solver's starts do not reach")
+def test_a_rising_tether_in_water_running_down_finds_the_equilibrium_moordyn_settles_to():
+    params = CableParams(length=VERTICAL_GAP["length"], relative_drag=0)
+    sol = CableSolver(params).solve(TOP, VERTICAL_GAP["end"], VERTICAL_GAP["current"])
+    scale = _vertical_gap_scale(params)
+    assert np.linalg.norm(sol.top_force - VERTICAL_GAP["top_force"]) <= 1e-6 * scale
+    assert np.linalg.norm(sol.end_force - VERTICAL_GAP["end_force"]) <= 1e-6 * scale
+
+
+@pytest.mark.slow
+def test_the_pinned_equilibrium_of_the_rising_tether_is_what_moordyn_and_collocation_find():
+    """VERTICAL_GAP's forces computed again (MoorDyn settled, about 80 s; then solve_bvp from its shape), and the
+    solver's multiple shooting from the collocation's shape converging to them."""
+    pytest.importorskip("moordyn")
+    from folded_reference import collocation, moordyn_equilibrium
+    params = CableParams(length=VERTICAL_GAP["length"], relative_drag=0)
+    end, current, L = VERTICAL_GAP["end"], VERTICAL_GAP["current"], VERTICAL_GAP["length"]
+    md = moordyn_equilibrium(params, TOP, end, current)
+    fine = collocation(params, TOP, end, current, md["s"], np.vstack([md["T"].T, md["r"].T]))[-1]
+    np.testing.assert_allclose(fine.top_tension, VERTICAL_GAP["top_force"], atol=1e-8)
+    np.testing.assert_allclose(-fine.end_tension, VERTICAL_GAP["end_force"], atol=1e-8)
+    s = np.linspace(0.0, L, 400)
+    T = fine.state(s)[:3]
+    solver = CableSolver(params)
+    prob = cable._Problem(params, solver.settings, end, L, current)
+    solver._budget = int(solver.settings.max_integrations)
+    sol = solver._multiple_shooting(prob, TOP, end, "test", profiles=[
+        lambda M: np.array([np.interp(np.arange(M) * L / M, s, T[i]) for i in range(3)]).T])
+    assert np.linalg.norm(sol.top_force - VERTICAL_GAP["top_force"]) <= 1e-6 * _vertical_gap_scale(params)
