@@ -258,9 +258,9 @@ def _settled(length, end, current):
         fine = collocation(params, TOP, end, current, md["s"], np.vstack([md["T"].T, md["r"].T]))[-1]
     except FoldedReferenceError as exc:
         return f"{text}; collocation from its shape failed: {exc}"
-    text += (f"; collocation from its shape (tol {fine.tol:g}, {fine.nodes} nodes): top force "
-             f"{tuple(float(v) for v in fine.top_tension)!r}, end force {tuple(float(v) for v in -fine.end_tension)!r} N, "
-             f"smallest tension {fine.min_tension:.3g} N")
+    top_force, end_force = tuple(float(v) for v in fine.top_tension), tuple(float(v) for v in -fine.end_tension)
+    text += (f"; collocation from its shape (tol {fine.tol:g}, {fine.nodes} nodes): top force {top_force!r}, end "
+             f"force {end_force!r} N, smallest tension {fine.min_tension:.3g} N")
     s = np.linspace(0.0, length, 400)
     T = fine.state(s)[:3]
 

@@ -466,7 +466,8 @@ def test_a_failure_that_quotes_several_attempts_names_its_reproducer_once(monkey
         solver.solve(**dict(args, end=(20.5, 0.0, 40.0)))
     message = str(info.value)
     assert message.count("reproduce with") == 1
-    assert "then continuation from a span widened along: stage failed" in message
+    assert "then continuation from a span widened along on 24 segments: stage failed" in message
+    assert "then continuation from a span widened along on 96 segments: stage failed" in message   # ends 0.75 L apart
     assert "after the warm start failed" in message
     reproducer = message.split("reproduce with: ", 1)[1]
     assert reproducer.startswith("CableSolver(CableParams(") and "end=[20.5, 0.0, 40.0]" in reproducer

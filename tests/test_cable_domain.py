@@ -646,9 +646,9 @@ def test_a_vehicle_jittering_in_its_cage_with_relative_drag_is_solved_every_time
 #: prints them. MoorDyn's lumped-mass line settles there (at rest after 1,700 s), solve_bvp's collocation started from
 #: its shape converges (tol 1e-10, 16,070 nodes, smallest tension 0.037 N) to these forces, and the solver's multiple
 #: shooting started from the collocation's shape converges to them (4e-10 of the force): the equilibrium exists and
-#: the solver can hold it, but from its own starts (and continuation in the vertical part of the current) it does not
-#: find it. Of the failures of that benchmark checked so far this is the one with an equilibrium; in two others
-#: MoorDyn's line is still moving after 3,000 s.
+#: the solver can hold it. Until the continuation from a widened span was given 96 segments (2026-12-24) its own
+#: starts did not find it. Of the failures of that benchmark checked this is the one with an equilibrium; in two
+#: others MoorDyn's line is still moving after 3,000 s.
 VERTICAL_GAP = dict(length=123.0, end=(0.78, 6.38, -8.66), current=(-0.023, -0.201, 0.363),
                     top_force=(-0.019607223720891995, -0.17135008556083875, 0.21724527147262274),
                     end_force=(-0.02246738325413841, -0.19634539278616614, 0.24893543541934493))
@@ -658,12 +658,12 @@ def _vertical_gap_scale(params):
     return max(float(np.linalg.norm(VERTICAL_GAP["top_force"])), abs(params.wet_weight) * VERTICAL_GAP["length"])
 
 
-@pytest.mark.xfail(strict=True, raises=cable.CableConvergenceError,
-                   reason="issue 13: an equilibrium that exists (MoorDyn settles, collocation converges) which the "
-                          "solver's starts do not reach")
 def test_a_rising_tether_in_water_running_down_finds_the_equilibrium_moordyn_settles_to():
+    """Multiple shooting's continuation from a widened span, on 96 segments where 24 lose the tip (see
+    cable.MULTIPLE_SHOOTING_CONTINUATION_SEGMENTS), converges to the collocation's forces."""
     params = CableParams(length=VERTICAL_GAP["length"], relative_drag=0)
     sol = CableSolver(params).solve(TOP, VERTICAL_GAP["end"], VERTICAL_GAP["current"])
+    assert sol.method == "multiple shooting"
     scale = _vertical_gap_scale(params)
     assert np.linalg.norm(sol.top_force - VERTICAL_GAP["top_force"]) <= 1e-6 * scale
     assert np.linalg.norm(sol.end_force - VERTICAL_GAP["end_force"]) <= 1e-6 * scale

@@ -108,8 +108,9 @@ Its Jacobians are the exact derivatives of each segment's discrete map, from for
 integrated beside it (:func:`_tangent`; the kernel has its port): near a fold their condition reaches
 1e7, and finite differences, 1e-7 off an entry, left a Newton step with no descent. Ends so close
 together that no start works are first moved MULTIPLE_SHOOTING_WIDENING L apart (across the current,
-then across and down, then along it) and brought back by continuation. Warm solves continue on the
-segments (Newton from the first-order prediction, else continuation in the span from the last solution)
+then across and down, then along it) and brought back by continuation, on 24 segments, and where all three
+fail with the ends beyond ENDS_TOGETHER_FRACTION L, on 96 (MULTIPLE_SHOOTING_CONTINUATION_SEGMENTS). Warm solves
+continue on the segments (Newton from the first-order prediction, else continuation in the span from the last solution)
 and return to single shooting once it is well conditioned (MULTIPLE_SHOOTING_HANDBACK). The
 forces then differ from single shooting's at the discretisation level (another discrete map);
 solution.method says which.
@@ -255,6 +256,13 @@ STAGE_ITERATIONS = 12
 #: segment exceeds max_steps. A solve whose single-shooting miss sensitivity |d r(L)/d T(0)| |T| / L is below
 #: MULTIPLE_SHOOTING_HANDBACK hands the next (warm) solve back to single shooting.
 MULTIPLE_SHOOTING_SEGMENTS = (12, 24, 48)
+#: the segment counts of the continuation from a widened span (CableSolver._ms_span_continuation), in turn: the
+#: second only where every widening failed with the first, and only for ends more than ENDS_TOGETHER_FRACTION L
+#: apart (closer, the limit of ends together answers, and a docked vehicle's solves keep their cost). 96 added on
+#: 2026-12-24 for a hairpin whose tip carries 0.037 N (a rising tether in water running down,
+#: tests/test_cable_domain.py VERTICAL_GAP): on 24 segments every widening's Newton lost it at the tip, on 96 the
+#: first ("across") follows it to the true span, 1.4e-9 of the force off solve_bvp's collocation
+MULTIPLE_SHOOTING_CONTINUATION_SEGMENTS = (24, 96)
 MULTIPLE_SHOOTING_XTOL = 1.0e-12
 MULTIPLE_SHOOTING_MAX_EVALUATIONS = 400
 MULTIPLE_SHOOTING_ITERATIONS = 25
@@ -2716,19 +2724,22 @@ class CableSolver:
                     failure = _reason(exc, reproducer)
                     continue
                 return self._finish_ms(prob, segments, X, out, hybrid_iterations + it, top_v, end_v, reproducer)
-        for widening in MULTIPLE_SHOOTING_WIDENINGS:   # each with its own budget
-            self._budget = int(self.settings.max_integrations)
-            try:
-                X, out, it = self._ms_span_continuation(prob, loads[0], reproducer, widening)
-                break
-            except CableConvergenceError as exc:
-                failure = f"{failure}; then continuation from a span widened {widening}: {_reason(exc, reproducer)}"
-        else:
-            raise CableConvergenceError(f"multiple shooting failed ({failure}); reproduce with: {reproducer}")
-        M = MULTIPLE_SHOOTING_SEGMENTS[1]
-        return self._finish_ms(prob, self._segments(prob, M), X, out, it, top_v, end_v, reproducer)
+        counts = MULTIPLE_SHOOTING_CONTINUATION_SEGMENTS
+        if _norm(prob.D) <= ENDS_TOGETHER_FRACTION * prob.L:
+            counts = counts[:1]   # the limit of ends together answers there, and the docked path stays as fast
+        for M in counts:
+            for widening in MULTIPLE_SHOOTING_WIDENINGS:   # each with its own budget
+                self._budget = int(self.settings.max_integrations)
+                try:
+                    X, out, it = self._ms_span_continuation(prob, loads[0], reproducer, widening, M)
+                except CableConvergenceError as exc:
+                    failure = (f"{failure}; then continuation from a span widened {widening} on {M} segments: "
+                               f"{_reason(exc, reproducer)}")
+                    continue
+                return self._finish_ms(prob, self._segments(prob, M), X, out, it, top_v, end_v, reproducer)
+        raise CableConvergenceError(f"multiple shooting failed ({failure}); reproduce with: {reproducer}")
 
-    def _ms_span_continuation(self, prob, load, reproducer, widening):
+    def _ms_span_continuation(self, prob, load, reproducer, widening, M):
         """Multiple shooting with the ends first moved apart, then brought back.
 
         Ends (nearly) together in a current make a hairpin whose plane only the small span and the weight
@@ -2738,8 +2749,7 @@ class CableSolver:
         failure). ``widening`` (one of MULTIPLE_SHOOTING_WIDENINGS) is the line the far end is moved along,
         away from the start: "across" the current (horizontally), "across and down" (45 degrees below that),
         or "along" the current.
-        Returns (X, out, iterations) on MULTIPLE_SHOOTING_SEGMENTS[1] segments."""
-        M = MULTIPLE_SHOOTING_SEGMENTS[1]
+        Returns (X, out, iterations) on M segments (one of MULTIPLE_SHOOTING_CONTINUATION_SEGMENTS)."""
         D = np.array(prob.D)
         V = np.array(_add_scaled(prob.V, 0.5 * prob.L, prob.G))
         across = np.cross(V, (0.0, 0.0, 1.0)) if np.linalg.norm(V[:2]) > 0.0 else np.array([1.0, 0.0, 0.0])
