@@ -448,7 +448,6 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
  * of 6: 3 packed instructions per operation on SSE2 instead of the 4 of a pass of 8, whose last 2 lanes were
  * zeros); 7 or 8 one of 8. All give the same bits per seed: each lane's arithmetic is its own, and the value
  * part is the same operations. */
-#define TANGENT_TARGET
 #define TANGENT_PASS 4
 #define TANGENT_SUFFIX 4
 #include "cable_kernel.c"
@@ -464,7 +463,6 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
 #include "cable_kernel.c"
 #undef TANGENT_PASS
 #undef TANGENT_SUFFIX
-#undef TANGENT_TARGET
 
 /* On x86-64 the passes of 4 and 6 lanes are compiled a second time for AVX2 (a vector of 4 lanes in one register
  * instead of two), chosen at run time where the processor has it: measured on the 6 lanes of the main job's
@@ -482,7 +480,6 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
 #pragma GCC push_options
 #pragma GCC target("avx2")
 #endif
-#define TANGENT_TARGET __attribute__((target("avx2")))
 #define TANGENT_PASS 4
 #define TANGENT_SUFFIX 4_avx2
 #include "cable_kernel.c"
@@ -493,7 +490,6 @@ __attribute__((visibility("default"))) long long tethersim_cable_profile(
 #include "cable_kernel.c"
 #undef TANGENT_PASS
 #undef TANGENT_SUFFIX
-#undef TANGENT_TARGET
 #if defined(__clang__)
 #pragma clang attribute pop
 #else
@@ -725,8 +721,8 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
 /* ---------------------------------------------------------------------------------------------
  * The tangent section (see "Forward sensitivities" above), once per TANGENT_PASS lanes and instruction set: every
  * name it defines gets the suffix _<TANGENT_SUFFIX> (4, 6, 8, 4_avx2, 6_avx2) through these macros, so the passes
- * are separate sets of functions; the pass itself carries TANGENT_TARGET (its instruction set, empty for the
- * baseline), and the helpers, always inlined, are compiled for the pass they are inlined into. */
+ * are separate sets of functions (the AVX2 ones, helpers included, compiled for AVX2 by the pragmas around their
+ * inclusion). */
 #define TANGENT_PASTE(name, suffix) name##_##suffix
 #define TANGENT_NAME(name, suffix) TANGENT_PASTE(name, suffix)
 #define Tangents TANGENT_NAME(Tangents, TANGENT_SUFFIX)
@@ -1123,7 +1119,7 @@ static inline __attribute__((always_inline)) void dadvance(const Dual *V0, const
 }
 
 /* tethersim_cable_tangent's pass of TANGENT_LANES lanes, for 1 <= n_tangents <= TANGENT_LANES */
-static TANGENT_TARGET long long tangent_pass(const double *prob, long long max_steps, double T0x, double T0y, double T0z,
+static long long tangent_pass(const double *prob, long long max_steps, double T0x, double T0y, double T0z,
                               long long n_tangents, const double *seeds, double *out)
 {
     const int nt = (int)n_tangents;
