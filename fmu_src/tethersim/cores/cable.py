@@ -1499,8 +1499,14 @@ def _record_buffer(max_steps):
     return buffer
 
 
+#: the instruction sets of the kernel's tangent passes (cable_kernel.c tethersim_cable_tangent_isa): "avx2" where
+#: the processor has it (x86-64), else "baseline"; both give the same bits
+TANGENT_INSTRUCTION_SETS = ("baseline", "avx2")
+
+
 def _load_kernel(path):
-    """((integrate, profile) functions or None, status text) for the kernel library at ``path``."""
+    """((integrate, profile, tangent, broyden, tangent_isa) functions or None, status text) for the kernel library
+    at ``path``."""
     if os.environ.get(KERNEL_ENVIRONMENT_VARIABLE) == "0":
         return None, f"disabled by {KERNEL_ENVIRONMENT_VARIABLE}=0"
     if not path.is_file():
@@ -1535,12 +1541,12 @@ def _load_kernel(path):
         f"loaded from {path} (tangent passes: {TANGENT_INSTRUCTION_SETS[isa(-1)]})"
 
 
-#: the instruction sets of the kernel's tangent passes (cable_kernel.c tethersim_cable_tangent_isa): "avx2" where
-#: the processor has it (x86-64), else "baseline"; both give the same bits
-TANGENT_INSTRUCTION_SETS = ("baseline", "avx2")
 _kernel_functions, KERNEL_STATUS = _load_kernel(Path(__file__).resolve().with_name(KERNEL_FILENAME))
 _kernel_integrate, _kernel_profile, _kernel_tangent, _kernel_broyden, _kernel_tangent_isa = (
     _kernel_functions if _kernel_functions is not None else (None,) * 5)
+
+#: Path of the loaded kernel library, or None when the pure-Python integrator runs (KERNEL_STATUS: why).
+KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_functions is not None else None
 
 
 def kernel_tangent_instructions(request: str | None = None) -> str | None:
@@ -1553,8 +1559,6 @@ def kernel_tangent_instructions(request: str | None = None) -> str | None:
         raise ValueError(f"request = {request!r}: one of {TANGENT_INSTRUCTION_SETS}")
     return TANGENT_INSTRUCTION_SETS[_kernel_tangent_isa(-1 if request is None else
                                                         TANGENT_INSTRUCTION_SETS.index(request))]
-#: Path of the loaded kernel library, or None when the pure-Python integrator runs (KERNEL_STATUS: why).
-KERNEL = Path(__file__).resolve().with_name(KERNEL_FILENAME) if _kernel_functions is not None else None
 
 
 # ---------------------------------------------------------------------------------------------
