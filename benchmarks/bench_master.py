@@ -39,11 +39,10 @@ Figures:
   of runs, and the largest difference of the recorded columns (relative to each column's largest magnitude,
   absolute where that is below 1).
 - --floor: the FMI floor of this coupling. Each FMU is built from its own slave script with the model hooks
-  (_advance, _refresh_outputs, _fill_lazy_outputs) replaced by ones that do nothing (but set every output
-  to 0 once), so the same variables
-  go through the same calls (pythonfmu, the status shim, TethersimSlave's checks, fmpy's ctypes, this master)
-  and no model runs. Printed: the loop time per step of both, run alternately, and the floor's time per
-  call; the difference is what the models cost (their physics and the hooks' own Python).
+  (_advance, _refresh_outputs, _fill_lazy_outputs) replaced by ones that do nothing (but set every output to 0
+  once), so the same variables go through the same calls (pythonfmu, the status shim, TethersimSlave's checks,
+  fmpy's ctypes, this master) and no model runs. Printed: the loop time per step of both, run alternately, and
+  the floor's time per call; the difference is what the models cost (their physics and the hooks' own Python).
 The default system is the main job, models/Hovering.ssd (station keeping on the tether, vehicle, cable
 and controller, step 0.1 s), with FMUs freshly built into a temporary folder (until 2026-12-17 it was the
 open-loop surge of TetheredVehicle.ssd, which with the product's buoyant tether pitches over at 27 s); the mock pair is tests/mock_fmus (TsMockMass + TsMockSpring), whose FMU calls are
@@ -79,15 +78,20 @@ STEP = None
 RECORD = None
 
 
+def copy_models(checkout: Path, folder: Path) -> None:
+    """A checkout's system and parameter files (models/*.ssd, *.ssv and the manoeuvres) into folder."""
+    for f in list((checkout / "models").glob("*.ssd")) + list((checkout / "models").glob("*.ssv")):
+        shutil.copy(f, folder)
+    shutil.copytree(checkout / "models" / "manoeuvres", folder / "manoeuvres")
+
+
 def prepare(kind: str, folder: Path) -> tuple[Path, str]:
     """(system file, label) in folder, FMUs built there."""
     folder.mkdir(parents=True, exist_ok=True)
     if kind == "default":
         from tethersim.fmus import build as fmubuild
 
-        for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
-            shutil.copy(f, folder)
-        shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
+        copy_models(REPO, folder)
         fmubuild.build_all(folder)
         return folder / "Hovering.ssd", "default system (Hovering.ssd, station keeping, real FMUs)"
     from mock_fmus.build import build_mocks
@@ -303,9 +307,7 @@ def prepare_other(checkout: Path, folder: Path) -> Path:
     if not (checkout / "fmu_src" / "tethersim").is_dir():
         raise SystemExit(f"bench_master: --against {checkout}: not a tethersim checkout (no fmu_src/tethersim)")
     folder.mkdir(parents=True, exist_ok=True)
-    for f in list((checkout / "models").glob("*.ssd")) + list((checkout / "models").glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(checkout / "models" / "manoeuvres", folder / "manoeuvres")
+    copy_models(checkout, folder)
     env = dict(os.environ, PYTHONPATH=str(checkout / "fmu_src"))
     subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; from tethersim.fmus import build; "
                     "build.build_all(Path(sys.argv[1]))", str(folder)], env=env, cwd=checkout, check=True,
@@ -336,9 +338,7 @@ def prepare_floor(folder: Path) -> Path:
     from tethersim.fmus import build as fmubuild
 
     folder.mkdir(parents=True, exist_ok=True)
-    for f in list((REPO / "models").glob("*.ssd")) + list((REPO / "models").glob("*.ssv")):
-        shutil.copy(f, folder)
-    shutil.copytree(REPO / "models" / "manoeuvres", folder / "manoeuvres")
+    copy_models(REPO, folder)
     scripts = folder / "floor_scripts"
     scripts.mkdir()
     for spec in fmubuild.SPECS:
@@ -365,6 +365,14 @@ def against(ours: Path, theirs: Path, out: Path, repeat: int) -> dict:
     worst = max((float(np.max(np.abs(this[:, j] - other[:, j])) / max(float(np.max(np.abs(other[:, j]))), 1.0)), c)
                 for j, c in enumerate(names))
     return {"times": times, "ratios": [a / b for a, b in zip(times["this"], times["other"])], "worst": worst}
+
+
+def print_alternating(r: dict, this: str, other: str) -> None:
+    """The loop times per step of against()'s two systems, named ``this`` and ``other``."""
+    for key, name in (("this", this), ("other", other)):
+        t = r["times"][key]
+        print(f"{name}: loop per step, {len(t)} runs alternating: min {min(t):.0f} us, median "
+              f"{statistics.median(t):.0f} us (all: {', '.join(f'{x:.0f}' for x in t)})")
 
 
 def rss_child(ssd: str, stop: float, out: str) -> None:
@@ -411,10 +419,7 @@ def main() -> None:
         if args.floor:
             floor = prepare_floor(tmp / "floor")
             r = against(ssd, floor, tmp, 2 * args.repeat)
-            for key, name in (("this", "the default system"), ("other", "its floor (model hooks emptied)")):
-                t = r["times"][key]
-                print(f"{name}: loop per step, {len(t)} runs alternating: min {min(t):.0f} us, median "
-                      f"{statistics.median(t):.0f} us (all: {', '.join(f'{x:.0f}' for x in t)})")
+            print_alternating(r, "the default system", "its floor (model hooks emptied)")
             print(f"  floor / system per pair of runs: median {1.0 / statistics.median(r['ratios']):.3f}")
             loop, inside, calls, steps, by_call = min((instrumented_run(read_system(floor), tmp)
                                                       for _ in range(args.repeat)), key=lambda x: x[0])
@@ -425,10 +430,7 @@ def main() -> None:
         if args.against is not None:
             other = prepare_other(args.against, tmp / "other")
             r = against(ssd, other, tmp, 2 * args.repeat)
-            for key, name in (("this", "this checkout"), ("other", str(args.against))):
-                t = r["times"][key]
-                print(f"{name}: loop per step, {len(t)} runs alternating: min {min(t):.0f} us, median "
-                      f"{statistics.median(t):.0f} us (all: {', '.join(f'{x:.0f}' for x in t)})")
+            print_alternating(r, "this checkout", str(args.against))
             print(f"  this / other per pair of runs: median {statistics.median(r['ratios']):.3f}, "
                   f"{min(r['ratios']):.3f} - {max(r['ratios']):.3f}")
             print(f"  largest difference of a recorded column over the run: {r['worst'][0]:.2g} ({r['worst'][1]}; "
