@@ -55,7 +55,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))          # the regimes and the reference live with the tests
 
-from cable_domain import REGIMES, refined_richardson, sample  # noqa: E402
+from cable_domain import REGIMES, multiple_shooting_from, refined_richardson, sample  # noqa: E402
 from relative_drag_reference import reference_relative  # noqa: E402
 from tethersim.cores import cable  # noqa: E402
 from tethersim.cores.cable import KERNEL_STATUS, CableError, CableSolver  # noqa: E402
@@ -245,8 +245,9 @@ def run_vertical(n, seed, ratios=(0.2, 1.0, 2.0)):
 def _settled(length, end, current):
     """The configuration as a MoorDyn lumped-mass line let settle (tests/folded_reference.py, 40 segments, up to
     3000 s), or that it is still moving. Where it rests, solve_bvp's collocation of the continuum problem started
-    from its shape (the independent reference), and the solver's multiple shooting started from the collocation's
-    shape: whether the solver can hold that equilibrium once near it (its failure is then one of finding it)."""
+    from its shape (the independent reference), and the solver's multiple-shooting equations solved from the
+    collocation's shape alone: whether the solver can hold that equilibrium once near it (its failure is then one of
+    finding it)."""
     from folded_reference import FoldedReferenceError, collocation, moordyn_equilibrium
     params = cable.CableParams(length=length, relative_drag=0)
     try:
@@ -261,23 +262,15 @@ def _settled(length, end, current):
     top_force, end_force = tuple(float(v) for v in fine.top_tension), tuple(float(v) for v in -fine.end_tension)
     text += (f"; collocation from its shape (tol {fine.tol:g}, {fine.nodes} nodes): top force {top_force!r}, end "
              f"force {end_force!r} N, smallest tension {fine.min_tension:.3g} N")
-    s = np.linspace(0.0, length, 400)
-    T = fine.state(s)[:3]
-
-    def profile(M):
-        nodes = np.arange(M) * length / M
-        return np.array([np.interp(nodes, s, T[i]) for i in range(3)]).T
-
-    solver = CableSolver(params)
-    prob = cable._Problem(params, solver.settings, tuple(np.asarray(end, float)), float(length), tuple(current))
-    solver._budget = int(solver.settings.max_integrations)
     try:
-        sol = solver._multiple_shooting(prob, TOP, tuple(end), "bench_cable_domain --settle", profiles=[profile])
+        T0 = multiple_shooting_from(params, end, current, fine.segment_start_tensions)
     except CableError as exc:
-        return f"{text}; multiple shooting from the collocation's shape failed: {str(exc)[:70]}"
+        T0, text = None, f"{text} ({str(exc)[:70]})"
+    if T0 is None:
+        return f"{text}; multiple shooting from the collocation's shape alone failed"
     scale = max(float(np.linalg.norm(fine.top_tension)), abs(params.wet_weight) * length)
-    error = float(np.linalg.norm(sol.top_force - fine.top_tension)) / scale
-    return f"{text}; multiple shooting from the collocation's shape converges {error:.1e} of the force off it"
+    error = float(np.linalg.norm(np.asarray(T0) - fine.top_tension)) / scale
+    return f"{text}; multiple shooting from the collocation's shape alone converges {error:.1e} of the force off it"
 
 
 def _followed_down(length, end, current, steps=40):

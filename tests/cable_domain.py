@@ -111,3 +111,21 @@ def refined_richardson(params, end, current, sol):
     # 64/63: the solver integrates at sixth order (the factor written here, not read from the code under test)
     return 64.0 / 63.0 * max(np.linalg.norm(refined.top_force - sol.top_force),
                              np.linalg.norm(refined.end_force - sol.end_force))
+
+
+def multiple_shooting_from(params, end, current, start_tensions, segments=48):
+    """T(0) [N] of the solver's multiple-shooting equations on ``segments`` segments solved from the start
+    ``start_tensions`` (M -> (M, 3)) alone (its hybrid method, then its Newton polish; none of its other starts or
+    fallbacks), or None where the hybrid method does not converge: whether the solver holds an equilibrium once
+    started next to it."""
+    from tethersim.cores import cable
+    solver = CableSolver(params)
+    prob = cable._Problem(params, solver.settings, tuple(float(v) for v in end), float(params.length),
+                          tuple(float(v) for v in current))
+    solver._budget = int(solver.settings.max_integrations)
+    parts = solver._segments(prob, segments)
+    found = solver._ms_global(prob, parts, start_tensions(segments), "multiple_shooting_from")
+    if found is None:
+        return None
+    X = solver._ms_converge(prob, parts, found[0], "multiple_shooting_from")[0]
+    return X[0]

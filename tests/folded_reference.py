@@ -332,6 +332,10 @@ class Collocation:
         self.residual = float(np.max(bvp.rms_residuals))
         self.min_tension = float(np.min(np.linalg.norm(Y[:, :3], axis=1)))
 
+    def segment_start_tensions(self, M):
+        """T at the starts s = k L / M (k < M) of M equal segments, shape (M, 3): a start for multiple shooting."""
+        return self.state(np.arange(M) * self.bounds[-1] / M)[:3].T
+
     def state(self, s):
         s = np.atleast_1d(np.asarray(s, float))
         j = np.clip(np.searchsorted(self.bounds, s, side="right") - 1, 0, self.pieces - 1)

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from cable_domain import REGIMES, refined_richardson, sample
+from cable_domain import REGIMES, multiple_shooting_from, refined_richardson, sample
 from cable_equilibrium import equilibrium_residuals
 from relative_drag_reference import ReferenceError as ReferenceFailed, reference_relative
 from tethersim.cores import cable
@@ -647,8 +647,8 @@ def test_a_vehicle_jittering_in_its_cage_with_relative_drag_is_solved_every_time
 #: its shape converges (tol 1e-10, 16,070 nodes, smallest tension 0.037 N) to these forces, and the solver's multiple
 #: shooting started from the collocation's shape converges to them (4e-10 of the force): the equilibrium exists and
 #: the solver can hold it. Until the continuation from a widened span was given 96 segments (2026-12-24) its own
-#: starts did not find it. Of the failures of that benchmark checked this is the one with an equilibrium; in two
-#: others MoorDyn's line is still moving after 3,000 s.
+#: starts did not find it. Of seed 1's nine failures at that ratio this is the one with an equilibrium; in the other
+#: eight MoorDyn's line is still moving after 3,000 s (bench_cable_domain.py ... --settle 8).
 VERTICAL_GAP = dict(length=123.0, end=(0.78, 6.38, -8.66), current=(-0.023, -0.201, 0.363),
                     top_force=(-0.019607223720891995, -0.17135008556083875, 0.21724527147262274),
                     end_force=(-0.02246738325413841, -0.19634539278616614, 0.24893543541934493))
@@ -672,20 +672,15 @@ def test_a_rising_tether_in_water_running_down_finds_the_equilibrium_moordyn_set
 @pytest.mark.slow
 def test_the_pinned_equilibrium_of_the_rising_tether_is_what_moordyn_and_collocation_find():
     """VERTICAL_GAP's forces computed again (MoorDyn settled, about 80 s; then solve_bvp from its shape), and the
-    solver's multiple shooting from the collocation's shape converging to them."""
+    solver's multiple-shooting equations solved from the collocation's shape alone converging to them."""
     pytest.importorskip("moordyn")
     from folded_reference import collocation, moordyn_equilibrium
     params = CableParams(length=VERTICAL_GAP["length"], relative_drag=0)
-    end, current, L = VERTICAL_GAP["end"], VERTICAL_GAP["current"], VERTICAL_GAP["length"]
+    end, current = VERTICAL_GAP["end"], VERTICAL_GAP["current"]
     md = moordyn_equilibrium(params, TOP, end, current)
     fine = collocation(params, TOP, end, current, md["s"], np.vstack([md["T"].T, md["r"].T]))[-1]
     np.testing.assert_allclose(fine.top_tension, VERTICAL_GAP["top_force"], atol=1e-8)
     np.testing.assert_allclose(-fine.end_tension, VERTICAL_GAP["end_force"], atol=1e-8)
-    s = np.linspace(0.0, L, 400)
-    T = fine.state(s)[:3]
-    solver = CableSolver(params)
-    prob = cable._Problem(params, solver.settings, end, L, current)
-    solver._budget = int(solver.settings.max_integrations)
-    sol = solver._multiple_shooting(prob, TOP, end, "test", profiles=[
-        lambda M: np.array([np.interp(np.arange(M) * L / M, s, T[i]) for i in range(3)]).T])
-    assert np.linalg.norm(sol.top_force - VERTICAL_GAP["top_force"]) <= 1e-6 * _vertical_gap_scale(params)
+    T0 = multiple_shooting_from(params, end, current, fine.segment_start_tensions)
+    assert T0 is not None
+    assert np.linalg.norm(np.asarray(T0) - VERTICAL_GAP["top_force"]) <= 1e-6 * _vertical_gap_scale(params)
