@@ -244,7 +244,9 @@ def test_reading_the_stiffness_gives_the_next_warm_solve_the_exact_jacobian(monk
         if k:
             iterations["reading"].append(a.iterations)
             iterations["plain"].append(b.iterations)
-    assert np.array_equal(a.stiffness, b.stiffness)   # the same T(0) on the linearisation's grid
+    # T(0) differs in its last bits between the two histories; the exact derivatives there by round-off (measured:
+    # 5.8e-15 of the largest entry)
+    assert np.abs(a.stiffness - b.stiffness).max() <= 1e-12 * np.abs(b.stiffness).max()
     assert sum(iterations["reading"]) <= sum(iterations["plain"]) - 10, iterations
 
 

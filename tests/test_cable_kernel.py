@@ -386,6 +386,55 @@ def test_the_kernels_broyden_iterations_equal_pythons_along_warm_paths(fast, ref
     assert {"converged", "fresh Jacobian"} <= set(exits), exits
 
 
+def _read_linearisation_along(module, relative, end0, current, monkeypatch, fuse=True):
+    """Warm solves along a path whose host reads the stiffness and damping after each: per solve the bits of the
+    forces, stiffness, damping, iterations and orientation; and how many readings needed a tangent integration of
+    their own (those that did not found the one the solve made).
+    fuse=False: the solver is told before each solve that nothing was read (so no solve verifies by a tangent)."""
+    tangents = []
+    tangent = module._tangent
+
+    def counted(*args):
+        tangents.append(1)
+        return tangent(*args)
+
+    monkeypatch.setattr(module, "_tangent", counted)
+    solver = module.CableSolver(module.CableParams(relative_drag=relative))
+    run, local, end, readings = [], np.random.default_rng(3), np.asarray(end0, dtype=float), 0
+    for k in range(12):
+        end = end + local.choice([0.01, 0.05]) * local.normal(size=3)
+        velocity = tuple(local.normal(size=3) * 0.1) if relative else (0.0, 0.0, 0.0)
+        if not fuse:
+            solver._linearisation_read = False
+        sol = solver.solve((0.0, 0.0, 0.0), tuple(end), current, end_velocity=velocity)
+        before = len(tangents)
+        run.append((_bits(sol.end_force), _bits(sol.top_force), _bits(sol.stiffness), _bits(sol.damping),
+                    sol.iterations, sol.method, solver._warm["flip"]))
+        readings += len(tangents) > before
+    monkeypatch.setattr(module, "_tangent", tangent)
+    return run, readings
+
+
+@pytest.mark.parametrize("relative", [0, 1])
+@pytest.mark.parametrize("end, current", [((20.0, 0.0, 40.0), (0.3, 0.0, 0.0)),
+                                          ((35.0, 9.0, 25.0), (0.4, 0.1, 0.05))])   # from the vehicle end
+def test_a_warm_solve_verified_by_the_tangent_integration_gives_the_same_bits(fast, reference, relative, end, current,
+                                                                            monkeypatch):
+    """Where the host read the last solution's linearisation, the kernel verifies a warm solve's last correction by
+    the tangent integration (tethersim_cable_broyden with seeds) and the stiffness needs no integration of its own:
+    the forces, stiffness and damping are those of the pure-Python core (which never does so) and of the kernel
+    core told that nothing was read, to the bit, in both orientations; and many solves did without a tangent
+    integration of their own (not all: where the corrected point's miss, at the round-off floor, came out larger
+    than the last one's, the solve keeps the last point, whose integration was a plain one)."""
+    fused, fused_readings = _read_linearisation_along(fast, relative, end, current, monkeypatch)
+    plain, plain_readings = _read_linearisation_along(fast, relative, end, current, monkeypatch, fuse=False)
+    python, _ = _read_linearisation_along(reference, relative, end, current, monkeypatch)
+    assert fused == plain == python
+    assert all(row[5] == "shooting" for row in fused)
+    assert plain_readings == len(plain) - 1            # each reading integrates, but the cold solve's (it did)
+    assert fused_readings <= len(fused) - 1 - 5, fused_readings   # at least 5 of the 11 warm solves' did not
+
+
 @pytest.mark.parametrize("exit_kind", ["budget", "max_steps", "approach", "max_iterations"])
 def test_the_kernels_broyden_iterations_fail_as_pythons(fast, reference, exit_kind):
     """Each way the kernel's Broyden loop fails gives _newton's error and message, and leaves the budget

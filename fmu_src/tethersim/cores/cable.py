@@ -364,13 +364,6 @@ BRANCH_END_TENSION_FRACTION = 1.0e-3
 #: predicts to first order). On a 0.5 m circle of 1 cm moves the cubic prediction misses by 1-3e-8 m where the
 #: quadratic one missed by 7e-7 m: 3.46 integrations per warm solve instead of 3.82 (benchmarks/bench_cable.py).
 WARM_HISTORY = 4
-#: The stiffness and damping are taken at T(0) rounded to a power-of-two grid of about this fraction of
-#: |T(0)|: far below their own accuracy (7e-9 to 9e-8 against differences of whole solves), far above
-#: the last bits in which two warm-start histories differ (their T(0) 6e-14 apart), so such histories
-#: give the same matrices to the bit; only a T(0) within those bits of a grid boundary differs, by the
-#: quotient's noise (1e-10 of K). At 1e-11 that happened about once in 200 solves and left libcosim's
-#: run of the 60 s surge 2.1e-9 from ours; at 1e-9 (once in 2e4 solves) 2.9e-13.
-LINEARISATION_QUANTUM = 1.0e-9
 #: The seeds of _linearisation are kept for this many (length, orientation) pairs of a solver (then renewed).
 LINEARISATION_SEEDS_KEPT = 16
 #: Central finite-difference step [m/s] of the end velocity for the damping d(end_force)/d(end velocity), where
@@ -451,7 +444,7 @@ KINK_MIN_FRACTION = 1.0e-6
 #: _tangent_python, CableSolver._newton's Broyden iterations; in cable_kernel.c too), and the environment
 #: variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 12
+KERNEL_ABI = 13
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -1475,11 +1468,13 @@ class _StepLimit(Exception):
 _KernelProblem = ctypes.c_double * 15
 _KernelOutput = ctypes.c_double * 7
 #: ... and of the Broyden iterations (tethersim_cable_broyden): the state (T0, T(L), R, |R|, Jinv, iteration,
-#: s), the settings (position_tolerance, force_tolerance, L and three constants of this module), the span D.
-_NewtonState = ctypes.c_double * 21
+#: s, 1 where the derivatives of a verifying tangent integration came back), the settings (position_tolerance,
+#: force_tolerance, L and three constants of this module), the span D.
+_NewtonState = ctypes.c_double * 22
 _NewtonSettings = ctypes.c_double * 6
 _Vector3 = ctypes.c_double * 3
 _ZEROS7 = (0.0,) * 7
+_S_TANGENT = 21
 #: Its outcomes (the NEWTON_* enum of cable_kernel.c).
 _NEWTON_CONVERGED, _NEWTON_FRESH, _NEWTON_APPROACH, _NEWTON_MAX_ITERATIONS, _NEWTON_BUDGET = range(5)
 _DOUBLE_POINTER = ctypes.POINTER(ctypes.c_double)
@@ -1534,7 +1529,8 @@ def _load_kernel(path):
     tangent.restype = ctypes.c_longlong
     broyden.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.POINTER(ctypes.c_double),
                         ctypes.POINTER(ctypes.c_double), ctypes.c_longlong, ctypes.c_longlong,
-                        ctypes.POINTER(ctypes.c_longlong), ctypes.c_longlong, ctypes.POINTER(ctypes.c_double))
+                        ctypes.POINTER(ctypes.c_longlong), ctypes.c_longlong, ctypes.POINTER(ctypes.c_double),
+                        ctypes.c_longlong, ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double))
     broyden.restype = ctypes.c_longlong
     isa.argtypes, isa.restype = (ctypes.c_int,), ctypes.c_int
     return (integrate, profile, tangent, broyden, isa), \
@@ -1977,6 +1973,10 @@ class CableSolver:
         self._warm = None
         self._budget = None  # integrations left in the current solve (None: unlimited)
         self._seeds_kept = {}  # _linearisation_seeds' (seeds, kernel array) by (length, orientation, relative drag)
+        # whether the last solution's stiffness or damping was read: the next warm solve then verifies its last
+        # correction by a tangent integration (the same bits, and the linearisation besides, _kernel_newton)
+        self._linearisation_read = False
+        self._fused = None  # (problem, T0, rows) of that tangent integration, for _finish
 
     # -- warm-start state -------------------------------------------------------------------
     def get_state(self):
@@ -2057,6 +2057,21 @@ class CableSolver:
             raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
         Dx, Dy, Dz = prob.D
         return (Tx, Ty, Tz), (rx - Dx, ry - Dy, rz - Dz)
+
+    def _evaluate_linearised(self, prob, T0, reproducer, flip):
+        """_evaluate (the same bits, the same budget) by the tangent integration of _linearisation in orientation
+        flip: (T(L), miss, the rows of its derivatives)."""
+        if self._budget is not None:
+            self._budget -= 1
+            if self._budget < 0:
+                raise self._budget_error(reproducer)
+        seeds, packed = self._linearisation_seeds(prob.L, flip)
+        try:
+            (Tx, Ty, Tz), (rx, ry, rz), rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds, packed)
+        except _StepLimit as exc:
+            raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
+        Dx, Dy, Dz = prob.D
+        return (Tx, Ty, Tz), (rx - Dx, ry - Dy, rz - Dz), rows
 
     # The errors of a shooting solve, for _evaluate, _newton and the kernel's loop (_kernel_newton) alike.
     def _budget_error(self, reproducer):
@@ -2199,7 +2214,8 @@ class CableSolver:
                 oriented = self._oriented(prob, warm["flip"])
                 try:
                     result = self._newton(oriented, *self._warm_guess(oriented), reproducer,
-                                          approach_iterations=WARM_DIRECT_ITERATIONS)
+                                          approach_iterations=WARM_DIRECT_ITERATIONS,
+                                          linearise=warm["flip"] if self._linearisation_read else None)
                     return self._finish(oriented, warm["flip"], top_v, end_v, *result, reproducer, cold=False)
                 except CableConvergenceError:
                     pass
@@ -3008,7 +3024,7 @@ class CableSolver:
                 return T0, TL, R, total_it, Jinv
             dmu = min(2.0 * dmu, 1.0)
 
-    def _newton(self, prob, T0, Jinv, reproducer, approach_iterations=None):
+    def _newton(self, prob, T0, Jinv, reproducer, approach_iterations=None, linearise=None):
         """Newton on T(0): finite-difference Jacobian when Jinv is None or progress is slow,
         Broyden updates otherwise. Returns (T0, T(L), R, iterations, Jinv).
 
@@ -3019,13 +3035,15 @@ class CableSolver:
         With the kernel loaded, the iterations with a Broyden inverse run in it (_kernel_newton: the same
         operations, so the same bits); the loop below then continues where they need a fresh Jacobian.
         Any change here, in _evaluate, _line_search, _broyden or _final_correction must be mirrored in
-        cable_kernel.c (tethersim_cable_broyden).
+        cable_kernel.c (tethersim_cable_broyden). linearise: the orientation of ``prob`` when the solution's
+        linearisation will likely be read: the kernel then verifies the last correction by the tangent
+        integration _linearisation would make (see _kernel_newton).
         """
         st = self.settings
         max_iterations = int(st.max_iterations)
         first = 1
         if Jinv is not None and _kernel_broyden is not None and prob.max_steps <= KERNEL_MAX_STEPS:
-            done, state = self._kernel_newton(prob, T0, Jinv, reproducer, approach_iterations)
+            done, state = self._kernel_newton(prob, T0, Jinv, reproducer, approach_iterations, linearise)
             if done:
                 return state
             T0, TL, R, rnorm, first = state   # where the loop below takes a fresh Jacobian
@@ -3045,7 +3063,7 @@ class CableSolver:
                 floor = ROUNDOFF_MISS_FRACTION * prob.L * _frobenius(Jinv)
                 if step_norm <= st.force_tolerance * _norm(T0) + floor:
                     return self._final_correction(prob, T0, TL, R, rnorm, step, step_norm > floor, it, Jinv,
-                                                  reproducer)
+                                                  reproducer, linearise)
             trial = self._line_search(prob, T0, step, rnorm, reproducer, full=fresh)
             if trial is None:  # a stale (Broyden) Jacobian gave no decrease: refresh it
                 Jinv = None
@@ -3063,26 +3081,45 @@ class CableSolver:
             T0, TL, R, rnorm = T0n, TLn, Rn, rn
         raise self._iterations_error(rnorm, T0, reproducer)
 
-    def _kernel_newton(self, prob, T0, Jinv, reproducer, approach_iterations):
+    def _kernel_newton(self, prob, T0, Jinv, reproducer, approach_iterations, linearise=None):
         """The iterations of _newton with a Broyden inverse, in the kernel (tethersim_cable_broyden, the same
         operations): (True, _newton's result), or (False, (T0, T(L), R, |R|, iteration)) where the loop
         continues with a fresh Jacobian. Raises what _newton (and _evaluate) would, with the same messages,
-        and leaves the integration budget where they would."""
+        and leaves the integration budget where they would.
+
+        linearise (an orientation, or None): the integration that verifies the last correction is then the tangent
+        integration along _linearisation_seeds(L, linearise) (the same T(L) and r(L) to the bit, and their
+        derivatives besides); where the result is that integration's, self._fused = (prob, T0, rows) hands the
+        derivatives to _finish, which then needs no integration of its own for the stiffness: one plain
+        integration less (29 us) where a warm solve's linearisation is read and its last correction was applied
+        (about half the solves of benchmarks/bench_cable.py's path; in the others the correction is below the
+        round-off floor, the last integration was a line-search step, and the stiffness integrates as before).
+        Which way it went changes no result."""
         st = self.settings
         max_iterations = int(st.max_iterations)
         state = _NewtonState(*T0, *_ZEROS7, *Jinv[0], *Jinv[1], *Jinv[2], 0.0, 0.0)
         settings = _NewtonSettings(st.position_tolerance, st.force_tolerance, prob.L, ROUNDOFF_MISS_FRACTION,
                                    LINE_SEARCH_ARMIJO, BROYDEN_MIN_REDUCTION)
         budget = ctypes.c_longlong(0 if self._budget is None else self._budget)
+        nt, packed, out = 0, None, None
+        if linearise is not None:
+            seeds, packed = self._linearisation_seeds(prob.L, linearise)
+            nt = len(seeds)
+            if nt > TANGENTS_MAX:
+                nt, packed = 0, None
+            else:
+                out = (ctypes.c_double * (7 + 6 * nt))()
         status = _kernel_broyden(prob.kernel_problem(), prob.max_steps, _Vector3(*prob.D), settings,
                                  max_iterations, -1 if approach_iterations is None else int(approach_iterations),
-                                 ctypes.byref(budget), self._budget is not None, state)
+                                 ctypes.byref(budget), self._budget is not None, state, nt, packed, out)
         if self._budget is not None:
             self._budget = budget.value
         v = state[:]
         T0, TL, R = tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9])
         rnorm, it = v[9], int(v[19])
         if status == _NEWTON_CONVERGED:
+            if v[_S_TANGENT]:
+                self._fused = (prob, T0, tuple(tuple(out[6 + nt * i:6 + nt * (i + 1)]) for i in range(6)))
             return True, (T0, TL, R, it, (tuple(v[10:13]), tuple(v[13:16]), tuple(v[16:19])))
         if status == _NEWTON_FRESH:
             return False, (T0, TL, R, rnorm, it)
@@ -3094,7 +3131,7 @@ class CableSolver:
             raise self._budget_error(reproducer)
         raise self._step_limit_error(prob, v[20], T0, reproducer)
 
-    def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer):
+    def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer, linearise=None):
         """The converged result (T0, T(L), R, iterations, Jinv) at iteration ``it``.
 
         Stopping before the last correction would leave T(0) up to that correction away from the
@@ -3102,12 +3139,18 @@ class CableSolver:
         history. So it is applied (``apply``: it is above the round-off floor) and verified by one
         more integration; the remaining error is the iteration's contraction (~1e-2) times the
         correction. The corrected point is kept unless its miss is larger (a correction that makes
-        things worse is not trusted); either way the forces are those of an integration.
+        things worse is not trusted); either way the forces are those of an integration. linearise: as for
+        _newton, that integration is then the tangent one (the same bits, see _kernel_newton).
         """
         if apply:
             T0c = _add(T0, step)
-            TLc, Rc = self._evaluate(prob, T0c, reproducer)
+            if linearise is None:
+                TLc, Rc = self._evaluate(prob, T0c, reproducer)
+            else:
+                TLc, Rc, rows = self._evaluate_linearised(prob, T0c, reproducer, linearise)
             if _norm(Rc) <= rnorm:
+                if linearise is not None:
+                    self._fused = (prob, T0c, rows)
                 return T0c, TLc, Rc, it, Jinv
         return T0, TL, R, it - 1, Jinv
 
@@ -3154,7 +3197,7 @@ class CableSolver:
             return T0n, TLn, Rn, rn, alpha  # accept the smallest step; max_iterations guards
         return None
 
-    def _linearisation(self, prob, T0, flip, reproducer):
+    def _linearisation(self, prob, T0, flip, reproducer, rows=None):
         """(dT(L)/dT(0), dr(L)/dT(0), dT(L)/dv, dr(L)/dv) at T0, 3x3 (row tuples), from the forward sensitivities of
         the integration (_tangent: the exact derivatives of the discrete map, on the side of each of its
         branches the value takes), v the vehicle end's velocity at fixed T(0); the last two None without
@@ -3163,16 +3206,18 @@ class CableSolver:
         relative drag, _central_linearisation) took twice as long and, where a kink of the step rule lies
         within their step, were up to 4.3 % off the differences of whole solves, which these match to
         3e-6 in 16 of such 17 cases (benchmarks/bench_cable_linearisation.py; tests/test_cable_coupling.py).
-        One tangent integration counts as TANGENT_SWEEP_COST integrations of the budget."""
-        seeds, packed = self._linearisation_seeds(prob.L, flip)
+        One tangent integration counts as TANGENT_SWEEP_COST integrations of the budget. rows: that integration's
+        derivatives where the solve made it already (_kernel_newton)."""
         if self._budget is not None:
             self._budget -= TANGENT_SWEEP_COST
             if self._budget < 0:
                 raise self._budget_error(reproducer)
-        try:
-            _, _, rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds, packed)
-        except _StepLimit as exc:
-            raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
+        if rows is None:
+            seeds, packed = self._linearisation_seeds(prob.L, flip)
+            try:
+                _, _, rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds, packed)
+            except _StepLimit as exc:
+                raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
         # rows: T(L) x y z, r(L) x y z; columns: the seeds (3x3 blocks as row tuples)
         JT, Jr = tuple(r[0:3] for r in rows[0:3]), tuple(r[0:3] for r in rows[3:6])
         if not self.params.relative_drag:
@@ -3240,26 +3285,29 @@ class CableSolver:
             return _recorded_nodes(prob, T0[0], T0[1], T0[2])
 
         cache = {}
-        # the derivatives are taken at T(0) rounded to LINEARISATION_QUANTUM (a power-of-two grid): two
-        # histories that converged to the same T(0) but for the last bits then difference the very same
-        # integrations, and the stiffness is the same to the bit, not only to the quotient's noise
-        scale = max(_norm(T0), abs(prob.w) * prob.L)
-        quantum = 2.0 ** math.floor(math.log2(LINEARISATION_QUANTUM * scale))
-        T0q = tuple(round(c / quantum) * quantum for c in T0)
+        # the derivatives are taken at T(0) itself, so that the solve's own verifying integration can be their tangent
+        # integration (_kernel_newton). (Until 2026-12-24 at T(0) rounded to a grid of 1e-9 |T(0)|, which made two
+        # histories' stiffness the same to the bit where they differ in T(0)'s last bits; the exact derivatives of the
+        # tangent integration differ there by round-off only: tests/test_cable_coupling.py, 1e-8.)
+        fused, self._fused = self._fused, None
+        if fused is not None and (fused[0] is not prob or fused[1] != T0):
+            fused = None
+        self._linearisation_read = False
 
         def linearisation():
             # (dT(L)/dT(0), the inverse of dr(L)/dT(0), and with relative drag the derivatives of T(L) and r(L) in
-            # the end velocity at fixed T(0)) from one tangent integration at T0q, computed once for the
-            # stiffness, the damping and (after a cold solve) the warm start
+            # the end velocity at fixed T(0)) from one tangent integration at T0 (the solve's own, when it made it),
+            # computed once for the stiffness, the damping and (after a cold solve) the warm start
             if "J" not in cache:
-                JT, Jr, dTL, dR = self._linearisation(prob, T0q, flip, reproducer)
+                JT, Jr, dTL, dR = self._linearisation(prob, T0, flip, reproducer,
+                                                      None if fused is None else fused[2])
                 try:
                     Jr_inv = self._invert(Jr, T0, reproducer)
                 except CableConvergenceError:
                     # the map has no derivative here: a tension through exactly zero (a vertical cable folded
                     # on itself), where the position grows as |P| log |P| in the lateral tension P and the
                     # tangent's lateral columns are 0; central differences give its secants instead
-                    JT, Jr, dTL, dR = self._central_linearisation(prob, T0q, flip, reproducer)
+                    JT, Jr, dTL, dR = self._central_linearisation(prob, T0, flip, reproducer)
                     Jr_inv = self._invert(Jr, T0, reproducer)
                 cache["J"] = JT, Jr_inv, dTL, dR
                 warm = cache.get("warm")
@@ -3294,6 +3342,7 @@ class CableSolver:
         def damping():
             # The end force is -T(L) (from the top: C = -(dT(L)/dT(0) dT(0)/dv + dT(L)/dv|T(0))) or T(0)
             # (C = dT(0)/dv).
+            self._linearisation_read = True
             JT, _, dTL, _ = linearisation()
             dT0 = end_velocity_derivative()
             if flip:
@@ -3301,12 +3350,19 @@ class CableSolver:
             return _negated(tuple(_add(a, b) for a, b in zip(_matmul(JT, dT0), dTL)))
 
         previous, key = self._warm, self._key(prob)
+        def read_stiffness():
+            self._linearisation_read = True
+            return stiffness_from(*linearisation())
+
         if cold:
             JT, Jinv, *_ = linearisation()
             K = stiffness_from(JT, Jinv)
-            stiffness = lambda: K  # noqa: E731
+
+            def stiffness():
+                self._linearisation_read = True
+                return K
         else:
-            stiffness = lambda: stiffness_from(*linearisation())  # noqa: E731
+            stiffness = read_stiffness
             # Secant update along the actual move of the end: the next prediction T0 + Jinv dD
             # is then exact to second order for a smoothly moving vehicle.
             if previous is not None and previous["key"] == key and previous["flip"] == flip:

@@ -24,7 +24,7 @@
 #ifndef TANGENT_PASS   /* the kernel; the #else branch at the end is its tangent section */
 #include <math.h>
 
-#define KERNEL_ABI 12
+#define KERNEL_ABI 13
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -560,8 +560,9 @@ enum {
     NEWTON_STEP_LIMIT = 5   /* an integration exceeded max_steps (its T0 and the s reached) */
 };
 
-/* the state array: T0 (0-2), TL (3-5), R (6-8), |R| (9), Jinv by rows (10-18), iteration (19), s (20) */
-enum { S_T0 = 0, S_TL = 3, S_R = 6, S_RNORM = 9, S_JINV = 10, S_IT = 19, S_S = 20, S_COUNT = 21 };
+/* the state array: T0 (0-2), TL (3-5), R (6-8), |R| (9), Jinv by rows (10-18), iteration (19), s (20), and 1 where
+ * the result's T0 is that of the verifying tangent integration, whose derivatives are then in rows (21) */
+enum { S_T0 = 0, S_TL = 3, S_R = 6, S_RNORM = 9, S_JINV = 10, S_IT = 19, S_S = 20, S_TANGENT = 21, S_COUNT = 22 };
 /* the settings array: position_tolerance, force_tolerance, L, ROUNDOFF_MISS_FRACTION, LINE_SEARCH_ARMIJO,
  * BROYDEN_MIN_REDUCTION (cable.py passes its own values) */
 enum { C_PTOL, C_FTOL, C_L, C_ROUNDOFF, C_ARMIJO, C_BROYDEN_MIN, C_COUNT };
@@ -589,6 +590,29 @@ static int evaluate(const double *prob, long long max_steps, const double *D, co
     double out[7];
     if (tethersim_cable_integrate(prob, max_steps, T0[0], T0[1], T0[2], out, 0) < 0) {
         *s = out[6];
+        return NEWTON_STEP_LIMIT;
+    }
+    for (int i = 0; i < 3; i++) {
+        TL[i] = out[i];
+        R[i] = out[3 + i] - D[i];
+    }
+    return 0;
+}
+
+/* evaluate as a tangent integration along n_tangents seeds (tethersim_cable_tangent: T(L) and r(L) are the plain
+ * integration's bits), its 6 x n_tangents derivatives into out + 6 (out: 7 + 6 n_tangents doubles); counts against
+ * the budget as one integration, as evaluate does */
+static int evaluate_tangent(const double *prob, long long max_steps, const double *D, const double *T0,
+                            long long *budget, int budgeted, long long n_tangents, const double *seeds, double *out,
+                            double *TL, double *R, double *s)
+{
+    if (budgeted) {
+        *budget -= 1;
+        if (*budget < 0)
+            return NEWTON_BUDGET;
+    }
+    if (tethersim_cable_tangent(prob, max_steps, T0[0], T0[1], T0[2], n_tangents, seeds, out) < 0) {
+        *s = out[6 + 6 * n_tangents];
         return NEWTON_STEP_LIMIT;
     }
     for (int i = 0; i < 3; i++) {
@@ -627,10 +651,14 @@ static int broyden(double *J, const double *dx, const double *dR)
 
 __attribute__((visibility("default"))) long long tethersim_cable_broyden(
     const double *prob, long long max_steps, const double *D, const double *settings, long long max_iterations,
-    long long approach_iterations, long long *budget, long long budgeted, double *state)
+    long long approach_iterations, long long *budget, long long budgeted, double *state, long long n_tangents,
+    const double *seeds, double *tangent_out)
 {
     double *T0 = state + S_T0, *TL = state + S_TL, *R = state + S_R, *J = state + S_JINV;
     const double ptol = settings[C_PTOL], ftol = settings[C_FTOL], L = settings[C_L];
+    state[S_TANGENT] = 0.0;
+    if (n_tangents < 0 || n_tangents > TANGENTS_MAX)
+        n_tangents = 0;
     int status = evaluate(prob, max_steps, D, T0, budget, (int)budgeted, TL, R, state + S_S);
     if (status)
         return status;
@@ -651,7 +679,13 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
                     double T0c[3], TLc[3], Rc[3];
                     for (int i = 0; i < 3; i++)
                         T0c[i] = T0[i] + step[i];
-                    status = evaluate(prob, max_steps, D, T0c, budget, (int)budgeted, TLc, Rc, state + S_S);
+                    /* the verifying integration: with seeds (a caller that will read the linearisation at the
+                     * result) a tangent pass, which gives the same T(L) and r(L) and the derivatives besides */
+                    if (n_tangents > 0)
+                        status = evaluate_tangent(prob, max_steps, D, T0c, budget, (int)budgeted, n_tangents, seeds,
+                                                  tangent_out, TLc, Rc, state + S_S);
+                    else
+                        status = evaluate(prob, max_steps, D, T0c, budget, (int)budgeted, TLc, Rc, state + S_S);
                     if (status) {
                         for (int i = 0; i < 3; i++)
                             T0[i] = T0c[i];
@@ -664,6 +698,7 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
                             R[i] = Rc[i];
                         }
                         state[S_RNORM] = norm3(Rc);
+                        state[S_TANGENT] = n_tangents > 0 ? 1.0 : 0.0;
                         return NEWTON_CONVERGED;
                     }
                 }
