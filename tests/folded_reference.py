@@ -188,7 +188,7 @@ def moordyn_equilibrium(params, top, end, current, segments=MOORDYN_SEGMENTS, wo
     [N]: MoorDyn's top force and minus its end force at the ends, the mean of the two adjacent
     segment tensions EA (l/l0 - 1) e_seg inside), ``top_force`` / ``end_force`` [N, NED],
     ``t_sim`` [s] of simulated time, ``max_speed`` [m/s] of the fastest node at the end.
-    Raises FoldedReferenceError if the line is not at rest within MOORDYN_TMAX.
+    Raises FoldedReferenceError if the line is not at rest within MOORDYN_TMAX, or MoorDyn's integration fails.
     """
     import moordyn
 
@@ -218,7 +218,10 @@ def moordyn_equilibrium(params, top, end, current, segments=MOORDYN_SEGMENTS, wo
                 n = moordyn.GetLineNumberNodes(line)
                 t, f_old, steady = 0.0, None, False
                 while t < MOORDYN_TMAX:
-                    f = np.array(moordyn.Step(system, x, v, t, MOORDYN_COUPLING_STEP), float)
+                    try:
+                        f = np.array(moordyn.Step(system, x, v, t, MOORDYN_COUPLING_STEP), float)
+                    except RuntimeError as exc:   # its integrator gave up (e.g. a node flung off): no rest state
+                        raise FoldedReferenceError(f"MoorDyn failed at t = {t:g} s: {exc}") from None
                     t += MOORDYN_COUPLING_STEP
                     speed = max(float(np.max(np.abs(moordyn.GetLineNodeVel(line, i)))) for i in range(n))
                     if (f_old is not None and speed < MOORDYN_STEADY_SPEED
