@@ -388,8 +388,9 @@ def test_the_kernels_broyden_iterations_equal_pythons_along_warm_paths(fast, ref
 
 def _read_linearisation_along(module, relative, end0, current, monkeypatch, fuse=True):
     """Warm solves along a path whose host reads the stiffness and damping after each: per solve the bits of the
-    forces, stiffness, damping, iterations and orientation; and how many readings needed a tangent integration of
-    their own (those that did not found the one the solve made).
+    forces, stiffness, damping, iterations and orientation; how many readings of the warm solutions needed a tangent
+    integration of their own (those that did not found the one the solve made); and how many tangent integrations
+    the warm solves made in Python (the pure-Python core's all; the kernel's own are not seen).
     fuse=False: the solver is told before each solve that nothing was read (so no solve verifies by a tangent)."""
     tangents = []
     tangent = module._tangent
@@ -400,19 +401,22 @@ def _read_linearisation_along(module, relative, end0, current, monkeypatch, fuse
 
     monkeypatch.setattr(module, "_tangent", counted)
     solver = module.CableSolver(module.CableParams(relative_drag=relative))
-    run, local, end, readings = [], np.random.default_rng(3), np.asarray(end0, dtype=float), 0
+    run, local, end, readings, in_solves = [], np.random.default_rng(3), np.asarray(end0, dtype=float), 0, 0
     for k in range(12):
         end = end + local.choice([0.01, 0.05]) * local.normal(size=3)
         velocity = tuple(local.normal(size=3) * 0.1) if relative else (0.0, 0.0, 0.0)
         if not fuse:
             solver._linearisation_read = False
+        start = len(tangents)
         sol = solver.solve((0.0, 0.0, 0.0), tuple(end), current, end_velocity=velocity)
         before = len(tangents)
         run.append((_bits(sol.end_force), _bits(sol.top_force), _bits(sol.stiffness), _bits(sol.damping),
                     sol.iterations, sol.method, solver._warm["flip"]))
-        readings += len(tangents) > before
+        if k:
+            readings += len(tangents) > before
+            in_solves += before - start
     monkeypatch.setattr(module, "_tangent", tangent)
-    return run, readings
+    return run, readings, in_solves
 
 
 @pytest.mark.parametrize("relative", [0, 1])
@@ -420,19 +424,22 @@ def _read_linearisation_along(module, relative, end0, current, monkeypatch, fuse
                                           ((35.0, 9.0, 25.0), (0.4, 0.1, 0.05))])   # from the vehicle end
 def test_a_warm_solve_verified_by_the_tangent_integration_gives_the_same_bits(fast, reference, relative, end, current,
                                                                             monkeypatch):
-    """Where the host read the last solution's linearisation, the kernel verifies a warm solve's last correction by
-    the tangent integration (tethersim_cable_broyden with seeds) and the stiffness needs no integration of its own:
-    the forces, stiffness and damping are those of the pure-Python core (which never does so) and of the kernel
-    core told that nothing was read, to the bit, in both orientations; and many solves did without a tangent
-    integration of their own (not all: where the corrected point's miss, at the round-off floor, came out larger
-    than the last one's, the solve keeps the last point, whose integration was a plain one)."""
-    fused, fused_readings = _read_linearisation_along(fast, relative, end, current, monkeypatch)
-    plain, plain_readings = _read_linearisation_along(fast, relative, end, current, monkeypatch, fuse=False)
-    python, _ = _read_linearisation_along(reference, relative, end, current, monkeypatch)
+    """Where the host read the last solution's linearisation, a warm solve integrates its last Newton step (within
+    FINAL_TRIAL_FACTOR of convergence) and the verification of its last correction as the tangent integration
+    (the kernel's tethersim_cable_broyden with seeds, and Python's loop alike), and the reading needs no integration
+    of its own: the forces, stiffness and damping are the same bits with that and without it (the kernel core told
+    that nothing was read) and in the pure-Python core, in both orientations. Measured: 0 - 2 of the 11 warm
+    readings still integrate; the pure-Python core makes 0 - 2 tangent integrations that are not the solution's."""
+    fused, fused_readings, _ = _read_linearisation_along(fast, relative, end, current, monkeypatch)
+    plain, plain_readings, _ = _read_linearisation_along(fast, relative, end, current, monkeypatch, fuse=False)
+    python, python_readings, python_tangents = _read_linearisation_along(reference, relative, end, current,
+                                                                         monkeypatch)
     assert fused == plain == python
     assert all(row[5] == "shooting" for row in fused)
-    assert plain_readings == len(plain) - 1            # each reading integrates, but the cold solve's (it did)
-    assert fused_readings <= len(fused) - 1 - 5, fused_readings   # at least 5 of the 11 warm solves' did not
+    warm = len(fused) - 1
+    assert plain_readings == warm                      # each reading integrates when nothing was fused
+    assert fused_readings <= 2 and python_readings <= 2, (fused_readings, python_readings)
+    assert python_tangents - (warm - python_readings) <= 2, python_tangents   # wasted: not the solution's
 
 
 @pytest.mark.parametrize("exit_kind", ["budget", "max_steps", "approach", "max_iterations"])

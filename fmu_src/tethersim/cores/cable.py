@@ -232,6 +232,12 @@ STALL_FORCE_FRACTION = 1.0e-6
 #: noise: it is neither applied nor required to fall below force_tolerance |T(0)| (stiff, nearly
 #: taut cables, where |J^-1| ~ EA/L, have a relative force floor above 1e-12).
 ROUNDOFF_MISS_FRACTION = 1.0e-15
+#: Where the linearisation will be read (CableSolver._newton's linearise), a Newton step within this many times the
+#: convergence threshold (force_tolerance |T(0)| plus the round-off floor) is integrated as the tangent integration:
+#: its point is then nearly always the solution (the next correction falls below the round-off floor). On
+#: benchmarks/bench_cable.py's path the last step before convergence is 1.0 - 4.4 times the threshold, the one before
+#: it 200 - 1,700 times.
+FINAL_TRIAL_FACTOR = 10.0
 #: A warm (Broyden) iteration that does not reduce the residual at least by this factor
 #: triggers a fresh finite-difference Jacobian.
 BROYDEN_MIN_REDUCTION = 0.5
@@ -444,7 +450,7 @@ KINK_MIN_FRACTION = 1.0e-6
 #: _tangent_python, CableSolver._newton's Broyden iterations; in cable_kernel.c too), and the environment
 #: variable that disables it when set to "0".
 KERNEL_FILENAME = "tethersim_cable_kernel.so"
-KERNEL_ABI = 13
+KERNEL_ABI = 14
 KERNEL_ENVIRONMENT_VARIABLE = "TETHERSIM_CABLE_KERNEL"
 #: max_steps above this (C long long range) runs the pure-Python integrator.
 KERNEL_MAX_STEPS = 2 ** 62
@@ -1471,7 +1477,7 @@ _KernelOutput = ctypes.c_double * 7
 #: s, 1 where the derivatives of a verifying tangent integration came back), the settings (position_tolerance,
 #: force_tolerance, L and three constants of this module), the span D.
 _NewtonState = ctypes.c_double * 22
-_NewtonSettings = ctypes.c_double * 6
+_NewtonSettings = ctypes.c_double * 7
 _Vector3 = ctypes.c_double * 3
 _ZEROS7 = (0.0,) * 7
 _S_TANGENT = 21
@@ -3042,11 +3048,12 @@ class CableSolver:
         st = self.settings
         max_iterations = int(st.max_iterations)
         first = 1
+        rows = None   # the derivatives at T0, where its integration was the tangent one (linearise)
         if Jinv is not None and _kernel_broyden is not None and prob.max_steps <= KERNEL_MAX_STEPS:
             done, state = self._kernel_newton(prob, T0, Jinv, reproducer, approach_iterations, linearise)
             if done:
                 return state
-            T0, TL, R, rnorm, first = state   # where the loop below takes a fresh Jacobian
+            T0, TL, R, rnorm, first, rows = state   # where the loop below takes a fresh Jacobian
             Jinv = None
         else:
             TL, R = self._evaluate(prob, T0, reproducer)
@@ -3059,26 +3066,31 @@ class CableSolver:
                 Jinv = self._invert(self._fd_jacobian(prob, T0, TL, R, reproducer)[0], T0, reproducer)
             step = _scale(-1.0, _matvec(Jinv, R))
             step_norm = _norm(step)
+            final_trial = None
             if rnorm <= st.position_tolerance:
                 floor = ROUNDOFF_MISS_FRACTION * prob.L * _frobenius(Jinv)
-                if step_norm <= st.force_tolerance * _norm(T0) + floor:
+                threshold = st.force_tolerance * _norm(T0) + floor
+                if step_norm <= threshold:
                     return self._final_correction(prob, T0, TL, R, rnorm, step, step_norm > floor, it, Jinv,
-                                                  reproducer, linearise)
-            trial = self._line_search(prob, T0, step, rnorm, reproducer, full=fresh)
+                                                  reproducer, linearise, rows)
+                if linearise is not None and step_norm <= FINAL_TRIAL_FACTOR * threshold:
+                    final_trial = linearise
+            trial = self._line_search(prob, T0, step, rnorm, reproducer, full=fresh, linearise=final_trial)
             if trial is None:  # a stale (Broyden) Jacobian gave no decrease: refresh it
                 Jinv = None
                 continue
-            T0n, TLn, Rn, rn, alpha = trial
+            T0n, TLn, Rn, rn, alpha, rows_n = trial
             if fresh and rn > rnorm and rnorm <= st.position_tolerance and \
                     step_norm <= STALL_FORCE_FRACTION * _norm(T0):
                 # A fresh Jacobian cannot reduce an already small miss: the noise floor of the
                 # discrete map (round-off, kinks of the drag law near a straight cable in line
                 # with the current). Accept; the force is within |step| of the discrete solution.
+                self._keep_rows(prob, T0, rows)
                 return T0, TL, R, it - 1, Jinv
             Jinv = self._broyden(Jinv, _scale(alpha, step), _sub(Rn, R))
             if rn > BROYDEN_MIN_REDUCTION * rnorm:
                 Jinv = None  # slow progress: fresh Jacobian next iteration (full Newton)
-            T0, TL, R, rnorm = T0n, TLn, Rn, rn
+            T0, TL, R, rnorm, rows = T0n, TLn, Rn, rn, rows_n
         raise self._iterations_error(rnorm, T0, reproducer)
 
     def _kernel_newton(self, prob, T0, Jinv, reproducer, approach_iterations, linearise=None):
@@ -3087,19 +3099,18 @@ class CableSolver:
         continues with a fresh Jacobian. Raises what _newton (and _evaluate) would, with the same messages,
         and leaves the integration budget where they would.
 
-        linearise (an orientation, or None): the integration that verifies the last correction is then the tangent
-        integration along _linearisation_seeds(L, linearise) (the same T(L) and r(L) to the bit, and their
-        derivatives besides); where the result is that integration's, self._fused = (prob, T0, rows) hands the
-        derivatives to _finish, which then needs no integration of its own for the stiffness: one plain
-        integration less (29 us) where a warm solve's linearisation is read and its last correction was applied
-        (about half the solves of benchmarks/bench_cable.py's path; in the others the correction is below the
-        round-off floor, the last integration was a line-search step, and the stiffness integrates as before).
-        Which way it went changes no result."""
+        linearise (an orientation, or None): the integration that verifies the last correction, and a Newton step
+        within FINAL_TRIAL_FACTOR of convergence, are then the tangent integration along _linearisation_seeds(L,
+        linearise) (the same T(L) and r(L) to the bit, and their derivatives besides); where the result is such an
+        integration's, self._fused = (prob, T0, rows) hands the derivatives to _finish, which then needs no
+        integration of its own for the stiffness: one plain integration less (29 us) per warm solve whose
+        linearisation is read. Which way it went changes no result. Where a fresh Jacobian is needed, the rows of
+        the state handed back come with it (or None)."""
         st = self.settings
         max_iterations = int(st.max_iterations)
         state = _NewtonState(*T0, *_ZEROS7, *Jinv[0], *Jinv[1], *Jinv[2], 0.0, 0.0)
         settings = _NewtonSettings(st.position_tolerance, st.force_tolerance, prob.L, ROUNDOFF_MISS_FRACTION,
-                                   LINE_SEARCH_ARMIJO, BROYDEN_MIN_REDUCTION)
+                                   LINE_SEARCH_ARMIJO, BROYDEN_MIN_REDUCTION, FINAL_TRIAL_FACTOR)
         budget = ctypes.c_longlong(0 if self._budget is None else self._budget)
         nt, packed, out = 0, None, None
         if linearise is not None:
@@ -3117,12 +3128,12 @@ class CableSolver:
         v = state[:]
         T0, TL, R = tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9])
         rnorm, it = v[9], int(v[19])
+        rows = tuple(tuple(out[6 + nt * i:6 + nt * (i + 1)]) for i in range(6)) if v[_S_TANGENT] else None
         if status == _NEWTON_CONVERGED:
-            if v[_S_TANGENT]:
-                self._fused = (prob, T0, tuple(tuple(out[6 + nt * i:6 + nt * (i + 1)]) for i in range(6)))
+            self._keep_rows(prob, T0, rows)
             return True, (T0, TL, R, it, (tuple(v[10:13]), tuple(v[13:16]), tuple(v[16:19])))
         if status == _NEWTON_FRESH:
-            return False, (T0, TL, R, rnorm, it)
+            return False, (T0, TL, R, rnorm, it, rows)
         if status == _NEWTON_APPROACH:
             raise self._approach_error(approach_iterations, rnorm, T0, reproducer)
         if status == _NEWTON_MAX_ITERATIONS:
@@ -3131,7 +3142,13 @@ class CableSolver:
             raise self._budget_error(reproducer)
         raise self._step_limit_error(prob, v[20], T0, reproducer)
 
-    def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer, linearise=None):
+    def _keep_rows(self, prob, T0, rows):
+        """Hand the tangent integration's derivatives at the result T0 (if any) to _finish."""
+        if rows is not None:
+            self._fused = (prob, T0, rows)
+
+    def _final_correction(self, prob, T0, TL, R, rnorm, step, apply, it, Jinv, reproducer, linearise=None,
+                          rows=None):
         """The converged result (T0, T(L), R, iterations, Jinv) at iteration ``it``.
 
         Stopping before the last correction would leave T(0) up to that correction away from the
@@ -3140,18 +3157,20 @@ class CableSolver:
         more integration; the remaining error is the iteration's contraction (~1e-2) times the
         correction. The corrected point is kept unless its miss is larger (a correction that makes
         things worse is not trusted); either way the forces are those of an integration. linearise: as for
-        _newton, that integration is then the tangent one (the same bits, see _kernel_newton).
+        _newton, that integration is then the tangent one (the same bits, see _kernel_newton); rows: the
+        derivatives at T0 where its integration was the tangent one.
         """
         if apply:
             T0c = _add(T0, step)
             if linearise is None:
                 TLc, Rc = self._evaluate(prob, T0c, reproducer)
             else:
-                TLc, Rc, rows = self._evaluate_linearised(prob, T0c, reproducer, linearise)
+                TLc, Rc, rows_c = self._evaluate_linearised(prob, T0c, reproducer, linearise)
             if _norm(Rc) <= rnorm:
                 if linearise is not None:
-                    self._fused = (prob, T0c, rows)
+                    self._fused = (prob, T0c, rows_c)
                 return T0c, TLc, Rc, it, Jinv
+        self._keep_rows(prob, T0, rows)
         return T0, TL, R, it - 1, Jinv
 
     @staticmethod
@@ -3182,19 +3201,23 @@ class CableSolver:
                    _add_scaled(Jinv[2], w[2] / denom, row))
         return updated if _all_finite(updated) else None
 
-    def _line_search(self, prob, T0, step, rnorm, reproducer, full):
-        """Backtracking along the Newton step: (T0, T(L), R, |R|, alpha), or None when a
-        stale Jacobian (full=False) gives no decrease in two tries."""
-        alpha = 1.0
+    def _line_search(self, prob, T0, step, rnorm, reproducer, full, linearise=None):
+        """Backtracking along the Newton step: (T0, T(L), R, |R|, alpha, rows), or None when a
+        stale Jacobian (full=False) gives no decrease in two tries. linearise (an orientation): the full step is
+        integrated as _evaluate_linearised, whose derivatives are then rows (else None)."""
+        alpha, rows = 1.0, None
         for _ in range(SHOOTING_LINE_SEARCH_HALVINGS if full else 2):
             T0n = _add_scaled(T0, alpha, step)
-            TLn, Rn = self._evaluate(prob, T0n, reproducer)
+            if linearise is not None and alpha == 1.0:
+                TLn, Rn, rows = self._evaluate_linearised(prob, T0n, reproducer, linearise)
+            else:
+                (TLn, Rn), rows = self._evaluate(prob, T0n, reproducer), None
             rn = _norm(Rn)
             if rn <= (1.0 - LINE_SEARCH_ARMIJO * alpha) * rnorm or rn == 0.0:
-                return T0n, TLn, Rn, rn, alpha
+                return T0n, TLn, Rn, rn, alpha, rows
             alpha *= 0.5
         if full:
-            return T0n, TLn, Rn, rn, alpha  # accept the smallest step; max_iterations guards
+            return T0n, TLn, Rn, rn, alpha, rows  # accept the smallest step; max_iterations guards
         return None
 
     def _linearisation(self, prob, T0, flip, reproducer, rows=None):

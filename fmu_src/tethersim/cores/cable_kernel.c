@@ -24,7 +24,7 @@
 #ifndef TANGENT_PASS   /* the kernel; the #else branch at the end is its tangent section */
 #include <math.h>
 
-#define KERNEL_ABI 13
+#define KERNEL_ABI 14
 /* cable.py TENSION_FLOOR [N]: keeps divisions finite when |T| is exactly zero */
 #define TENSION_FLOOR 1.0e-300
 /* cable.py VELOCITY_CHANGE_PER_STEP and VELOCITY_STEP_FLOOR: the step rule with relative drag */
@@ -564,8 +564,8 @@ enum {
  * the result's T0 is that of the verifying tangent integration, whose derivatives are then in rows (21) */
 enum { S_T0 = 0, S_TL = 3, S_R = 6, S_RNORM = 9, S_JINV = 10, S_IT = 19, S_S = 20, S_TANGENT = 21, S_COUNT = 22 };
 /* the settings array: position_tolerance, force_tolerance, L, ROUNDOFF_MISS_FRACTION, LINE_SEARCH_ARMIJO,
- * BROYDEN_MIN_REDUCTION (cable.py passes its own values) */
-enum { C_PTOL, C_FTOL, C_L, C_ROUNDOFF, C_ARMIJO, C_BROYDEN_MIN, C_COUNT };
+ * BROYDEN_MIN_REDUCTION, FINAL_TRIAL_FACTOR (cable.py passes its own values) */
+enum { C_PTOL, C_FTOL, C_L, C_ROUNDOFF, C_ARMIJO, C_BROYDEN_MIN, C_FINAL_TRIAL, C_COUNT };
 
 static double dot3(const double *a, const double *b)
 {
@@ -656,6 +656,10 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
 {
     double *T0 = state + S_T0, *TL = state + S_TL, *R = state + S_R, *J = state + S_JINV;
     const double ptol = settings[C_PTOL], ftol = settings[C_FTOL], L = settings[C_L];
+    /* with seeds: tangent_out holds the derivatives at T0 where have_rows (its integration was the tangent one), a
+     * tangent integration at another point goes to trial_out first */
+    double trial_out[7 + 6 * TANGENTS_MAX];
+    int have_rows = 0;
     state[S_TANGENT] = 0.0;
     if (n_tangents < 0 || n_tangents > TANGENTS_MAX)
         n_tangents = 0;
@@ -672,9 +676,11 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
         for (int i = 0; i < 3; i++)
             step[i] = -1.0 * dot3(J + 3 * i, R);   /* _scale(-1.0, _matvec(Jinv, R)) */
         double step_norm = norm3(step);
+        int final_trial = 0;
         if (rnorm <= ptol) {
             double floor = settings[C_ROUNDOFF] * L * sqrt((dot3(J, J) + dot3(J + 3, J + 3)) + dot3(J + 6, J + 6));
-            if (step_norm <= ftol * norm3(T0) + floor) {   /* _final_correction */
+            double threshold = ftol * norm3(T0) + floor;
+            if (step_norm <= threshold) {   /* _final_correction */
                 if (step_norm > floor) {
                     double T0c[3], TLc[3], Rc[3];
                     for (int i = 0; i < 3; i++)
@@ -683,7 +689,7 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
                      * result) a tangent pass, which gives the same T(L) and r(L) and the derivatives besides */
                     if (n_tangents > 0)
                         status = evaluate_tangent(prob, max_steps, D, T0c, budget, (int)budgeted, n_tangents, seeds,
-                                                  tangent_out, TLc, Rc, state + S_S);
+                                                  trial_out, TLc, Rc, state + S_S);
                     else
                         status = evaluate(prob, max_steps, D, T0c, budget, (int)budgeted, TLc, Rc, state + S_S);
                     if (status) {
@@ -698,21 +704,32 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
                             R[i] = Rc[i];
                         }
                         state[S_RNORM] = norm3(Rc);
-                        state[S_TANGENT] = n_tangents > 0 ? 1.0 : 0.0;
+                        if (n_tangents > 0) {
+                            for (int i = 0; i < 7 + 6 * n_tangents; i++)
+                                tangent_out[i] = trial_out[i];
+                            state[S_TANGENT] = 1.0;
+                        }
                         return NEWTON_CONVERGED;
                     }
                 }
                 state[S_IT] = (double)(it - 1);
+                state[S_TANGENT] = have_rows ? 1.0 : 0.0;
                 return NEWTON_CONVERGED;
             }
+            final_trial = n_tangents > 0 && step_norm <= settings[C_FINAL_TRIAL] * threshold;
         }
         /* _line_search with a Broyden inverse (full = False): two tries */
         double alpha = 1.0, T0n[3], TLn[3], Rn[3], rn = 0.0;
-        int found = 0;
+        int found = 0, trial_rows = 0;
         for (int k = 0; k < 2; k++) {
             for (int i = 0; i < 3; i++)
                 T0n[i] = T0[i] + alpha * step[i];
-            status = evaluate(prob, max_steps, D, T0n, budget, (int)budgeted, TLn, Rn, state + S_S);
+            trial_rows = final_trial && k == 0;   /* the full step near convergence: likely the solution */
+            if (trial_rows)
+                status = evaluate_tangent(prob, max_steps, D, T0n, budget, (int)budgeted, n_tangents, seeds,
+                                          trial_out, TLn, Rn, state + S_S);
+            else
+                status = evaluate(prob, max_steps, D, T0n, budget, (int)budgeted, TLn, Rn, state + S_S);
             if (status) {
                 for (int i = 0; i < 3; i++)
                     T0[i] = T0n[i];
@@ -727,6 +744,7 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
         }
         if (!found) {   /* no decrease: a fresh Jacobian at the next iteration, the state unchanged */
             state[S_IT] = (double)(it + 1);
+            state[S_TANGENT] = have_rows ? 1.0 : 0.0;
             return NEWTON_FRESH;
         }
         double dx[3], dR[3];
@@ -740,10 +758,15 @@ __attribute__((visibility("default"))) long long tethersim_cable_broyden(
             TL[i] = TLn[i];
             R[i] = Rn[i];
         }
+        if (trial_rows)
+            for (int i = 0; i < 7 + 6 * n_tangents; i++)
+                tangent_out[i] = trial_out[i];
+        have_rows = trial_rows;
         rnorm = rn;
         state[S_RNORM] = rnorm;
         if (!kept) {   /* the update was not finite, or progress was slow: a fresh Jacobian next */
             state[S_IT] = (double)(it + 1);
+            state[S_TANGENT] = have_rows ? 1.0 : 0.0;
             return NEWTON_FRESH;
         }
     }
