@@ -33,14 +33,15 @@ def prepare_models(folder: Path, lumped: bool = False) -> Path:
     return folder
 
 
-def load_cable_core(kernel: bool, prefix: str):
-    """The in-tree cable.py under its own module name (``prefix`` + kernel/python), with the kernel switch
-    set as asked while it loads (TETHERSIM_CABLE_KERNEL=0 gives the pure-Python core)."""
+def load_cable_core(kernel: bool, prefix: str, path: Path = None):
+    """The in-tree cable.py (or the one at ``path``, with the kernel built beside it) under its own module name
+    (``prefix`` + kernel/python), with the kernel switch set as asked while it loads (TETHERSIM_CABLE_KERNEL=0
+    gives the pure-Python core)."""
     name = f"{prefix}_{'kernel' if kernel else 'python'}"
     saved = os.environ.get("TETHERSIM_CABLE_KERNEL")
     os.environ["TETHERSIM_CABLE_KERNEL"] = "1" if kernel else "0"
     try:
-        spec = importlib.util.spec_from_file_location(name, CABLE_PY)
+        spec = importlib.util.spec_from_file_location(name, CABLE_PY if path is None else path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)

@@ -1,6 +1,9 @@
 """Speed of the cable core against MoorPy's catenary() on the same machine, in one run.
 
     python benchmarks/bench_cable.py
+    python benchmarks/bench_cable.py --against CHECKOUT   warm solves whose stiffness and damping are read, this
+                                                          core and another checkout's (e.g. a git worktree of an
+                                                          older commit; its kernel is built there first), alternately
 
 Prints median times [us] of: MoorPy catenary() on the no-current cases (its default Tol 1e-6 m,
 no seabed), our no-current (closed-form) solve, our cold 3-D current solve, our warm 3-D current
@@ -23,9 +26,14 @@ only the pure-Python figures are printed, with a note.
 
 from __future__ import annotations
 
+import argparse
 import math
+import os
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -165,7 +173,53 @@ def _timed(fn):
     return time.perf_counter() - t
 
 
+def read_along(core, relative_drag, n=150):
+    """Mean time [us] of a warm solve and the reading of its stiffness and damping (as a host of the FMU does each
+    step) along the 1 cm circle of ours_warm from each current case, the end moving at 2 cm/s with relative drag."""
+    total = 0.0
+    for end, cur in CURRENT_CASES:
+        solver = core.CableSolver(core.CableParams(relative_drag=relative_drag))
+        solver.solve(TOP, end, cur).stiffness_and_damping()
+        t = time.perf_counter()
+        for k in range(1, n + 1):
+            ang = MOVE_LENGTH * k / PATH_RADIUS
+            p = np.asarray(end) + PATH_RADIUS * np.array([math.cos(ang) - 1.0, math.sin(ang), 0.3 * math.sin(2 * ang)])
+            velocity = (0.02 * math.cos(ang), 0.02 * math.sin(ang), 0.0)
+            solver.solve(TOP, p, cur, end_velocity=velocity).stiffness_and_damping()
+        total += time.perf_counter() - t
+    return 1e6 * total / (n * len(CURRENT_CASES))
+
+
+def against(checkout: Path, rounds=6):
+    """read_along of this core and of the checkout's, alternately (the machine's drifts fall on both)."""
+    other_py = checkout / "fmu_src" / "tethersim" / "cores" / "cable.py"
+    if not other_py.is_file():
+        sys.exit(f"bench_cable: no cable core at {other_py}")
+    env = {**os.environ, "PYTHONPATH": str(checkout / "fmu_src")}
+    subprocess.run([sys.executable, "-c", "from tethersim.fmus import kernelbuild; kernelbuild.build_in_tree_kernels()"],
+                   check=True, env=env, cwd=checkout, stdout=subprocess.DEVNULL)
+    this, other = load_core(kernel=True), load_cable_core(True, "bench_cable_other", other_py)
+    for core, where in ((this, "this checkout"), (other, str(checkout))):
+        print(f"cable kernel of {where}: {core.KERNEL_STATUS}")
+    for relative_drag in (0, 1):
+        times = {"this": [], "other": []}
+        for _ in range(rounds):
+            times["other"].append(read_along(other, relative_drag))
+            times["this"].append(read_along(this, relative_drag))
+        ratios = [a / b for a, b in zip(times["this"], times["other"])]
+        print(f"warm solve + reading stiffness and damping, relative_drag = {relative_drag}, {rounds} rounds alternating: "
+              f"this {statistics.median(times['this']):.1f} us, {checkout} {statistics.median(times['other']):.1f} us "
+              f"(medians); this / other per round: median {statistics.median(ratios):.3f}, "
+              f"{min(ratios):.3f} - {max(ratios):.3f}")
+
+
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--against", type=Path, metavar="CHECKOUT")
+    args = parser.parse_args()
+    if args.against is not None:
+        against(args.against)
+        return
     python_core = load_core(kernel=False)
     kernel_core = load_core(kernel=True)
     params = python_core.CableParams()
