@@ -28,7 +28,9 @@ current, the part it excluded until the limit of ends together reached 3e-2 L: s
 three ratios of vertical to horizontal speed (up to 0.2, 1 and 2; downwards in 4 of 5): solved, failures, worst;
 each failure also followed from the horizontal current (warm solves with its vertical part raised in 40 steps):
 how far that got, and the top tension there; ``--settle K`` lets the first K failures of each ratio settle as a
-MoorDyn lumped-mass line (tests/folded_reference.py), an independent check whether a static equilibrium is there.
+MoorDyn lumped-mass line (tests/folded_reference.py), an independent check whether a static equilibrium is there;
+``--settle-segments N`` (default 40) its segments: a hairpin's tip finer than them can rest in a coarse line only
+(the 53.4 m case of seed 2 rests on 40 and 80 segments, not on 160).
 ``--estimate N``: per regime, N warm single-shooting solves (the stiffness read first, as a host does), their error
 estimate against the Richardson estimate of the converged refined solution (16/15 |F_fine - F|, from a fresh solve at
 halved steps) and the refined integrations each estimate took.
@@ -242,8 +244,8 @@ def run_vertical(n, seed, ratios=(0.2, 1.0, 2.0)):
     return results
 
 
-def _settled(length, end, current):
-    """The configuration as a MoorDyn lumped-mass line let settle (tests/folded_reference.py, 40 segments, up to
+def _settled(length, end, current, segments=40):
+    """The configuration as a MoorDyn lumped-mass line let settle (tests/folded_reference.py, ``segments``, up to
     3000 s), or that it is still moving. Where it rests, solve_bvp's collocation of the continuum problem started
     from its shape (the independent reference), and the solver's multiple-shooting equations solved from the
     collocation's shape alone: whether the solver can hold that equilibrium once near it (its failure is then one of
@@ -251,7 +253,7 @@ def _settled(length, end, current):
     from folded_reference import FoldedReferenceError, collocation, moordyn_equilibrium
     params = cable.CableParams(length=length, relative_drag=0)
     try:
-        md = moordyn_equilibrium(params, TOP, end, current)
+        md = moordyn_equilibrium(params, TOP, end, current, segments=segments)
     except FoldedReferenceError as exc:
         return str(exc)
     text = f"at rest after {md['t_sim']:g} s, end force {np.round(md['end_force'], 4).tolist()} N"
@@ -395,9 +397,13 @@ def main(argv=None):
     parser.add_argument("--settle", type=int, default=0,
                         help="with --vertical: the first K failures of each ratio let settle in MoorDyn (about 80 s "
                              "each; needs the moordyn package)")
+    parser.add_argument("--settle-segments", type=int, default=40,
+                        help="the MoorDyn line's segments for --settle (cost grows as their square)")
     parser.add_argument("--estimate", type=int, default=0,
                         help="configurations per regime for the error estimate against the refined solution (0: none)")
     args = parser.parse_args(argv)
+    if args.settle_segments < 2:
+        parser.error(f"--settle-segments must be at least 2, got {args.settle_segments}")
     print(f"cable kernel: {KERNEL_STATUS}")
     print(f"{args.per_regime} configurations per regime, seed {args.seed}; times in ms")
     header = (f"{'regime':10s} {'converged':>11s} {'multiple':>8s} {'cold med':>8s} {'cold max':>8s} "
@@ -436,7 +442,8 @@ def main(argv=None):
                       f"{np.round(current, 3).tolist()}: {text}; followed from the horizontal current to "
                       f"{reached:.3f} of its vertical part, top tension there {tension:.3g} N")
             for length, end, current, *_ in failures[:args.settle]:
-                print(f"  L {length:.1f} m in MoorDyn: {_settled(length, end, current)}")
+                print(f"  L {length:.1f} m in MoorDyn ({args.settle_segments} segments): "
+                      f"{_settled(length, end, current, args.settle_segments)}")
     if args.estimate:
         print(f"error estimate of warm single-shooting solves / the converged refined solution's Richardson estimate "
               f"({args.estimate} configurations per regime):")
