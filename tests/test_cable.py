@@ -469,6 +469,9 @@ def test_a_failure_that_quotes_several_attempts_names_its_reproducer_once(monkey
     assert "then continuation from a span widened along on 24 segments: stage failed" in message
     assert "then continuation from a span widened along on 96 segments: stage failed" in message   # ends 0.75 L apart
     assert "after the warm start failed" in message
+    # and then, once, what a user can do where there is no static equilibrium
+    assert message.count(cable.NO_EQUILIBRIUM_HINT) == 1 and "LumpedMassCable.fmu" in cable.NO_EQUILIBRIUM_HINT
+    assert message.index(cable.NO_EQUILIBRIUM_HINT) < message.index("reproduce with")
     reproducer = message.split("reproduce with: ", 1)[1]
     assert reproducer.startswith("CableSolver(CableParams(") and "end=[20.5, 0.0, 40.0]" in reproducer
 

@@ -238,6 +238,12 @@ ROUNDOFF_MISS_FRACTION = 1.0e-15
 #: benchmarks/bench_cable.py's path the last step before convergence is 1.0 - 4.4 times the threshold, the one before
 #: it 200 - 1,700 times.
 FINAL_TRIAL_FACTOR = 10.0
+#: The end of the message of a solve that every method failed. Where the current keeps the cable moving no static
+#: equilibrium exists: of the 16 failures of bench_cable_domain.py --vertical 450 (seeds 1 and 2) let settle in MoorDyn,
+#: 13 are still moving after 3,000 s, one rests only in lines too coarse for its hairpin's tip (40 and 80 segments, not
+#: 160), and in two MoorDyn's own integration fails.
+NO_EQUILIBRIUM_HINT = ("no static equilibrium was found; where the current keeps the cable moving there is none, and "
+                       "the dynamic cable LumpedMassCable.fmu models it")
 #: A warm (Broyden) iteration that does not reduce the residual at least by this factor
 #: triggers a fresh finite-difference Jacobian.
 BROYDEN_MIN_REDUCTION = 0.5
@@ -2281,9 +2287,11 @@ class CableSolver:
                     f"(a dynamic cable, LumpedMassCable.fmu, models that); "
                     f"{_reason(exc, reproducer)}; reproduce with: {reproducer}") from None
             if failure is None:
-                raise
+                raise CableConvergenceError(f"{_reason(exc, reproducer)}; {NO_EQUILIBRIUM_HINT}; "
+                                            f"reproduce with: {reproducer}") from None
             raise CableConvergenceError(f"{_reason(exc, reproducer)} (after the warm start failed: "
-                                        f"{_reason(failure, reproducer)}); reproduce with: {reproducer}") from None
+                                        f"{_reason(failure, reproducer)}); {NO_EQUILIBRIUM_HINT}; "
+                                        f"reproduce with: {reproducer}") from None
 
     def _warm_problem(self, warm):
         """The problem of the solve that left the warm start ``warm`` (in its orientation: its span, length and water)."""
