@@ -648,7 +648,10 @@ def test_a_vehicle_jittering_in_its_cage_with_relative_drag_is_solved_every_time
 #: shooting started from the collocation's shape converges to them (4e-10 of the force): the equilibrium exists and
 #: the solver can hold it. Until the continuation from a widened span was given 96 segments (2026-12-24) its own
 #: starts did not find it. Of seed 1's nine failures at that ratio this is the one with an equilibrium; in the other
-#: eight MoorDyn's line is still moving after 3,000 s (bench_cable_domain.py ... --settle 8).
+#: eight MoorDyn's line is still moving after 3,000 s (bench_cable_domain.py ... --settle 8). MoorDyn's own rest is
+#: not these forces (its top force 3.3, 2.1, 2.2 times theirs on 40, 80, 160 segments: the tip bends on about 5 cm,
+#: far below its segments), but the collocation and 192-segment multiple shooting started from its 80-segment shape
+#: converge to them too.
 VERTICAL_GAP = dict(length=123.0, end=(0.78, 6.38, -8.66), current=(-0.023, -0.201, 0.363),
                     top_force=(-0.019607223720891995, -0.17135008556083875, 0.21724527147262274),
                     end_force=(-0.02246738325413841, -0.19634539278616614, 0.24893543541934493))
