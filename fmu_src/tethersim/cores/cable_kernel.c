@@ -561,7 +561,8 @@ enum {
 };
 
 /* the state array: T0 (0-2), TL (3-5), R (6-8), |R| (9), Jinv by rows (10-18), iteration (19), s (20), and 1 where
- * the result's T0 is that of the verifying tangent integration, whose derivatives are then in rows (21) */
+ * T0 (converged, or handed back for a fresh Jacobian) was integrated by a tangent integration, whose derivatives are
+ * then in tangent_out (21) */
 enum { S_T0 = 0, S_TL = 3, S_R = 6, S_RNORM = 9, S_JINV = 10, S_IT = 19, S_S = 20, S_TANGENT = 21, S_COUNT = 22 };
 /* the settings array: position_tolerance, force_tolerance, L, ROUNDOFF_MISS_FRACTION, LINE_SEARCH_ARMIJO,
  * BROYDEN_MIN_REDUCTION, FINAL_TRIAL_FACTOR (cable.py passes its own values) */
