@@ -240,8 +240,8 @@ ROUNDOFF_MISS_FRACTION = 1.0e-15
 FINAL_TRIAL_FACTOR = 10.0
 #: The end of the message of a solve that every method failed. Where the current keeps the cable moving no static
 #: equilibrium exists: of the 16 failures of bench_cable_domain.py --vertical 450 (seeds 1 and 2) let settle in MoorDyn,
-#: 13 are still moving after 3,000 s, one rests only in lines too coarse for its hairpin's tip (40 and 80 segments, not
-#: 160), and in two MoorDyn's own integration fails.
+#: 15 are still moving after 3,000 s (two of them once MoorDyn's time step was divided by 4: with the default its own
+#: integration failed), and one rests only in lines too coarse for its hairpin's tip (40 and 80 segments, not 160).
 NO_EQUILIBRIUM_HINT = ("no static equilibrium was found; where the current keeps the cable moving there is none, and "
                        "the dynamic cable LumpedMassCable.fmu models it")
 #: A warm (Broyden) iteration that does not reduce the residual at least by this factor
