@@ -2059,10 +2059,7 @@ class CableSolver:
         """Shooting map: T(0) -> (T(L), miss of the vehicle end), 3 floats each. Nothing is
         recorded (the kernel can run); the solution re-integrates its T(0) with recording when a
         shape is asked for."""
-        if self._budget is not None:
-            self._budget -= 1
-            if self._budget < 0:
-                raise self._budget_error(reproducer)
+        self._charge(1, reproducer)
         try:
             Tx, Ty, Tz, rx, ry, rz, _ = _integrate(prob, T0[0], T0[1], T0[2])
         except _StepLimit as exc:
@@ -2073,17 +2070,28 @@ class CableSolver:
     def _evaluate_linearised(self, prob, T0, reproducer, flip):
         """_evaluate (the same bits, the same budget) by the tangent integration of _linearisation in orientation
         flip: (T(L), miss, the rows of its derivatives)."""
-        if self._budget is not None:
-            self._budget -= 1
-            if self._budget < 0:
-                raise self._budget_error(reproducer)
-        seeds, packed = self._linearisation_seeds(prob.L, flip)
-        try:
-            (Tx, Ty, Tz), (rx, ry, rz), rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds, packed)
-        except _StepLimit as exc:
-            raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
+        self._charge(1, reproducer)
+        (Tx, Ty, Tz), (rx, ry, rz), rows = self._tangent_at(prob, T0, flip, reproducer)
         Dx, Dy, Dz = prob.D
         return (Tx, Ty, Tz), (rx - Dx, ry - Dy, rz - Dz), rows
+
+    def _tangent_at(self, prob, T0, flip, reproducer):
+        """The tangent integration of _linearisation at T0 in orientation flip (_tangent along
+        _linearisation_seeds): (T(L), r(L), the rows of their derivatives); max_steps exceeded is
+        CableConvergenceError, as for _evaluate. Nothing is charged to the budget."""
+        seeds, packed = self._linearisation_seeds(prob.L, flip)
+        try:
+            TL, r, rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds, packed)
+        except _StepLimit as exc:
+            raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
+        return TL, r, rows
+
+    def _charge(self, n, reproducer):
+        """Count n shooting integrations against the solve's budget; CableConvergenceError when it is used up."""
+        if self._budget is not None:
+            self._budget -= n
+            if self._budget < 0:
+                raise self._budget_error(reproducer)
 
     # The errors of a shooting solve, for _evaluate, _newton and the kernel's loop (_kernel_newton) alike.
     def _budget_error(self, reproducer):
@@ -3121,13 +3129,10 @@ class CableSolver:
                                    LINE_SEARCH_ARMIJO, BROYDEN_MIN_REDUCTION, FINAL_TRIAL_FACTOR)
         budget = ctypes.c_longlong(0 if self._budget is None else self._budget)
         nt, packed, out = 0, None, None
-        if linearise is not None:
+        if linearise is not None:   # (3 or 6 seeds: one pass of at most TANGENTS_MAX)
             seeds, packed = self._linearisation_seeds(prob.L, linearise)
             nt = len(seeds)
-            if nt > TANGENTS_MAX:
-                nt, packed = 0, None
-            else:
-                out = (ctypes.c_double * (7 + 6 * nt))()
+            out = (ctypes.c_double * (7 + 6 * nt))()
         status = _kernel_broyden(prob.kernel_problem(), prob.max_steps, _Vector3(*prob.D), settings,
                                  max_iterations, -1 if approach_iterations is None else int(approach_iterations),
                                  ctypes.byref(budget), self._budget is not None, state, nt, packed, out)
@@ -3171,12 +3176,11 @@ class CableSolver:
         if apply:
             T0c = _add(T0, step)
             if linearise is None:
-                TLc, Rc = self._evaluate(prob, T0c, reproducer)
+                (TLc, Rc), rows_c = self._evaluate(prob, T0c, reproducer), None
             else:
                 TLc, Rc, rows_c = self._evaluate_linearised(prob, T0c, reproducer, linearise)
             if _norm(Rc) <= rnorm:
-                if linearise is not None:
-                    self._fused = (prob, T0c, rows_c)
+                self._keep_rows(prob, T0c, rows_c)
                 return T0c, TLc, Rc, it, Jinv
         self._keep_rows(prob, T0, rows)
         return T0, TL, R, it - 1, Jinv
@@ -3239,16 +3243,9 @@ class CableSolver:
         3e-6 in 16 of such 17 cases (benchmarks/bench_cable_linearisation.py; tests/test_cable_coupling.py).
         One tangent integration counts as TANGENT_SWEEP_COST integrations of the budget. rows: that integration's
         derivatives where the solve made it already (_kernel_newton)."""
-        if self._budget is not None:
-            self._budget -= TANGENT_SWEEP_COST
-            if self._budget < 0:
-                raise self._budget_error(reproducer)
+        self._charge(TANGENT_SWEEP_COST, reproducer)
         if rows is None:
-            seeds, packed = self._linearisation_seeds(prob.L, flip)
-            try:
-                _, _, rows, _ = _tangent(prob, T0[0], T0[1], T0[2], seeds, packed)
-            except _StepLimit as exc:
-                raise self._step_limit_error(prob, exc.s, T0, reproducer) from None
+            rows = self._tangent_at(prob, T0, flip, reproducer)[2]
         # rows: T(L) x y z, r(L) x y z; columns: the seeds (3x3 blocks as row tuples)
         JT, Jr = tuple(r[0:3] for r in rows[0:3]), tuple(r[0:3] for r in rows[3:6])
         if not self.params.relative_drag:
@@ -3381,10 +3378,6 @@ class CableSolver:
             return _negated(tuple(_add(a, b) for a, b in zip(_matmul(JT, dT0), dTL)))
 
         previous, key = self._warm, self._key(prob)
-        def read_stiffness():
-            self._linearisation_read = True
-            return stiffness_from(*linearisation())
-
         if cold:
             JT, Jinv, *_ = linearisation()
             K = stiffness_from(JT, Jinv)
@@ -3393,7 +3386,10 @@ class CableSolver:
                 self._linearisation_read = True
                 return K
         else:
-            stiffness = read_stiffness
+            def stiffness():
+                self._linearisation_read = True
+                return stiffness_from(*linearisation())
+
             # Secant update along the actual move of the end: the next prediction T0 + Jinv dD
             # is then exact to second order for a smoothly moving vehicle.
             if previous is not None and previous["key"] == key and previous["flip"] == flip:
