@@ -52,6 +52,13 @@ MOVE_LENGTH = 0.01   # [m] move of the vehicle end between warm solves (horizont
 PATH_RADIUS = 0.5    # [m] radius of the circular path of the warm solves
 
 
+def path_point(end, k):
+    """The k-th point [m] of the warm solves' path from ``end``: MOVE_LENGTH apart along a PATH_RADIUS circle with a
+    vertical wobble; and the angle travelled [rad]."""
+    ang = MOVE_LENGTH * k / PATH_RADIUS
+    return np.asarray(end) + PATH_RADIUS * np.array([math.cos(ang) - 1.0, math.sin(ang), 0.3 * math.sin(2 * ang)]), ang
+
+
 def median_us(fn, repeats=REPEATS):
     times = []
     for _ in range(repeats):
@@ -102,9 +109,7 @@ def ours_warm(core, params, read_stiffness):
 
         def warm():
             k[0] += 1
-            ang = MOVE_LENGTH * k[0] / PATH_RADIUS
-            p = np.asarray(end) + PATH_RADIUS * np.array([math.cos(ang) - 1.0, math.sin(ang), 0.3 * math.sin(2 * ang)])
-            sol = solver.solve(TOP, p, cur)
+            sol = solver.solve(TOP, path_point(end, k[0])[0], cur)
             iterations.append(sol.iterations)
             if read_stiffness:
                 sol.stiffness  # noqa: B018  (computed on first access)
@@ -133,10 +138,7 @@ def integrations_per_warm_solve(core, params, n_moves=60):
             solver.solve(TOP, end, cur)
             count[0] = 0
             for k in range(1, n_moves + 1):
-                ang = MOVE_LENGTH * k / PATH_RADIUS
-                p = np.asarray(end) + PATH_RADIUS * np.array([math.cos(ang) - 1.0, math.sin(ang),
-                                                              0.3 * math.sin(2 * ang)])
-                solver.solve(TOP, p, cur)
+                solver.solve(TOP, path_point(end, k)[0], cur)
             per_case.append(count[0] / n_moves)
     finally:
         core._integrate, core._kernel_broyden = integrate, broyden
@@ -182,8 +184,7 @@ def read_along(core, relative_drag, n=150):
         solver.solve(TOP, end, cur).stiffness_and_damping()
         t = time.perf_counter()
         for k in range(1, n + 1):
-            ang = MOVE_LENGTH * k / PATH_RADIUS
-            p = np.asarray(end) + PATH_RADIUS * np.array([math.cos(ang) - 1.0, math.sin(ang), 0.3 * math.sin(2 * ang)])
+            p, ang = path_point(end, k)
             velocity = (0.02 * math.cos(ang), 0.02 * math.sin(ang), 0.0)
             solver.solve(TOP, p, cur, end_velocity=velocity).stiffness_and_damping()
         total += time.perf_counter() - t
